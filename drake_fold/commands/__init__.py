@@ -1,0 +1,1 @@
+"""One module per ``drake-fold`` sub-command; each defines ``register(subparsers)``."""

@@ -1,0 +1,69 @@
+"""Cell geometry, arm and gripper configuration (the foundation of the Scenario)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from drake_fold.config.validation import ConfigError, spec
+
+
+@dataclasses.dataclass
+class CellConfig:
+    """Where things are in the cell. World ``W`` = robot base frame (z up)."""
+
+    table_top_height: float = spec(0.20, lo=-0.5, hi=1.5, doc="table top above the robot base plane [m]")
+    table_size: list[float] = spec(factory=lambda: [0.8, 1.2], lo=0.1, hi=5.0,
+                                   doc="table top extent along W x and y [m]")
+    table_center_xy: list[float] = spec(factory=lambda: [0.72, 0.0], lo=-5.0, hi=5.0,
+                                        doc="table top centre in W [m]")
+    table_thickness: float = spec(0.04, lo=0.005, hi=0.5, doc="table top thickness [m]")
+    fabric_center_xy: list[float] = spec(factory=lambda: [0.635, 0.0], lo=-5.0, hi=5.0,
+                                         doc="cloth centre on the table in W [m]")
+    fabric_yaw_deg: float = spec(0.0, lo=-180.0, hi=180.0, doc="cloth yaw about W z [deg]")
+    kinect_position: list[float] = spec(factory=lambda: [0.635, 0.0, 1.5], lo=-10.0, hi=10.0,
+                                        doc="Kinect camera-frame origin p_WC [m]")
+    kinect_rpy_deg: list[float] = spec(factory=lambda: [180.0, 0.0, 90.0], lo=-360.0, hi=360.0,
+                                       doc="Kinect camera-frame orientation R_WC as roll-pitch-yaw "
+                                           "(R = Rz·Ry·Rx) [deg]; default looks straight down")
+
+    def check(self) -> None:
+        for name, n in (("table_size", 2), ("table_center_xy", 2), ("fabric_center_xy", 2),
+                        ("kinect_position", 3), ("kinect_rpy_deg", 3)):
+            if len(getattr(self, name)) != n:
+                raise ConfigError(f"{name}: expected {n} numbers, got {getattr(self, name)}")
+
+
+@dataclasses.dataclass
+class ArmConfig:
+    """Simulated KRC joint position control of the LWR IV+."""
+
+    initial_q_deg: list[float] = spec(
+        factory=lambda: [0.0, 35.0, 0.0, -85.0, 0.0, 60.0, 0.0], lo=-170.0, hi=170.0,
+        doc="initial joint angles [deg]")
+    position_gain: list[float] = spec(
+        factory=lambda: [8000.0, 8000.0, 5000.0, 5000.0, 2000.0, 1000.0, 800.0], lo=0.0,
+        lo_open=True, doc="joint stiffness of the simulated KRC position loop [N·m/rad]")
+    damping_ratio: float = spec(1.0, lo=0.05, hi=5.0, doc="damping ratio of the position loop [-]")
+    gravity_compensation: bool = spec(True, doc="the KRC compensates the arm's own gravity")
+    command_latency: float = spec(0.0, lo=0.0, hi=0.5, doc="delay of lwr.position before the KRC [s]")
+
+    def check(self) -> None:
+        if len(self.initial_q_deg) != 7:
+            raise ConfigError(f"initial_q_deg: expected 7 numbers, got {self.initial_q_deg}")
+        if len(self.position_gain) != 7:
+            raise ConfigError(f"position_gain: expected 7 numbers, got {self.position_gain}")
+
+
+@dataclasses.dataclass
+class GripperConfig:
+    """Simulated Reflex One motor position control."""
+
+    position_gain: float = spec(5.0, lo=0.0, lo_open=True, doc="finger joint stiffness [N·m/rad]")
+    damping: float = spec(0.05, lo=0.0, doc="finger joint damping [N·m·s/rad]")
+    initial_command: list[float] = spec(
+        factory=lambda: [0.0, 0.0, 0.0, 0.0, 0.0], lo=0.0, hi=3.75,
+        doc="initial motor command [f1, f2, f3, preshape1, preshape2] [rad]")
+
+    def check(self) -> None:
+        if len(self.initial_command) != 5:
+            raise ConfigError(f"initial_command: expected 5 numbers, got {self.initial_command}")

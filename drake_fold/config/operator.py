@@ -1,0 +1,33 @@
+"""Scripted operator (simulated person) configuration (owned by ``drake_fold/sim``)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from drake_fold.config.validation import spec
+
+CORNERS = ("BR", "BL", "TL", "TR")
+
+
+@dataclasses.dataclass
+class OperatorConfig:
+    """A person standing across the table from the robot who folds the cloth twice."""
+
+    first_corner: str = spec("random", choices=("random", *CORNERS),
+                             doc="corner the person grabs first")
+    fold_direction: str = spec("random", choices=("random", "along_x", "along_y"),
+                               doc="which held edge the hand line favours")
+    standing_position: list[float] = spec(factory=lambda: [1.35, 0.0, 0.0], lo=-10.0, hi=10.0,
+                                          doc="feet position in W [m]")
+    height: float = spec(1.75, lo=1.2, hi=2.2, doc="body height [m]")
+    start_delay: float = spec(1.0, lo=0.0, hi=60.0, doc="time before the person reaches [s]")
+    reach_duration: float = spec(1.5, lo=0.2, hi=20.0, doc="mean time to reach a corner [s]")
+    dwell: float = spec(1.0, lo=0.0, hi=20.0, doc="stillness after closing the hand [s]")
+    fold_speed: float = spec(0.15, lo=0.01, lo_open=True, hi=1.0, doc="mean carry speed [m/s]")
+    lift_height: float = spec(0.15, lo=0.0, hi=0.6, doc="hand lift above the table mid-fold [m]")
+    speed_variability: float = spec(0.15, lo=0.0, hi=1.0, doc="relative std of durations [-]")
+    path_variability: float = spec(0.01, lo=0.0, hi=0.2, doc="std of path deviations [m]")
+    hesitation_probability: float = spec(0.2, lo=0.0, hi=1.0, doc="chance of a pause mid-fold [-]")
+    release_early_at: float = spec(-1.0, lo=-1.0, hi=1.0,
+                                   doc="fault: open the hand at this fraction of fold 1 (-1 off)")
+    never_grab: bool = spec(False, doc="fault: the person never grabs a corner")

@@ -1,0 +1,74 @@
+"""Pure-numpy kinematics of the KUKA LWR IV+ from its standard DH table.
+
+This is the reference that ``models/lwr/lwr.sdf`` is generated from and tested against, and a
+fast forward-kinematics/Jacobian for numeric cores that must not depend on a MultibodyPlant.
+
+DH convention (standard, Craig's "distal"): ``T_{i-1,i} = Rz(q_i) Tz(d_i) Tx(a_i) Rx(alpha_i)``.
+The base frame is ``lwr_link_0`` (= world ``W`` in the default cell), the last frame is the
+flange ``lwr_flange``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: DH link offsets d_i [m].
+DH_D = np.array([0.3105, 0.0, 0.4, 0.0, 0.39, 0.0, 0.078])
+#: DH twists alpha_i [rad].
+DH_ALPHA = np.array([np.pi / 2, -np.pi / 2, -np.pi / 2, np.pi / 2, np.pi / 2, -np.pi / 2, 0.0])
+#: DH link lengths a_i [m] (all zero for the LWR).
+DH_A = np.zeros(7)
+
+#: Joint position limits [rad] (±170° on joints 1,3,5,7; ±120° on 2,4,6).
+Q_MAX = np.deg2rad([170.0, 120.0, 170.0, 120.0, 170.0, 120.0, 170.0])
+Q_MIN = -Q_MAX
+#: Joint velocity limits [rad/s] (KUKA LWR 4+ datasheet: 110,110,128,128,204,184,184 °/s).
+V_MAX = np.deg2rad([110.0, 110.0, 128.0, 128.0, 204.0, 184.0, 184.0])
+#: Joint torque limits [N·m] (KUKA LWR 4+ datasheet: 176,176,100,100,100,38,38 N·m).
+EFFORT_MAX = np.array([176.0, 176.0, 100.0, 100.0, 100.0, 38.0, 38.0])
+
+NUM_JOINTS = 7
+
+
+def dh_transform(theta: float, d: float, a: float, alpha: float) -> np.ndarray:
+    """Homogeneous transform (4×4) of one standard-DH link [m, rad]."""
+    ct, st = np.cos(theta), np.sin(theta)
+    ca, sa = np.cos(alpha), np.sin(alpha)
+    return np.array(
+        [
+            [ct, -st * ca, st * sa, a * ct],
+            [st, ct * ca, -ct * sa, a * st],
+            [0.0, sa, ca, d],
+            [0.0, 0.0, 0.0, 1.0],
+        ]
+    )
+
+
+def link_frames(q: np.ndarray) -> list[np.ndarray]:
+    """Poses X_0i (4×4) of the DH frames 0..7 in the base frame, for joints q [rad]."""
+    q = np.asarray(q, dtype=float).reshape(NUM_JOINTS)
+    frames = [np.eye(4)]
+    for i in range(NUM_JOINTS):
+        frames.append(frames[-1] @ dh_transform(q[i], DH_D[i], DH_A[i], DH_ALPHA[i]))
+    return frames
+
+
+def forward_kinematics(q: np.ndarray) -> np.ndarray:
+    """Flange pose X_0F (4×4) in the base frame for joints q [rad]; translation in metres."""
+    return link_frames(q)[-1]
+
+
+def geometric_jacobian(q: np.ndarray) -> np.ndarray:
+    """Spatial Jacobian (6×7) of the flange origin, rows [ω; v], expressed in the base frame.
+
+    ``[ω_0F; v_0F] = J(q) q̇`` with ω in rad/s and v in m/s.
+    """
+    frames = link_frames(q)
+    p_end = frames[-1][:3, 3]
+    J = np.zeros((6, NUM_JOINTS))
+    for i in range(NUM_JOINTS):
+        z = frames[i][:3, 2]
+        p = frames[i][:3, 3]
+        J[:3, i] = z
+        J[3:, i] = np.cross(z, p_end - p)
+    return J
