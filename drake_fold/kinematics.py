@@ -72,3 +72,27 @@ def geometric_jacobian(q: np.ndarray) -> np.ndarray:
         J[:3, i] = z
         J[3:, i] = np.cross(z, p_end - p)
     return J
+
+#: Frame ``ft_sensor`` (measurement origin of the ATI Gamma) in the flange frame [m]: the
+#: sensor is 33.3 mm tall and mounted coaxially, same orientation as the flange.
+P_F_SENSOR = np.array([0.0, 0.0, 0.0333])
+#: Frame ``gripper_grasp_point`` (pinch point between the Reflex fingertips) in the flange
+#: frame [m]; same orientation as the flange (z out of the palm).
+P_F_GRASP = np.array([0.0, 0.0, 0.1933])
+
+
+def grasp_point_pose(q: np.ndarray) -> np.ndarray:
+    """Pose X_0G (4×4) of the gripper grasp point in the base frame for joints q [rad]."""
+    X = forward_kinematics(q).copy()
+    X[:3, 3] = X[:3, 3] + X[:3, :3] @ P_F_GRASP
+    return X
+
+
+def grasp_point_jacobian(q: np.ndarray) -> np.ndarray:
+    """Spatial Jacobian (6×7, rows [ω; v], base frame) of the gripper grasp point."""
+    J = geometric_jacobian(q)
+    R = forward_kinematics(q)[:3, :3]
+    r = R @ P_F_GRASP
+    J_out = J.copy()
+    J_out[3:, :] = J[3:, :] + np.cross(J[:3, :].T, r).T
+    return J_out
