@@ -5,7 +5,6 @@ path. Unknown keys and bad values raise :class:`~drake_fold.config.validation.Co
 naming the key, before anything is built.
 """
 
-from __future__ import annotations
 
 import dataclasses
 from pathlib import Path

@@ -1,6 +1,5 @@
 """Cell geometry, arm and gripper configuration (the foundation of the Scenario)."""
 
-from __future__ import annotations
 
 import dataclasses
 

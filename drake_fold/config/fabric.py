@@ -1,6 +1,5 @@
 """Cloth model configuration (owned by the cell-simulation code in ``drake_fold/sim``)."""
 
-from __future__ import annotations
 
 import dataclasses
 

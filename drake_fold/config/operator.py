@@ -1,6 +1,5 @@
 """Scripted operator (simulated person) configuration (owned by ``drake_fold/sim``)."""
 
-from __future__ import annotations
 
 import dataclasses
 

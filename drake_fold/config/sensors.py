@@ -1,6 +1,5 @@
 """Simulated sensor configuration: Kinect bodies, RGB-D camera, ATI F/T (owned by ``sim``)."""
 
-from __future__ import annotations
 
 import dataclasses
 

@@ -1,0 +1,142 @@
+"""Effective tension stiffness of a held cloth edge, derived from the mass-spring cloth model.
+
+The loop the stability analysis studies closes through the cloth: the person holds one corner,
+the robot the adjacent corner of the same edge, and the F/T sensor feels the edge tension. For
+small stretches around a taut state the cloth acts as a linear spring between the two gripped
+particles. Its stiffness follows from the cloth model of :class:`~drake_fold.config.fabric.
+FabricConfig` (a grid of particles joined by structural, shear and skip-one bend springs):
+
+* assemble the planar truss stiffness matrix ``K = Σ k_s n nᵀ`` of the flat sheet (small
+  strain, no pretension, free of the table),
+* load the two gripped corner particles with equal and opposite unit forces along the edge
+  (a self-equilibrated load ``g``),
+* the compliance is ``gᵀ K⁺ g`` (``K⁺`` the pseudo-inverse, the sheet's three planar rigid
+  motions being unloaded), so ``k_edge = 1 / (gᵀ K⁺ g)``.
+
+Only the springs near the edge carry load, so ``k_edge`` lies between the edge row alone
+(``k_stretch / (n − 1)``, springs in series) and the whole width in parallel. After the first
+fold the sheet is doubled, so the second fold's held edge is about twice as stiff.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import numpy as np
+
+from drake_fold.config.fabric import FabricConfig
+
+
+@dataclasses.dataclass(frozen=True)
+class ClothStiffnessRange:
+    """Tension stiffness of the held edges of one cloth [N/m].
+
+    Attributes:
+        edge_x: the edge along the cloth's x (length ``size[0]``), single layer.
+        edge_y: the edge along the cloth's y (length ``size[1]``), single layer.
+        minimum: the softest held edge over both folds (single layer).
+        maximum: the stiffest held edge over both folds (folded sheet, two layers).
+        nominal: the value used for the per-preset table: the stiffest (worst-case) edge.
+    """
+
+    edge_x: float
+    edge_y: float
+    minimum: float
+    maximum: float
+    nominal: float
+
+
+def _grid_springs(nx: int, ny: int, dx: float, dy: float, k_stretch: float, k_shear: float,
+                  k_bend: float) -> list[tuple[int, int, float, np.ndarray]]:
+    """Springs of an ``nx × ny`` particle grid: (i, j, stiffness [N/m], unit vector i→j)."""
+    springs = []
+
+    def idx(ix: int, iy: int) -> int:
+        return ix * ny + iy
+
+    def add(ix: int, iy: int, jx: int, jy: int, k: float) -> None:
+        if k <= 0.0 or not (0 <= jx < nx and 0 <= jy < ny):
+            return
+        d = np.array([(jx - ix) * dx, (jy - iy) * dy])
+        springs.append((idx(ix, iy), idx(jx, jy), k, d / np.linalg.norm(d)))
+
+    for ix in range(nx):
+        for iy in range(ny):
+            add(ix, iy, ix + 1, iy, k_stretch)
+            add(ix, iy, ix, iy + 1, k_stretch)
+            add(ix, iy, ix + 1, iy + 1, k_shear)
+            add(ix, iy, ix + 1, iy - 1, k_shear)
+            add(ix, iy, ix + 2, iy, k_bend)
+            add(ix, iy, ix, iy + 2, k_bend)
+    return springs
+
+
+def edge_tension_stiffness(size: tuple[float, float], resolution: tuple[int, int],
+                           k_stretch: float, k_shear: float, k_bend: float,
+                           along: str = "x") -> float:
+    """Stiffness between the two corner particles of one cloth edge [N/m].
+
+    Args:
+        size: cloth extent along x and y [m].
+        resolution: particles along x and y [-].
+        k_stretch, k_shear, k_bend: spring stiffnesses of the cloth model [N/m].
+        along: ``"x"`` for the edge along x (corners (0,0) and (nx−1,0)), ``"y"`` for the
+            edge along y.
+
+    Returns:
+        The small-strain tension stiffness of that edge pulled at its two corners [N/m].
+
+    Raises:
+        ValueError: bad edge name or a sheet that does not resist the load.
+    """
+    return _edge_stiffness_cached(float(size[0]), float(size[1]), int(resolution[0]),
+                                  int(resolution[1]), float(k_stretch), float(k_shear),
+                                  float(k_bend), along)
+
+
+@functools.lru_cache(maxsize=64)
+def _edge_stiffness_cached(sx: float, sy: float, nx: int, ny: int, k_stretch: float,
+                           k_shear: float, k_bend: float, along: str) -> float:
+    if along not in ("x", "y"):
+        raise ValueError(f"along must be 'x' or 'y', got {along!r}")
+    if nx < 2 or ny < 2 or sx <= 0 or sy <= 0 or k_stretch <= 0:
+        raise ValueError("cloth needs >= 2 particles per side, positive size and stretch stiffness")
+    dx, dy = sx / (nx - 1), sy / (ny - 1)
+    n = nx * ny
+    K = np.zeros((2 * n, 2 * n))
+    for i, j, k, u in _grid_springs(nx, ny, dx, dy, k_stretch, k_shear, k_bend):
+        block = k * np.outer(u, u)
+        for a, b, s in ((i, i, 1.0), (j, j, 1.0), (i, j, -1.0), (j, i, -1.0)):
+            K[2 * a:2 * a + 2, 2 * b:2 * b + 2] += s * block
+    a = 0
+    if along == "x":
+        b, axis = (nx - 1) * ny, 0
+    else:
+        b, axis = ny - 1, 1
+    g = np.zeros(2 * n)
+    g[2 * a + axis], g[2 * b + axis] = -1.0, 1.0
+    u, *_ = np.linalg.lstsq(K, g, rcond=1e-10)
+    if np.linalg.norm(K @ u - g) > 1e-6 * np.linalg.norm(g):
+        raise ValueError("the cloth network does not resist a pull along this edge (mechanism)")
+    compliance = float(g @ u)
+    return 1.0 / compliance
+
+
+def cloth_stiffness_range(fabric: FabricConfig | None = None) -> ClothStiffnessRange:
+    """Held-edge stiffness range of a cloth over the two folds.
+
+    Args:
+        fabric: the cloth model (default: the default :class:`FabricConfig`).
+
+    Returns:
+        The range; ``maximum`` and ``nominal`` are the stiffer edge with the sheet folded in
+        two (two layers in parallel), ``minimum`` the softer edge, single layer.
+    """
+    fabric = fabric or FabricConfig()
+    args = (tuple(fabric.size), tuple(fabric.resolution), fabric.stretch_stiffness,
+            fabric.shear_stiffness, fabric.bend_stiffness)
+    kx = edge_tension_stiffness(*args, along="x")
+    ky = edge_tension_stiffness(*args, along="y")
+    lo, hi = min(kx, ky), 2.0 * max(kx, ky)
+    return ClothStiffnessRange(edge_x=kx, edge_y=ky, minimum=lo, maximum=hi, nominal=hi)

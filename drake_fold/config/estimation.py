@@ -1,0 +1,151 @@
+"""Configuration of the estimators: hand Kalman tracker, wrench filter, hand-state fusion.
+
+Two hand-tracker presets exist (:func:`tracker_preset`):
+
+* ``original`` reproduces the seed cell's filter exactly, units included: the filter works in
+  millimetres, assumes dt = 4/30 s whatever the frame interval, σ_a = 4 (mm/s²), R = 4 mm²,
+  adds the constant input u = 0.008 through B = [dt²/2, dt], starts from P₀ = Q and has no gating
+  or tracking-state handling (seed-system-facts §1.1).
+* ``tuned`` (the default) works in metres with the frames' own timestamps, Mahalanobis gating and
+  tracking-state handling; σ_a and R were fitted on the Keraal Kinect/Vicon recordings
+  (docs/estimation.md, "Tuning").
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from drake_fold.config.validation import ConfigError, spec
+
+
+@dataclasses.dataclass
+class TrackerConfig:
+    """Per-joint constant-velocity Kalman filters on the operator's right hand.
+
+    Noise values are in *filter units*: metres times ``unit_scale`` (1 for SI, 1000 for the
+    original millimetre filter).
+    """
+
+    unit_scale: float = spec(1.0, lo=0.0, lo_open=True, doc="filter length unit per metre [-]")
+    fixed_dt: float = spec(0.0, lo=0.0, hi=10.0,
+                           doc="assumed step [s]; 0 = use the frames' timestamps")
+    accel_std: float = spec(1.5, lo=0.0, lo_open=True,
+                            doc="white-noise acceleration std σ_a [filter units/s²]")
+    measurement_var: float = spec(4.0e-5, lo=0.0, lo_open=True,
+                                  doc="measurement variance R per axis, Tracked [filter units²]")
+    constant_input: float = spec(0.0, doc="constant acceleration input u through B [filter units/s²]")
+    initial_covariance: str = spec("diagonal", choices=("process_noise", "diagonal"),
+                                   doc="P₀ = Q(dt) (seed) or diag(position, velocity variances)")
+    initial_position_var: float = spec(1.0e-4, lo=0.0, lo_open=True,
+                                       doc="P₀ position variance [filter units²]")
+    initial_velocity_var: float = spec(1.0, lo=0.0, lo_open=True,
+                                       doc="P₀ velocity variance [(filter units/s)²]")
+    use_tracking_state: bool = spec(True, doc="inflate R for Inferred, skip NotTracked/NaN")
+    inferred_var_scale: float = spec(25.0, lo=1.0, doc="R multiplier for Inferred joints [-]")
+    gating: bool = spec(True, doc="reject measurements outside the χ²(3) gate")
+    gate_probability: float = spec(0.9995, lo=0.5, hi=0.999999,
+                                   doc="χ²(3) gate probability [-] (0.9995 → d² ≤ 17.7)")
+    reacquire_after: int = spec(4, lo=1, hi=300,
+                                doc="consecutive gated frames after which the filter restarts "
+                                    "at the measurement [-]")
+    tracking_lost_after: float = spec(0.5, lo=0.01, hi=60.0,
+                                      doc="no accepted HandRight measurement for this long → "
+                                          "tracking_lost [s]")
+    sensor_latency: float = spec(0.06, lo=0.0, hi=1.0,
+                                 doc="capture-to-availability latency compensated [s]")
+    prediction_horizon: float = spec(0.1, lo=0.0, hi=2.0,
+                                     doc="extra look-ahead τ of hand_prediction [s]")
+    operator_point_W: list[float] = spec(factory=lambda: [1.35, 0.0, 1.0], lo=-10.0, hi=10.0,
+                                         doc="where the operator is expected (world) [m]")
+    operator_max_distance: float = spec(1.2, lo=0.05, hi=20.0,
+                                        doc="bodies farther than this from operator_point are "
+                                            "ignored [m]")
+
+    def check(self) -> None:
+        if len(self.operator_point_W) != 3:
+            raise ConfigError(f"operator_point_W: expected 3 numbers, got {self.operator_point_W}")
+
+
+def tracker_preset(name: str) -> TrackerConfig:
+    """A named tracker preset: ``tuned`` (default) or ``original`` (the seed's filter).
+
+    Raises:
+        ConfigError: unknown preset name.
+    """
+    if name == "tuned":
+        return TrackerConfig()
+    if name == "original":
+        return TrackerConfig(
+            unit_scale=1000.0, fixed_dt=4.0 / 30.0, accel_std=4.0, measurement_var=4.0,
+            constant_input=0.008, initial_covariance="process_noise", use_tracking_state=False,
+            gating=False, tracking_lost_after=60.0, sensor_latency=0.0, prediction_horizon=0.0,
+        )
+    raise ConfigError(f"tracker preset: unknown name {name!r} (allowed: original, tuned)")
+
+
+TRACKER_PRESETS = ("tuned", "original")
+
+
+@dataclasses.dataclass
+class WrenchFilterConfig:
+    """Tare, tool gravity compensation, Kalman smoothing and rotation of the F/T wrench."""
+
+    tare_samples: int = spec(50, lo=0, hi=100000, doc="samples averaged for the tare (0 = none) [-]")
+    tool_mass: float = spec(0.85, lo=0.0, hi=20.0, doc="mass beyond the sensor (gripper) [kg]")
+    tool_com_S: list[float] = spec(factory=lambda: [0.0, 0.0, 0.06], lo=-1.0, hi=1.0,
+                                   doc="tool centre of mass in the sensor frame [m]")
+    held_mass_point_S: list[float] = spec(factory=lambda: [0.0, 0.0, 0.16], lo=-1.0, hi=1.0,
+                                          doc="where a held cloth's weight acts (sensor frame) [m]")
+    gravity: float = spec(9.81, lo=0.0, hi=20.0, doc="gravity magnitude [m/s²]")
+    gravity_compensation: bool = spec(True, doc="subtract the tool's (and cloth's) weight")
+    smoothing: bool = spec(True, doc="Kalman-smooth the compensated wrench")
+    force_process_std: float = spec(200.0, lo=0.0, lo_open=True,
+                                    doc="random-walk rate of the true force [N/√s]")
+    force_measurement_var: float = spec(0.25, lo=0.0, lo_open=True,
+                                        doc="force measurement variance [N²]")
+    torque_process_std: float = spec(10.0, lo=0.0, lo_open=True,
+                                     doc="random-walk rate of the true torque [N·m/√s]")
+    torque_measurement_var: float = spec(1.0e-3, lo=0.0, lo_open=True,
+                                         doc="torque measurement variance [(N·m)²]")
+    max_abs_force: float = spec(65.0, lo=0.0, lo_open=True,
+                                doc="samples beyond this on any axis are rejected [N]")
+    max_abs_torque: float = spec(5.0, lo=0.0, lo_open=True,
+                                 doc="samples beyond this on any axis are rejected [N·m]")
+
+    def check(self) -> None:
+        for name in ("tool_com_S", "held_mass_point_S"):
+            if len(getattr(self, name)) != 3:
+                raise ConfigError(f"{name}: expected 3 numbers, got {getattr(self, name)}")
+
+
+def wrench_preset(name: str) -> WrenchFilterConfig:
+    """``tuned`` (default) or ``original`` (R = 50 N² as in the seed's force filter).
+
+    Raises:
+        ConfigError: unknown preset name.
+    """
+    if name == "tuned":
+        return WrenchFilterConfig()
+    if name == "original":
+        # The seed's force KF: R = diag(50, 50, 50) N², Q_pp = σ²·dt⁴/4 = 4e-4 N² per 0.1 s step
+        # (σ = 4, dt = 0.1 s). Done right: an independent random-walk filter per force axis
+        # with that R and the same process variance per 0.1 s (4e-4 N² / 0.1 s → 0.063 N/√s).
+        return WrenchFilterConfig(force_measurement_var=50.0,
+                                  force_process_std=(4.0e-4 / 0.1) ** 0.5)
+    raise ConfigError(f"wrench preset: unknown name {name!r} (allowed: original, tuned)")
+
+
+@dataclasses.dataclass
+class HandStateFusionConfig:
+    """Deterministic fusion of the Kinect's hand state and the image classifier's."""
+
+    kinect_weight_high: float = spec(0.6, lo=0.0, hi=1.0, doc="vote weight, Kinect High confidence")
+    kinect_weight_low: float = spec(0.25, lo=0.0, hi=1.0, doc="vote weight, Kinect Low confidence")
+    classifier_weight: float = spec(1.0, lo=0.0, hi=1.0,
+                                    doc="vote weight of the classifier, times its confidence")
+    smoothing: float = spec(0.35, lo=0.01, hi=1.0, doc="evidence update rate per frame [-]")
+    switch_threshold: float = spec(0.3, lo=0.0, hi=1.0,
+                                   doc="|evidence| needed to enter open/closed [-]")
+    unknown_after: float = spec(1.0, lo=0.0, hi=60.0,
+                                doc="no vote for this long → unknown [s]")
+

@@ -1,0 +1,156 @@
+"""The hand tracker's pure core: operator choice, per-joint filters, hand line, hand state.
+
+Everything here is in the Kinect camera frame C and SI units; :mod:`drake_fold.estimation.
+hand_tracker` wraps it in a Drake LeafSystem and rotates the outputs to the world frame.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from drake_fold.body import BodyFrame, HandState, JointType, TrackingState
+from drake_fold.config.estimation import HandStateFusionConfig, TrackerConfig
+from drake_fold.estimation.hand_geometry import hand_line, hand_line_angles, select_operator
+from drake_fold.estimation.joint_filter import JointFilter, MeasurementResult
+from drake_fold.perception.hand_state_fusion import HandStateFusion, classifier_vote, kinect_vote
+
+#: The joints filtered, in output order.
+TRACKED_JOINTS = (JointType.HandRight, JointType.WristRight, JointType.HandTipRight,
+                  JointType.ThumbRight)
+
+
+@dataclasses.dataclass
+class HandEstimate:
+    """The tracker's belief after the last processed frame (camera frame C, SI).
+
+    Attributes:
+        time: timestamp of the last processed frame [s].
+        position, velocity: HandRight [m], [m/s].
+        covariance: HandRight position covariance (3×3) [m²].
+        hand_tip, wrist, thumb: filtered joint positions [m].
+        hand_line: wrist → hand vector [m].
+        hand_line_angles: angles of the hand line to the sensor axes [rad] (paper eqs 4–6).
+        prediction: HandRight at time + sensor latency + prediction horizon [m].
+        tracking_lost: True when no operator or no recent accepted HandRight measurement.
+        hand_state: fused HandState (Open, Closed or Unknown).
+        operator_id: body_id of the operator, or -1.
+    """
+
+    time: float
+    position: np.ndarray
+    velocity: np.ndarray
+    covariance: np.ndarray
+    hand_tip: np.ndarray
+    wrist: np.ndarray
+    thumb: np.ndarray
+    hand_line: np.ndarray
+    hand_line_angles: np.ndarray
+    prediction: np.ndarray
+    tracking_lost: bool
+    hand_state: int
+    operator_id: int
+
+
+class HandTrackerCore:
+    """Operator selection + one :class:`JointFilter` per tracked joint + hand-state fusion.
+
+    Args:
+        config: tracker configuration (see :func:`drake_fold.config.estimation.tracker_preset`).
+        fusion_config: hand-state fusion configuration (default values when None).
+        operator_point_C: where the operator is expected [m], camera frame (None: nearest body).
+    """
+
+    def __init__(self, config: TrackerConfig, fusion_config: HandStateFusionConfig | None = None,
+                 operator_point_C: np.ndarray | None = None) -> None:
+        self.config = config
+        self.operator_point_C = None if operator_point_C is None else np.asarray(
+            operator_point_C, dtype=float).reshape(3)
+        self.filters = {j: JointFilter(config) for j in TRACKED_JOINTS}
+        self.fusion = HandStateFusion(fusion_config or HandStateFusionConfig())
+        self.operator_id: int | None = None
+        self.time = float("-inf")
+        self.raw = {j: np.full(3, np.nan) for j in TRACKED_JOINTS}
+        self.results = {j: MeasurementResult.SKIPPED for j in TRACKED_JOINTS}
+
+    def reset_filters(self) -> None:
+        """Forget every joint's track (a new operator, or an explicit reset)."""
+        self.filters = {j: JointFilter(self.config) for j in TRACKED_JOINTS}
+
+    def process(self, frame: BodyFrame, classified: tuple[int, float] | None = None) -> bool:
+        """Feed one body frame (and optionally a classifier hand state with confidence).
+
+        Frames whose timestamp is not newer than the last processed one are ignored.
+
+        Returns:
+            True if the frame was processed.
+        """
+        t = float(frame.timestamp)
+        if not np.isfinite(t) or t <= self.time:
+            return False
+        self.time = t
+        body = select_operator(frame.bodies, self.operator_point_C, self.operator_id,
+                               self.config.operator_max_distance)
+        if body is not None and body.body_id != self.operator_id:
+            if self.operator_id is not None:
+                self.reset_filters()
+            self.operator_id = body.body_id
+        votes: list[float] = []
+        for j, f in self.filters.items():
+            if body is None:
+                self.raw[j] = np.full(3, np.nan)
+                if f.initialised:
+                    f.step(t, self.raw[j], TrackingState.NotTracked)
+                self.results[j] = MeasurementResult.SKIPPED
+                continue
+            self.raw[j] = body.positions[int(j)].copy()
+            self.results[j] = f.step(t, self.raw[j], int(body.tracking[int(j)]))
+        if body is not None:
+            votes.append(kinect_vote(body.hand_right, body.hand_right_confidence,
+                                     self.fusion.config))
+        if classified is not None:
+            votes.append(classifier_vote(classified[0], classified[1], self.fusion.config))
+        self.fusion.update(t, votes)
+        return True
+
+    def tracking_lost(self) -> bool:
+        """True without an operator or an accepted HandRight within ``tracking_lost_after``."""
+        f = self.filters[JointType.HandRight]
+        if self.operator_id is None or not f.initialised:
+            return True
+        return self.time - f.last_accepted_time > self.config.tracking_lost_after
+
+    def estimate(self) -> HandEstimate:
+        """The current belief (NaN vectors before the first measurement)."""
+        hand = self.filters[JointType.HandRight]
+        wrist = self.filters[JointType.WristRight].position()
+        p = hand.position()
+        v_line = hand_line(wrist, p)
+        look_ahead = self.config.sensor_latency + self.config.prediction_horizon
+        lost = self.tracking_lost()
+        return HandEstimate(
+            time=self.time, position=p, velocity=hand.velocity(),
+            covariance=hand.position_covariance(),
+            hand_tip=self.filters[JointType.HandTipRight].position(), wrist=wrist,
+            thumb=self.filters[JointType.ThumbRight].position(), hand_line=v_line,
+            hand_line_angles=hand_line_angles(v_line),
+            prediction=hand.predict_position(look_ahead), tracking_lost=lost,
+            hand_state=int(self.fusion.state) if not lost else int(HandState.Unknown),
+            operator_id=-1 if self.operator_id is None else int(self.operator_id))
+
+
+def filter_positions(frames: list[BodyFrame], config: TrackerConfig,
+                     joint: JointType = JointType.HandRight) -> tuple[np.ndarray, np.ndarray]:
+    """Run a tracker over a whole stream and return (raw, estimated) positions of one joint.
+
+    Returns:
+        Two (N, 3) arrays [m] (camera frame), one row per processed frame; NaN where missing.
+    """
+    core = HandTrackerCore(config)
+    raw, est = [], []
+    for frame in frames:
+        if core.process(frame):
+            raw.append(core.raw[joint].copy())
+            est.append(core.filters[joint].position())
+    return np.array(raw).reshape(-1, 3), np.array(est).reshape(-1, 3)

@@ -1,0 +1,208 @@
+"""Building the cell's MultibodyPlant: arm, F/T sensor, gripper, table and Kinect.
+
+Pure model assembly, shared by the sim station and by controller-side plants (the gravity
+compensation model, analysis). Names used across the project are constants here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
+from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import ModelInstanceIndex, PdControllerGains, WeldJoint
+
+from drake_fold.paths import model_url, models_dir
+from drake_fold.scenario import Scenario
+from drake_fold.station.model_gen import K_DIST, K_PROX, table_sdf
+
+ARM_MODEL = "lwr"
+FT_MODEL = "ati_gamma"
+GRIPPER_MODEL = "reflex"
+FT_WELD = "ft_sensor_weld"  # weld between the sensor's tool face and the palm
+GRIPPER_BODY = "reflex_palm"
+GRASP_FRAME = "gripper_grasp_point"
+ARM_JOINTS = [f"lwr_joint_{i}" for i in range(1, 8)]
+
+#: Gripper joints driven by each motor [f1, f2, f3, preshape1, preshape2] and the coupling
+#: (joint angle = ratio · motor angle).
+GRIPPER_COUPLING: dict[str, tuple[int, float]] = {
+    "reflex_proximal_joint_1": (0, K_PROX),
+    "reflex_distal_joint_1": (0, K_DIST),
+    "reflex_proximal_joint_2": (1, K_PROX),
+    "reflex_distal_joint_2": (1, K_DIST),
+    "reflex_proximal_joint_3": (2, K_PROX),
+    "reflex_distal_joint_3": (2, K_DIST),
+    "reflex_preshape_1": (3, 1.0),
+    "reflex_preshape_2": (4, 1.0),
+}
+
+
+@dataclasses.dataclass
+class CellModels:
+    """Handles to what :func:`add_cell_models` put in the plant."""
+
+    arm: ModelInstanceIndex
+    ft_sensor: ModelInstanceIndex
+    gripper: ModelInstanceIndex | None
+    table: ModelInstanceIndex | None
+    kinect: ModelInstanceIndex | None
+
+
+def make_parser(plant: MultibodyPlant) -> Parser:
+    """A Parser that resolves ``package://drake_fold_models`` offline."""
+    parser = Parser(plant)
+    pm = parser.package_map()
+    if not pm.Contains("drake_fold_models"):
+        pm.Add("drake_fold_models", str(models_dir()))
+    return parser
+
+
+def kinect_pose(scenario: Scenario) -> RigidTransform:
+    """X_WC: the Kinect camera frame (SDK camera space) in the world, from the Scenario."""
+    rpy = np.deg2rad(scenario.cell.kinect_rpy_deg)
+    return RigidTransform(RollPitchYaw(rpy), np.asarray(scenario.cell.kinect_position, float))
+
+
+def table_pose(scenario: Scenario) -> RigidTransform:
+    """X_WT: the table top's surface centre in the world."""
+    c = scenario.cell
+    return RigidTransform([c.table_center_xy[0], c.table_center_xy[1], c.table_top_height])
+
+
+def add_cell_models(plant: MultibodyPlant, scenario: Scenario, *, gripper: bool = True,
+                    scene: bool = True) -> CellModels:
+    """Add the arm (welded at the world origin), F/T sensor, gripper, table and Kinect.
+
+    Args:
+        plant: an un-finalised plant.
+        scenario: cell geometry.
+        gripper: add the Reflex gripper (else only the sensor).
+        scene: add the table and the Kinect body.
+    """
+    parser = make_parser(plant)
+    arm = parser.AddModels(url=model_url("lwr/lwr.sdf"))[0]
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("lwr_link_0", arm))
+    ft = parser.AddModels(url=model_url("ati_gamma/ati_gamma.sdf"))[0]
+    plant.WeldFrames(plant.GetFrameByName("lwr_flange", arm),
+                     plant.GetFrameByName("ft_sensor_body", ft))
+    grip = None
+    if gripper:
+        grip = parser.AddModels(url=model_url("reflex/reflex.sdf"))[0]
+        plant.AddJoint(WeldJoint(FT_WELD, plant.GetFrameByName("ft_sensor", ft),
+                                 plant.GetFrameByName(GRIPPER_BODY, grip), RigidTransform()))
+    table = kinect = None
+    if scene:
+        c = scenario.cell
+        table = parser.AddModelsFromString(
+            table_sdf(c.table_size[0], c.table_size[1], c.table_thickness), "sdf")[0]
+        plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("table_top", table),
+                         table_pose(scenario))
+        kinect = parser.AddModels(url=model_url("cell/kinect.sdf"))[0]
+        plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("kinect_body", kinect),
+                         kinect_pose(scenario))
+    return CellModels(arm=arm, ft_sensor=ft, gripper=grip, table=table, kinect=kinect)
+
+
+def filter_robot_self_collisions(plant: MultibodyPlant, scene_graph, models: CellModels) -> None:
+    """Exclude contact among the arm, sensor and gripper (kinematically adjacent parts)."""
+    bodies = []
+    for inst in (models.arm, models.ft_sensor, models.gripper):
+        if inst is not None:
+            bodies += [plant.get_body(b) for b in plant.GetBodyIndices(inst)]
+    ids = []
+    for b in bodies:
+        ids += list(plant.GetCollisionGeometriesForBody(b))
+    if not ids:
+        return
+    scene_graph.collision_filter_manager().Apply(
+        CollisionFilterDeclaration().ExcludeWithin(GeometrySet(ids)))
+
+
+def set_pd_gains(plant: MultibodyPlant, scenario: Scenario, models: CellModels) -> None:
+    """Joint PD gains of the simulated KRC and gripper servos (before Finalize)."""
+    arm_kp = np.asarray(scenario.arm.position_gain, float)
+    # Damping from the diagonal of the arm's inertia at its initial pose: kd = 2ζ√(kp·M_ii).
+    m_diag = approximate_arm_inertia_diagonal(scenario)
+    arm_kd = 2.0 * scenario.arm.damping_ratio * np.sqrt(arm_kp * m_diag)
+    for i, name in enumerate(ARM_JOINTS):
+        act = _actuator_for_joint(plant, plant.GetJointByName(name, models.arm))
+        act.set_controller_gains(PdControllerGains(p=float(arm_kp[i]), d=float(arm_kd[i])))
+    if models.gripper is not None:
+        for name in GRIPPER_COUPLING:
+            act = _actuator_for_joint(plant, plant.GetJointByName(name, models.gripper))
+            act.set_controller_gains(PdControllerGains(p=scenario.gripper.position_gain,
+                                                       d=scenario.gripper.damping))
+
+
+def _actuator_for_joint(plant: MultibodyPlant, joint):
+    for idx in plant.GetJointActuatorIndices():
+        act = plant.get_joint_actuator(idx)
+        if act.joint().index() == joint.index():
+            return act
+    raise KeyError(f"no actuator on joint {joint.name()}")
+
+
+def approximate_arm_inertia_diagonal(scenario: Scenario) -> np.ndarray:
+    """Diagonal of the arm+tool mass matrix at the initial pose [kg·m²] (for damping gains)."""
+    plant = MultibodyPlant(0.0)
+    add_cell_models(plant, scenario, gripper=True, scene=False)
+    plant.Finalize()
+    ctx = plant.CreateDefaultContext()
+    arm = plant.GetModelInstanceByName(ARM_MODEL)
+    plant.SetPositions(ctx, arm, np.deg2rad(scenario.arm.initial_q_deg))
+    M = plant.CalcMassMatrix(ctx)
+    idx = [plant.GetJointByName(n, arm).velocity_start() for n in ARM_JOINTS]
+    # Reflected motor inertia keeps the distal joints from being unrealistically light.
+    return np.diag(M)[idx] + 0.05
+
+
+def gripper_command_matrix(plant: MultibodyPlant, gripper: ModelInstanceIndex) -> np.ndarray:
+    """Matrix (2n × 5) from motor commands to the gripper's desired state [qd; vd=0]."""
+    acts = [plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices(gripper)]
+    acts.sort(key=lambda a: int(a.index()))
+    n = len(acts)
+    D = np.zeros((2 * n, 5))
+    for row, act in enumerate(acts):
+        motor, ratio = GRIPPER_COUPLING[act.joint().name()]
+        D[row, motor] = ratio
+    return D
+
+
+def gripper_state_matrix(plant: MultibodyPlant, gripper: ModelInstanceIndex) -> np.ndarray:
+    """Matrix (5 × nq_gripper) from the gripper's positions to measured motor angles."""
+    nq = plant.num_positions(gripper)
+    S = np.zeros((5, nq))
+    first = {}
+    for name, (motor, ratio) in GRIPPER_COUPLING.items():
+        if name.startswith("reflex_distal"):
+            continue  # the motor angle is read from the proximal joint
+        j = plant.GetJointByName(name, gripper)
+        start = j.position_start() - _instance_position_offset(plant, gripper)
+        first[motor] = (start, ratio)
+    for motor, (start, ratio) in first.items():
+        S[motor, start] = 1.0 / ratio
+    return S
+
+
+def _instance_position_offset(plant: MultibodyPlant, instance: ModelInstanceIndex) -> int:
+    starts = [plant.get_joint(j).position_start() for j in plant.GetJointIndices(instance)
+              if plant.get_joint(j).num_positions() > 0]
+    return min(starts)
+
+
+def tool_mass_properties(scenario: Scenario) -> tuple[float, np.ndarray]:
+    """Mass [kg] and COM [m] (in the ``ft_sensor`` frame) of everything beyond the sensor,
+    with the fingers open."""
+    plant = MultibodyPlant(0.0)
+    models = add_cell_models(plant, scenario, gripper=True, scene=False)
+    plant.Finalize()
+    ctx = plant.CreateDefaultContext()
+    m = plant.CalcTotalMass(ctx, [models.gripper])
+    p_WCom = plant.CalcCenterOfMassPositionInWorld(ctx, [models.gripper])
+    X_WS = plant.GetFrameByName("ft_sensor", models.ft_sensor).CalcPoseInWorld(ctx)
+    return float(m), X_WS.inverse() @ p_WCom
+

@@ -1,0 +1,173 @@
+"""The simulated station: the cell's physics behind the station port names of ``ports.py``.
+
+Like RussTedrake/manipulation's ``MakeHardwareStation``: one function builds a Diagram whose
+ports are the same whether the station is simulated or real, so the controller diagram is
+wired by the same code in both cases.
+
+Arm: each joint's actuator is a stiff PD servo (Drake's implicit PD in the discrete plant) with
+gravity feed-forward from a model of arm + tool — the way the KRC's joint position control
+behaves — on a desired state made from ``lwr.position`` by a discrete derivative, after an
+optional command latency. Gripper: PD servos on the finger joints, coupled from the five motor
+commands. F/T: the reaction force of the weld between the sensor's tool face and the palm.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Role
+from pydrake.multibody.plant import (
+    AddMultibodyPlant,
+    MultibodyPlant,
+    MultibodyPlantConfig,
+)
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import (
+    DiscreteTimeDelay,
+    MatrixGain,
+    PassThrough,
+    StateInterpolatorWithDiscreteDerivative,
+)
+
+from drake_fold.scenario import Scenario, check_scenario
+from drake_fold.station.ft_reading import WeldWrenchSensor
+from drake_fold.station.gravity import GravityFeedForward
+from drake_fold.station.plant_setup import (
+    ARM_MODEL,
+    FT_WELD,
+    CellModels,
+    add_cell_models,
+    filter_robot_self_collisions,
+    gripper_command_matrix,
+    gripper_state_matrix,
+    set_pd_gains,
+    tool_mass_properties,
+)
+
+
+@dataclasses.dataclass
+class SimStationParts:
+    """Handles inside the sim station builder (for the cell simulation to extend it)."""
+
+    builder: DiagramBuilder
+    plant: MultibodyPlant
+    scene_graph: object
+    models: CellModels
+
+
+def _gravity_model(scenario: Scenario) -> MultibodyPlant:
+    """Arm + lumped tool (sensor and gripper as one rigid body) for gravity feed-forward."""
+    from pydrake.multibody.tree import SpatialInertia
+
+    from drake_fold.station.plant_setup import make_parser
+    from drake_fold.paths import model_url
+    from pydrake.math import RigidTransform
+
+    plant = MultibodyPlant(0.0)
+    parser = make_parser(plant)
+    arm = parser.AddModels(url=model_url("lwr/lwr.sdf"))[0]
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("lwr_link_0", arm))
+    ft = parser.AddModels(url=model_url("ati_gamma/ati_gamma.sdf"))[0]
+    plant.WeldFrames(plant.GetFrameByName("lwr_flange", arm),
+                     plant.GetFrameByName("ft_sensor_body", ft))
+    m, p_SCom = tool_mass_properties(scenario)
+    # Inertia of a 5 cm sphere at the tool's COM, shifted to the body origin (the tool face).
+    M_Tcm = SpatialInertia.SolidSphereWithMass(m, 0.05)
+    tool = plant.AddRigidBody("lumped_tool", ft, M_Tcm.Shift(-np.asarray(p_SCom)))
+    plant.WeldFrames(plant.GetFrameByName("ft_sensor", ft), tool.body_frame(), RigidTransform())
+    plant.Finalize()
+    return plant
+
+
+def build_sim_station(scenario: Scenario, meshcat: Meshcat | None = None) -> SimStationParts:
+    """Add the plant, servos and sensors to a new builder and export the station ports.
+
+    Returns the parts so a caller may add more (cloth, operator, cameras) before ``Build()``.
+    """
+    check_scenario(scenario)
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlant(
+        MultibodyPlantConfig(time_step=scenario.time_step, contact_model="point",
+                             discrete_contact_approximation="lagged"), builder)
+    plant.set_name("plant")
+    models = add_cell_models(plant, scenario)
+    set_pd_gains(plant, scenario, models)
+    plant.Finalize()
+    filter_robot_self_collisions(plant, scene_graph, models)
+
+    q0 = np.deg2rad(scenario.arm.initial_q_deg)
+    plant.SetDefaultPositions(models.arm, q0)
+    D = gripper_command_matrix(plant, models.gripper)
+    g0 = np.asarray(scenario.gripper.initial_command, float)
+    plant.SetDefaultPositions(models.gripper, D[: D.shape[0] // 2] @ g0)
+
+    # ---- arm command path: lwr.position → [latency] → desired state, plus gravity ff.
+    cmd_in = builder.AddNamedSystem("lwr.position_input", PassThrough(7))
+    cmd = cmd_in.get_output_port()
+    steps = int(round(scenario.arm.command_latency / scenario.time_step))
+    if steps > 0:
+        delay = builder.AddNamedSystem(
+            "lwr.command_latency", DiscreteTimeDelay(scenario.time_step, steps, 7))
+        builder.Connect(cmd, delay.get_input_port())
+        cmd = delay.get_output_port()
+    interp = builder.AddNamedSystem(
+        "lwr.desired_state", StateInterpolatorWithDiscreteDerivative(
+            7, scenario.time_step, suppress_initial_transient=True))
+    builder.Connect(cmd, interp.get_input_port())
+    builder.Connect(interp.get_output_port(), plant.get_desired_state_input_port(models.arm))
+    if scenario.arm.gravity_compensation:
+        gplant = _gravity_model(scenario)
+        gcomp = builder.AddNamedSystem("lwr.gravity_compensation", GravityFeedForward(gplant))
+        builder.Connect(plant.get_state_output_port(models.arm), gcomp.get_input_port(0))
+        builder.Connect(gcomp.get_output_port(0), plant.get_actuation_input_port(models.arm))
+    else:
+        from pydrake.systems.primitives import ConstantVectorSource
+
+        zero = builder.AddSystem(ConstantVectorSource(np.zeros(7)))
+        builder.Connect(zero.get_output_port(), plant.get_actuation_input_port(models.arm))
+    builder.ExportInput(cmd_in.get_input_port(), "lwr.position")
+    builder.ExportOutput(cmd, "lwr.position_commanded")
+
+    # ---- arm measurements.
+    qsel = builder.AddNamedSystem("lwr.q_select", MatrixGain(np.hstack([np.eye(7), np.zeros((7, 7))])))
+    vsel = builder.AddNamedSystem("lwr.v_select", MatrixGain(np.hstack([np.zeros((7, 7)), np.eye(7)])))
+    builder.Connect(plant.get_state_output_port(models.arm), qsel.get_input_port())
+    builder.Connect(plant.get_state_output_port(models.arm), vsel.get_input_port())
+    builder.ExportOutput(qsel.get_output_port(), "lwr.position_measured")
+    builder.ExportOutput(vsel.get_output_port(), "lwr.velocity_estimated")
+
+    # ---- gripper.
+    gcmd = builder.AddNamedSystem("gripper.command_map", MatrixGain(D))
+    builder.Connect(gcmd.get_output_port(), plant.get_desired_state_input_port(models.gripper))
+    builder.ExportInput(gcmd.get_input_port(), "gripper.command")
+    nq_g = plant.num_positions(models.gripper)
+    S = gripper_state_matrix(plant, models.gripper)
+    gstate = builder.AddNamedSystem(
+        "gripper.state_map", MatrixGain(np.hstack([S, np.zeros((5, plant.num_velocities(models.gripper)))])))
+    assert S.shape[1] == nq_g
+    builder.Connect(plant.get_state_output_port(models.gripper), gstate.get_input_port())
+    builder.ExportOutput(gstate.get_output_port(), "gripper.state")
+
+    # ---- F/T sensor (physical reading; the sensor noise model is applied by the cell sim).
+    ft = builder.AddNamedSystem("ft.physical", WeldWrenchSensor(plant, FT_WELD))
+    builder.Connect(plant.get_reaction_forces_output_port(), ft.get_input_port())
+    builder.ExportOutput(ft.get_output_port(), "truth.ft_wrench")
+
+    if meshcat is not None:
+        MeshcatVisualizer.AddToBuilder(
+            builder, scene_graph, meshcat,
+            MeshcatVisualizerParams(role=Role.kIllustration, prefix="illustration"))
+    return SimStationParts(builder=builder, plant=plant, scene_graph=scene_graph, models=models)
+
+
+def make_sim_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Diagram:
+    """The simulated station Diagram with the port names of :mod:`drake_fold.ports`."""
+    parts = build_sim_station(scenario, meshcat)
+    from drake_fold.station.cell import add_cell_simulation
+
+    add_cell_simulation(parts, scenario, meshcat)
+    diagram = parts.builder.Build()
+    diagram.set_name("sim_station")
+    return diagram
+
