@@ -10,8 +10,7 @@ raise :class:`~drake_fold.config.validation.ConfigError` naming the key. Field n
 other modules (stability analysis, the cell builder) read them.
 """
 
-from __future__ import annotations
-
+# No `from __future__ import annotations`: pydrake.yaml_load_typed needs real field types.
 import dataclasses
 from pathlib import Path
 
@@ -93,6 +92,8 @@ class AdmittancePreset:
     filter_cutoff: float = spec(8.0, lo=0.0,
                                 doc="first-order low-pass on force_W (0 = off) [Hz]")
     kp: float = spec(0.00135, lo=0.0, doc="proportional law gain per command tick [m/N]")
+    lift_height: float = spec(0.10, lo=0.0, hi=0.5,
+                              doc="admittance-only follower: arc height over the fold [m]")
 
 
 @dataclasses.dataclass
