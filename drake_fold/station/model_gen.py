@@ -118,10 +118,7 @@ def lwr_sdf() -> str:
         m = LWR_MASSES[i + 1]
         d, alpha = kin.DH_D[i], kin.DH_ALPHA[i]
         # Pose of this link in its parent at q = 0: parent's Tz(d_{i-1}) Rx(alpha_{i-1}).
-        if i == 0:
-            pose = (0, 0, 0, 0, 0, 0)
-        else:
-            pose = (0, 0, kin.DH_D[i - 1], kin.DH_ALPHA[i - 1], 0, 0)
+        pose = (0, 0, 0, 0, 0, 0) if i == 0 else (0, 0, kin.DH_D[i - 1], kin.DH_ALPHA[i - 1], 0, 0)
         out.append(f'    <link name="{link}">\n      <pose relative_to="{parent}">{_fmt(pose)}</pose>\n')
         color = orange if i % 2 == 0 else grey
         if d > 0:

@@ -34,7 +34,6 @@ from drake_fold.scenario import Scenario, check_scenario
 from drake_fold.station.ft_reading import WeldWrenchSensor
 from drake_fold.station.gravity import GravityFeedForward
 from drake_fold.station.plant_setup import (
-    ARM_MODEL,
     FT_WELD,
     CellModels,
     add_cell_models,
@@ -58,11 +57,11 @@ class SimStationParts:
 
 def _gravity_model(scenario: Scenario) -> MultibodyPlant:
     """Arm + lumped tool (sensor and gripper as one rigid body) for gravity feed-forward."""
+    from pydrake.math import RigidTransform
     from pydrake.multibody.tree import SpatialInertia
 
-    from drake_fold.station.plant_setup import make_parser
     from drake_fold.paths import model_url
-    from pydrake.math import RigidTransform
+    from drake_fold.station.plant_setup import make_parser
 
     plant = MultibodyPlant(0.0)
     parser = make_parser(plant)

@@ -1,0 +1,70 @@
+"""Scenario loading: defaults, shipped scenarios, and errors that name the key."""
+
+from __future__ import annotations
+
+import pytest
+
+from drake_fold.config.validation import ConfigError
+from drake_fold.scenario import (
+    Scenario,
+    load_scenario,
+    scenario_from_text,
+    shipped_scenarios,
+)
+
+
+def test_shipped_two_folds_loads_with_defaults():
+    assert "two_folds" in shipped_scenarios()
+    sc = load_scenario("two_folds")
+    assert sc.station == "sim"
+    assert sc.cell.table_top_height == pytest.approx(0.20)
+    assert sc.cell.fabric_center_xy == [0.635, 0.0]
+
+
+@pytest.mark.parametrize(
+    "text, key",
+    [
+        ("cell: {table_hieght: 0.3}", "cell.table_hieght"),
+        ("fabric: {areal_density: -1.0}", "fabric.areal_density"),
+        ("fabric: {areal_density: .nan}", "fabric.areal_density"),
+        ("time_step: fast", "time_step"),
+        ("station: robot", "station"),
+        ("arm: {initial_q_deg: [0, 0, 0]}", "arm.initial_q_deg"),
+        ("kinect: {rate: 1000.0}", "kinect.rate"),
+        ("seed: 1.5", "seed"),
+        ("operator: {never_grab: 3}", "operator.never_grab"),
+        ("cell: [1, 2]", "cell"),
+        ("fabric: {size: [0.3, .inf]}", "fabric.size[1]"),
+    ],
+)
+def test_bad_values_name_the_key(text, key):
+    with pytest.raises(ConfigError) as e:
+        scenario_from_text(text)
+    assert str(e.value).startswith(key), str(e.value)
+
+
+def test_unknown_top_level_key():
+    with pytest.raises(ConfigError, match="^controler: unknown key"):
+        scenario_from_text("controler: default")
+
+
+def test_missing_file_and_unknown_name(tmp_path):
+    with pytest.raises(ConfigError, match="not found"):
+        load_scenario(tmp_path / "nope.yaml")
+    with pytest.raises(ConfigError, match="unknown scenario"):
+        load_scenario("no_such_scenario")
+
+
+def test_invalid_yaml(tmp_path):
+    p = tmp_path / "bad.yaml"
+    p.write_text("cell: {table_top_height: [0.2\n")
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        load_scenario(p)
+
+
+def test_overrides_from_file(tmp_path):
+    p = tmp_path / "s.yaml"
+    p.write_text("seed: 7\nfabric: {size: [0.4, 0.4]}\n")
+    sc = load_scenario(p)
+    assert sc.seed == 7 and sc.fabric.size == [0.4, 0.4]
+    assert sc.fabric.areal_density == Scenario().fabric.areal_density
