@@ -1,0 +1,247 @@
+"""The paper's corner grasp as a pure step function (no Drake systems).
+
+Geometry (top view): the gripper meets the corner along the corner's bisector (45° to both edges
+of a rectangular cloth), the fixed finger (finger 3, the thumb, at −x of the grasp frame) towards
+the corner, the rotating fingers 1 and 2 (at +x) over the cloth, their flexing plane along the
+45° line (preshape 0). The grasp frame's z points down (−W z); its x axis is the inward bisector.
+
+Steps (:class:`GraspStep`), with the original's finger values (seed-system-facts.md §6.3):
+
+0. PRESHAPE — at the approach height, rotating fingers down (π/2), wait ``settle_time`` and
+   average the force as the no-contact baseline;
+1. DESCEND — lower at ``descend_speed`` until contact is felt: a force step ≥
+   ``contact_force_step`` (the original: 0.6 N) on the ``contact_force_step`` input or as a
+   change of the force from the baseline; a floor ``max_overtravel`` below the expected touch
+   height bounds the travel (reaching it without contact fails: "no contact within travel");
+2. PRESS — hold ``press_depth`` below the contact height: the rotating fingers pin the cloth;
+3. LIFT_CORNER — the fixed finger closes (1.85 rad), slides under the corner and lifts it;
+4. CENTRE — preshape 0.9 rad: the rotating fingers centre the corner;
+5. PINCH — (2.25, 2.25, 2.0) rad;
+6. RAISE — up to ``lift_check_height`` above contact;
+7. CHECK_LOAD — the mean vertical load change over ``lift_check_time`` must reach
+   ``min_lift_force`` (else "corner not lifted");
+8. DONE, 9. FAILED (``failure`` says why; the task manager retries once).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from enum import IntEnum
+
+import numpy as np
+
+from drake_fold.config.task import GraspConfig
+
+#: Reflex One presets [f1, f2, f3, preshape1, preshape2] [rad] (the original's shell helpers).
+GRIPPER_OPEN = np.zeros(5)
+GRIPPER_CLOSE = np.array([3.4, 3.4, 3.4, 0.0, 0.0])
+GRIPPER_GRASP = np.array([1.9, 1.9, 1.9, 0.5, 0.5])
+
+
+class GraspStep(IntEnum):
+    """Grasp sequence steps."""
+
+    PRESHAPE = 0
+    DESCEND = 1
+    PRESS = 2
+    LIFT_CORNER = 3
+    CENTRE = 4
+    PINCH = 5
+    RAISE = 6
+    CHECK_LOAD = 7
+    DONE = 8
+    FAILED = 9
+
+
+def corner_bisector_W(corner_W: np.ndarray, prev_W: np.ndarray, next_W: np.ndarray) -> np.ndarray:
+    """Unit vector in the table plane from the corner into the cloth, halving the corner angle."""
+    c = np.asarray(corner_W, dtype=float)[:2]
+    a = np.asarray(prev_W, dtype=float)[:2] - c
+    b = np.asarray(next_W, dtype=float)[:2] - c
+    d = a / np.linalg.norm(a) + b / np.linalg.norm(b)
+    if np.linalg.norm(d) < 1e-9:
+        raise ValueError("straight corner: no inward bisector")
+    d = d / np.linalg.norm(d)
+    return np.array([d[0], d[1], 0.0])
+
+
+def grasp_yaw(inward_W: np.ndarray) -> float:
+    """Yaw of the grasp frame about W z [rad]: its x axis along the inward bisector."""
+    return float(math.atan2(inward_W[1], inward_W[0]))
+
+
+def down_quaternion_wxyz(yaw: float) -> np.ndarray:
+    """Quaternion (w, x, y, z) of R = Rz(yaw)·Rx(π): z down, x at ``yaw`` in the table plane."""
+    return np.array([0.0, math.cos(0.5 * yaw), math.sin(0.5 * yaw), 0.0])
+
+
+def grasp_point_W(corner_W: np.ndarray, inward_W: np.ndarray, cfg: GraspConfig) -> np.ndarray:
+    """Where the grasp point pinches: ``corner_inset`` inside the corner, at the cloth's height."""
+    return np.asarray(corner_W, dtype=float) + cfg.corner_inset * np.asarray(inward_W, dtype=float)
+
+
+def approach_height_W(grasp_W: np.ndarray, cfg: GraspConfig) -> float:
+    """Height of the grasp point before the descent [m]."""
+    return float(grasp_W[2]) + cfg.touch_height + cfg.approach_height
+
+
+def approach_waypoints(ee_W: np.ndarray, grasp_W: np.ndarray, cfg: GraspConfig) -> np.ndarray:
+    """(3, 3) waypoints to the pre-grasp point: rise to travel height, travel over, lower."""
+    travel_z = max(float(ee_W[2]), float(grasp_W[2]) + cfg.travel_clearance,
+                   approach_height_W(grasp_W, cfg))
+    return np.array([[ee_W[0], ee_W[1], travel_z],
+                     [grasp_W[0], grasp_W[1], travel_z],
+                     [grasp_W[0], grasp_W[1], approach_height_W(grasp_W, cfg)]])
+
+
+def ramp_toward(current: np.ndarray, goal: np.ndarray, max_step: float) -> np.ndarray:
+    """Move ``current`` towards ``goal`` by at most ``max_step`` (Euclidean) [m]."""
+    current, goal = np.asarray(current, dtype=float), np.asarray(goal, dtype=float)
+    d = goal - current
+    n = float(np.linalg.norm(d))
+    return goal.copy() if n <= max_step else current + d * (max_step / n)
+
+
+@dataclasses.dataclass(frozen=True)
+class GraspState:
+    """One grasp attempt (times [s], positions in W [m], forces in W [N])."""
+
+    step: int
+    since: float
+    grasp_W: tuple[float, float, float]
+    target_W: tuple[float, float, float]
+    contact_z: float = math.nan
+    floor_since: float = math.nan
+    force_sum: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    force_n: int = 0
+    baseline_W: tuple[float, float, float] = (math.nan, math.nan, math.nan)
+    load: float = math.nan
+    failure: str = ""
+
+    @property
+    def finished(self) -> bool:
+        return self.step in (GraspStep.DONE, GraspStep.FAILED)
+
+
+def grasp_begin(t: float, grasp_W: np.ndarray, cfg: GraspConfig) -> GraspState:
+    """A new attempt at the pre-grasp point above ``grasp_W`` (see :func:`grasp_point_W`)."""
+    g = tuple(float(x) for x in grasp_W)
+    target = (g[0], g[1], approach_height_W(np.asarray(g), cfg))
+    return GraspState(GraspStep.PRESHAPE, t, g, target)
+
+
+def _goto(s: GraspState, step: GraspStep, t: float, **kw) -> GraspState:
+    return dataclasses.replace(s, step=int(step), since=t, **kw)
+
+
+def _fail(s: GraspState, t: float, why: str) -> GraspState:
+    return _goto(s, GraspStep.FAILED, t, failure=why)
+
+
+def grasp_update(s: GraspState, t: float, dt: float, ee_W: np.ndarray, force_W: np.ndarray,
+                 contact_step: float, cfg: GraspConfig) -> GraspState:
+    """Advance the grasp by one tick of length dt [s] with the measured ee position and force."""
+    if s.finished:
+        return s
+    ee = np.asarray(ee_W, dtype=float)
+    f = np.asarray(force_W, dtype=float)
+    if not (np.all(np.isfinite(ee)) and np.all(np.isfinite(f))):
+        return _fail(s, t, "end-effector position or F/T force not finite")
+    target = np.asarray(s.target_W)
+    reached = float(np.linalg.norm(ee - target)) <= cfg.reach_tolerance
+    elapsed = t - s.since
+    step = GraspStep(s.step)
+    if step == GraspStep.PRESHAPE:
+        acc = dataclasses.replace(s, force_sum=tuple(np.add(s.force_sum, f)), force_n=s.force_n + 1)
+        if elapsed >= cfg.settle_time and reached:
+            base = tuple(np.asarray(acc.force_sum) / acc.force_n)
+            return _goto(acc, GraspStep.DESCEND, t, baseline_W=base, force_sum=(0.0, 0.0, 0.0),
+                         force_n=0)
+        return acc
+    if step == GraspStep.DESCEND:
+        step_ok = math.isfinite(contact_step) and abs(contact_step) >= cfg.contact_force_step
+        change = float(np.linalg.norm(f - np.asarray(s.baseline_W)))
+        if step_ok or change >= cfg.contact_force_step:
+            cz = float(ee[2])
+            return _goto(s, GraspStep.PRESS, t, contact_z=cz,
+                         target_W=(target[0], target[1], cz - cfg.press_depth))
+        floor = s.grasp_W[2] + cfg.touch_height - cfg.max_overtravel
+        z = max(floor, target[2] - cfg.descend_speed * dt)
+        floor_since = s.floor_since
+        if z <= floor and not math.isfinite(floor_since):
+            floor_since = t
+        if math.isfinite(floor_since) and t - floor_since >= 1.0:
+            return _fail(s, t, f"no contact within travel (down to z = {floor:.3f} m)")
+        return dataclasses.replace(s, target_W=(target[0], target[1], z), floor_since=floor_since)
+    durations = {GraspStep.PRESS: cfg.press_time, GraspStep.LIFT_CORNER: cfg.lift_time,
+                 GraspStep.CENTRE: cfg.centre_time, GraspStep.PINCH: cfg.pinch_time}
+    if step in durations:
+        return _goto(s, GraspStep(step + 1), t) if elapsed >= durations[step] else s
+    if step == GraspStep.RAISE:
+        goal = np.array([target[0], target[1], s.contact_z + cfg.lift_check_height])
+        new_target = ramp_toward(target, goal, cfg.travel_speed * dt)
+        if np.allclose(new_target, goal) and float(np.linalg.norm(ee - goal)) <= cfg.reach_tolerance:
+            return _goto(s, GraspStep.CHECK_LOAD, t, target_W=tuple(goal), force_sum=(0.0, 0.0, 0.0),
+                         force_n=0)
+        if elapsed > cfg.raise_timeout:
+            return _fail(s, t, "raise after the pinch not reached")
+        return dataclasses.replace(s, target_W=tuple(new_target))
+    if step == GraspStep.CHECK_LOAD:
+        acc = dataclasses.replace(s, force_sum=tuple(np.add(s.force_sum, f)), force_n=s.force_n + 1)
+        if elapsed < cfg.lift_check_time:
+            return acc
+        load = abs(acc.force_sum[2] / acc.force_n - s.baseline_W[2])
+        if cfg.min_lift_force > 0.0 and load < cfg.min_lift_force:
+            return _fail(dataclasses.replace(acc, load=load), t,
+                         f"corner not lifted: load {load:.3f} N < {cfg.min_lift_force} N")
+        return _goto(acc, GraspStep.DONE, t, load=load)
+    return s
+
+
+def grasp_gripper_command(s: GraspState, cfg: GraspConfig) -> np.ndarray:
+    """Gripper command [f1, f2, f3, preshape1, preshape2] [rad] for the current step."""
+    step = GraspStep(s.step)
+    fd, lift, cp = cfg.finger_down, cfg.lift_finger, cfg.centre_preshape
+    if step <= GraspStep.PRESS:
+        return np.array([fd, fd, 0.0, 0.0, 0.0])
+    if step == GraspStep.LIFT_CORNER:
+        return np.array([fd, fd, lift, 0.0, 0.0])
+    if step == GraspStep.CENTRE:
+        return np.array([fd, fd, lift, cp, cp])
+    if step == GraspStep.FAILED:
+        return GRIPPER_OPEN.copy()
+    return pinch_command(cfg)
+
+
+def pinch_command(cfg: GraspConfig) -> np.ndarray:
+    """The held-corner command [rad]: the pinch with the centring preshape."""
+    return np.array([*cfg.pinch, cfg.centre_preshape, cfg.centre_preshape], dtype=float)
+
+
+@dataclasses.dataclass(frozen=True)
+class SlipMonitor:
+    """Non-overlapping windows of the vertical force while the held corner is in the air."""
+
+    since: float = math.nan
+    load_sum: float = 0.0  # sum of f_z samples [N]
+    n: int = 0
+
+
+def update_slip(m: SlipMonitor, t: float, force_W: np.ndarray, baseline_W: np.ndarray,
+                height_above_cloth: float, cfg: GraspConfig) -> tuple[SlipMonitor, bool, float]:
+    """One sample of the slip test; returns (monitor, slipped, window mean load [N] or nan).
+
+    Only samples taken ``slip_min_height`` above the cloth count; a window of ``slip_time`` whose
+    mean vertical load change is below ``slip_force`` means the corner slipped out.
+    """
+    f = np.asarray(force_W, dtype=float)
+    if cfg.slip_force <= 0.0 or height_above_cloth < cfg.slip_min_height or not np.all(
+            np.isfinite(f)):
+        return SlipMonitor(), False, math.nan
+    since = m.since if math.isfinite(m.since) else t
+    m = SlipMonitor(since, m.load_sum + float(f[2]), m.n + 1)
+    if t - since < cfg.slip_time:
+        return m, False, math.nan
+    mean = abs(m.load_sum / m.n - float(baseline_W[2]))
+    return SlipMonitor(), mean < cfg.slip_force, mean
