@@ -1,0 +1,98 @@
+"""Small systems that turn the plant's state into the signals the cell simulation needs."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+#: A finger counts as closed (for the cloth attachment) above this motor angle [rad].
+GRIPPER_CLOSED_MOTOR_ANGLE = 1.2
+
+
+def gripper_closed(motor_angles: np.ndarray, threshold: float = GRIPPER_CLOSED_MOTOR_ANGLE) -> bool:
+    """True when the fixed finger and at least one rotating finger are flexed past threshold.
+
+    Args:
+        motor_angles: [f1, f2, f3, preshape1, preshape2] [rad].
+        threshold: flex angle that pinches a cloth corner [rad].
+    """
+    f = np.asarray(motor_angles, float)
+    return bool(f[2] > threshold and max(f[0], f[1]) > threshold)
+
+
+class FramePositions(LeafSystem):
+    """World positions of plant frames (``positions``, 3 per frame [m]).
+
+    Input ``body_poses`` (the plant's body-poses port).
+    """
+
+    def __init__(self, plant: MultibodyPlant, frame_names: list[str]):
+        super().__init__()
+        self._frames = [plant.GetFrameByName(n) for n in frame_names]
+        self._bodies = [int(f.body().index()) for f in self._frames]
+        self._X_BF = [f.GetFixedPoseInBodyFrame() for f in self._frames]
+        self._poses = self.DeclareAbstractInputPort(
+            "body_poses", plant.get_body_poses_output_port().Allocate())
+        self.DeclareVectorOutputPort("positions", BasicVector(3 * len(frame_names)), self._calc)
+
+    def _calc(self, context, output) -> None:
+        poses = self._poses.Eval(context)
+        out = np.empty(3 * len(self._frames))
+        for i, (b, X_BF) in enumerate(zip(self._bodies, self._X_BF, strict=True)):
+            out[3 * i: 3 * i + 3] = (poses[b] @ X_BF).translation()
+        output.SetFromVector(out)
+
+
+class GripperClosedFlag(LeafSystem):
+    """``closed`` (1: 1.0 when :func:`gripper_closed`) from ``gripper_state`` (5 motor angles)."""
+
+    def __init__(self):
+        super().__init__()
+        self._state = self.DeclareVectorInputPort("gripper_state", 5)
+        self.DeclareVectorOutputPort("closed", BasicVector(1), self._calc)
+
+    def _calc(self, context, output) -> None:
+        output.SetAtIndex(0, 1.0 if gripper_closed(self._state.Eval(context)) else 0.0)
+
+
+#: Occluder spheres along the robot for the simulated Kinect: (frame, offset in frame [m], r [m]).
+ROBOT_OCCLUDERS: list[tuple[str, tuple[float, float, float], float]] = [
+    ("lwr_link_1", (0.0, 0.0, 0.2), 0.08),
+    ("lwr_link_3", (0.0, 0.0, 0.1), 0.08),
+    ("lwr_link_3", (0.0, 0.0, 0.3), 0.08),
+    ("lwr_link_5", (0.0, 0.0, 0.1), 0.08),
+    ("lwr_link_5", (0.0, 0.0, 0.3), 0.08),
+    ("lwr_link_7", (0.0, 0.0, 0.05), 0.07),
+    ("reflex_palm", (0.0, 0.0, 0.05), 0.07),
+    ("gripper_grasp_point", (0.0, 0.0, -0.03), 0.05),
+]
+
+
+class OccluderSpheres(LeafSystem):
+    """Spheres (x, y, z, r per sphere, world [m]) covering the robot, for camera occlusion."""
+
+    def __init__(self, plant: MultibodyPlant,
+                 spheres: list[tuple[str, tuple[float, float, float], float]] | None = None):
+        super().__init__()
+        self._spheres = spheres or ROBOT_OCCLUDERS
+        self._frames = [plant.GetFrameByName(n) for n, _, _ in self._spheres]
+        self._bodies = [int(f.body().index()) for f in self._frames]
+        self._p_B = [f.GetFixedPoseInBodyFrame() @ np.asarray(o, float)
+                     for f, (_, o, _) in zip(self._frames, self._spheres, strict=True)]
+        self._poses = self.DeclareAbstractInputPort(
+            "body_poses", plant.get_body_poses_output_port().Allocate())
+        self.DeclareVectorOutputPort("spheres", BasicVector(4 * len(self._spheres)), self._calc)
+
+    @property
+    def num_spheres(self) -> int:
+        return len(self._spheres)
+
+    def _calc(self, context, output) -> None:
+        poses = self._poses.Eval(context)
+        out = np.empty(4 * len(self._spheres))
+        for i, (b, p_B, (_, _, r)) in enumerate(zip(self._bodies, self._p_B, self._spheres,
+                                                    strict=True)):
+            out[4 * i: 4 * i + 3] = poses[b] @ p_B
+            out[4 * i + 3] = r
+        output.SetFromVector(out)
