@@ -3,7 +3,7 @@
 
 import dataclasses
 
-from drake_fold.config.validation import spec
+from drake_fold.config.validation import ConfigError, spec
 
 CORNERS = ("BR", "BL", "TL", "TR")
 
@@ -15,9 +15,12 @@ class OperatorConfig:
     first_corner: str = spec("random", choices=("random", *CORNERS),
                              doc="corner the person grabs first")
     fold_direction: str = spec("random", choices=("random", "along_x", "along_y"),
-                               doc="which held edge the hand line favours")
-    standing_position: list[float] = spec(factory=lambda: [1.35, 0.0, 0.0], lo=-10.0, hi=10.0,
-                                          doc="feet position in W [m]")
+                               doc="fold 1's held edge (human corner to robot corner, along the "
+                                   "hand line) runs along W x or W y; fold 2 is perpendicular")
+    standing_position: list[float] = spec(factory=lambda: [1.35, 0.0, -0.70], lo=-10.0, hi=10.0,
+                                          doc="feet position in W [m] (the floor point between "
+                                              "the feet; default: the table top (W z 0.20) is "
+                                              "0.90 m above the floor)")
     height: float = spec(1.75, lo=1.2, hi=2.2, doc="body height [m]")
     start_delay: float = spec(1.0, lo=0.0, hi=60.0, doc="time before the person reaches [s]")
     reach_duration: float = spec(1.5, lo=0.2, hi=20.0, doc="mean time to reach a corner [s]")
@@ -29,4 +32,10 @@ class OperatorConfig:
     hesitation_probability: float = spec(0.2, lo=0.0, hi=1.0, doc="chance of a pause mid-fold [-]")
     release_early_at: float = spec(-1.0, lo=-1.0, hi=1.0,
                                    doc="fault: open the hand at this fraction of fold 1 (-1 off)")
-    never_grab: bool = spec(False, doc="fault: the person never grabs a corner")
+    never_grab: bool = spec(False, doc="fault: the person reaches, then hovers open-handed "
+                                           "10 cm over the corner and never grabs")
+
+    def check(self) -> None:
+        if len(self.standing_position) != 3:
+            raise ConfigError(f"standing_position: expected 3 numbers, got "
+                              f"{self.standing_position}")

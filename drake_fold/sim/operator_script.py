@@ -1,0 +1,244 @@
+"""The operator's script as a pure state machine: ``step`` (events) and ``pinch`` (outputs).
+
+All randomness comes from ``numpy.random.default_rng([seed, entries])`` drawn when a phase is
+entered, so a run is a function of the seed and the inputs only. Positions in W [m], times [s].
+See :mod:`drake_fold.sim.operator_core` for the fold geometry and the phases.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from drake_fold.sim.operator_core import (
+    FoldPlan,
+    Hesitation,
+    Phase,
+    choose_fold,
+    fold_path,
+    min_jerk,
+    motion_duration,
+    progress_with_pause,
+)
+
+CLOSE_TIME = 0.3  # hand closing [s], before the dwell
+OPEN_TIME = 0.3  # hand opening [s]
+PINCH_INSET = 0.008  # pinch point inside the corner, along the diagonal [m]
+LAY_CLEARANCE = 0.01  # pinch point above the target corner when laying down [m]
+HOVER_HEIGHT = 0.10  # never_grab: hover height over the corner [m]
+APPROACH_ARC = 0.06  # reach/withdraw arcs rise this much mid-way [m]
+YAW_NOISE = np.radians(8.0)  # std of the hand-line yaw about the held edge [rad]
+YAW_LIMIT = np.radians(20.0)
+CORNER_LABELS = ("BR", "BL", "TL", "TR")
+
+
+@dataclasses.dataclass(frozen=True)
+class ScriptParams:
+    """Everything fixed for a run (from OperatorConfig, seed, table height)."""
+
+    seed: int
+    rest: np.ndarray  # rest pinch point [m]
+    operator_xy: np.ndarray
+    first_corner: int | None
+    fold_direction: str
+    start_delay: float
+    reach_duration: float
+    dwell: float
+    fold_speed: float
+    lift_height: float
+    speed_variability: float
+    path_variability: float
+    hesitation_probability: float
+    release_early_at: float
+    never_grab: bool
+
+
+@dataclasses.dataclass(frozen=True)
+class ScriptState:
+    """The operator's abstract state (replaced, never mutated)."""
+
+    phase: int = int(Phase.WAIT_START)
+    fold: int = 0
+    t0: float = 0.0  # phase start [s]
+    T: float = 0.0  # travel / hold time of the phase [s]
+    p0: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+    p1: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+    yaw0: float = np.pi  # hand-line yaw at the phase start / goal [rad]
+    yaw1: float = np.pi
+    plan: FoldPlan | None = None
+    plan1: FoldPlan | None = None
+    pause: Hesitation | None = None
+    lateral: float = 0.0
+    robot_released: bool = False
+    closed: bool = False
+    early: bool = False
+    entries: int = 0
+
+
+def initial_state(params: ScriptParams) -> ScriptState:
+    return ScriptState(p0=params.rest.copy(), p1=params.rest.copy())
+
+
+def _vary(rng: np.random.Generator, mean: float, rel_std: float) -> float:
+    return float(mean * np.clip(1.0 + rel_std * rng.standard_normal(), 0.4, 2.0))
+
+
+def _inset(plan: FoldPlan, i: int) -> np.ndarray:
+    c = plan.outline.mean(axis=0) - plan.outline[i]
+    c[2] = 0.0
+    return PINCH_INSET * c / (np.linalg.norm(c) + 1e-12)
+
+
+def grasp_goal(plan: FoldPlan) -> np.ndarray:
+    """Where the pinch point goes to grab A (just inside the corner)."""
+    return plan.p_A + _inset(plan, plan.human)
+
+
+def lay_goal(plan: FoldPlan) -> np.ndarray:
+    """Where the pinch point goes to lay A onto D: the grab offset mirrored across the fold."""
+    d = plan.p_D - plan.p_A
+    d[2] = 0.0
+    d /= np.linalg.norm(d) + 1e-12
+    off = _inset(plan, plan.human)
+    off = off - 2.0 * (off @ d) * d
+    return plan.p_D + off + np.array([0.0, 0.0, LAY_CLEARANCE])
+
+
+def _yaw(u: np.ndarray) -> float:
+    return float(np.arctan2(u[1], u[0]))
+
+
+def _enter(s: ScriptState, phase: Phase, t: float, **kw) -> ScriptState:
+    return dataclasses.replace(s, phase=int(phase), t0=t, entries=s.entries + 1, **kw)
+
+
+def _rng(params: ScriptParams, s: ScriptState, stream: int = 0) -> np.random.Generator:
+    return np.random.default_rng([params.seed, s.entries, stream])
+
+
+def second_outline(plan1: FoldPlan, corners: np.ndarray) -> np.ndarray:
+    """Outline of the doubled cloth from fold 1's plan and the cloth corners now."""
+    c = np.asarray(corners, float).reshape(4, 3)
+    A, B, C, D = plan1.human, plan1.robot, plan1.robot_target, plan1.human_target
+    D_now = 0.5 * (c[A] + c[D])
+    C_now = 0.5 * (c[B] + c[C])
+    shift = 0.5 * ((D_now - plan1.outline[D]) + (C_now - plan1.outline[C]))
+    shift[2] = 0.0
+    base = plan1.doubled_outline()
+    return np.array([D_now, C_now, base[2] + shift, base[3] + shift])
+
+
+def _start_reach(params: ScriptParams, s: ScriptState, t: float, plan: FoldPlan,
+                 p_now: np.ndarray) -> ScriptState:
+    rng = _rng(params, s)
+    goal = grasp_goal(plan)
+    if params.never_grab:
+        goal = goal + np.array([0.0, 0.0, HOVER_HEIGHT])
+    yaw = _yaw(plan.hand_line) + float(np.clip(YAW_NOISE * rng.standard_normal(),
+                                               -YAW_LIMIT, YAW_LIMIT))
+    return _enter(s, Phase.REACH, t, T=_vary(rng, params.reach_duration,
+                                             params.speed_variability),
+                  p0=p_now, p1=goal, yaw0=s.yaw1, yaw1=yaw, plan=plan,
+                  lateral=float(params.path_variability * rng.standard_normal()))
+
+
+def step(params: ScriptParams, s: ScriptState, t: float, corners: np.ndarray,
+         robot_holding: bool) -> ScriptState:
+    """Advance the script to time ``t`` [s] given the cloth corners (4×3, W) and whether the
+    robot holds a corner. Returns the same object when nothing changes."""
+    if not robot_holding and not s.robot_released:
+        s = dataclasses.replace(s, robot_released=True)
+    ph = Phase(s.phase)
+    elapsed = t - s.t0
+    if ph == Phase.WAIT_START and t >= params.start_delay:
+        o = np.array(corners, dtype=float).reshape(4, 3)
+        plan = choose_fold(o, _rng(params, s, 1), params.operator_xy, params.first_corner,
+                           params.fold_direction)
+        return _start_reach(params, s, t, plan, pinch(params, s, t))
+    if ph == Phase.REACH and elapsed >= s.T:
+        if params.never_grab:
+            return _enter(s, Phase.HOVER, t, p0=s.p1, yaw0=s.yaw1)
+        rng = _rng(params, s)
+        return _enter(s, Phase.CLOSE, t, p0=s.p1, yaw0=s.yaw1, closed=True,
+                      T=CLOSE_TIME + _vary(rng, params.dwell, params.speed_variability))
+    if ph == Phase.CLOSE and elapsed >= s.T:
+        return _enter(s, Phase.WAIT_ROBOT, t, p0=s.p1)
+    if ph == Phase.WAIT_ROBOT and robot_holding and s.robot_released:
+        rng = _rng(params, s)
+        goal = lay_goal(s.plan)
+        length = float(np.linalg.norm((goal - s.p1)[:2])) + 2.0 * params.lift_height
+        T = _vary(rng, length / params.fold_speed, params.speed_variability)
+        pause = None
+        if rng.random() < params.hesitation_probability:
+            pause = Hesitation(at=float(rng.uniform(0.3, 0.7)),
+                               duration=float(rng.uniform(0.3, 1.2)))
+        return _enter(s, Phase.LIFT, t, T=T, p0=s.p1, p1=goal, pause=pause,
+                      lateral=float(params.path_variability * rng.standard_normal()))
+    if ph in (Phase.LIFT, Phase.CARRY, Phase.LAY):
+        prog = progress_with_pause(elapsed, s.T, s.pause)
+        early_at = params.release_early_at if s.fold == 0 else -1.0
+        if early_at > 0.0 and prog >= early_at:
+            return _enter(s, Phase.OPEN, t, p0=pinch(params, s, t), yaw0=s.yaw1, T=OPEN_TIME,
+                          closed=False, early=True, robot_released=False)
+        if elapsed >= motion_duration(s.T, s.pause):
+            return _enter(s, Phase.OPEN, t, p0=s.p1, yaw0=s.yaw1, T=OPEN_TIME, closed=False,
+                          robot_released=False)
+        new = Phase.LIFT if prog < 0.2 else (Phase.LAY if prog > 0.8 else Phase.CARRY)
+        if new != ph:
+            return dataclasses.replace(s, phase=int(new))
+        return s
+    if ph == Phase.OPEN and elapsed >= s.T:
+        rng = _rng(params, s)
+        return _enter(s, Phase.WITHDRAW, t, p1=params.rest.copy(), yaw1=np.pi,
+                      T=_vary(rng, params.reach_duration, params.speed_variability),
+                      lateral=float(params.path_variability * rng.standard_normal()))
+    if ph == Phase.WITHDRAW and elapsed >= s.T:
+        if s.early or s.fold >= 1:
+            return _enter(s, Phase.DONE, t, p0=s.p1, yaw0=s.yaw1, fold=2 if not s.early
+                          else s.fold)
+        rng = _rng(params, s)
+        return _enter(s, Phase.PAUSE, t, p0=s.p1, yaw0=s.yaw1, T=float(rng.uniform(0.5, 1.5)))
+    if ph == Phase.PAUSE and elapsed >= s.T:
+        outline = second_outline(s.plan, corners)
+        plan = choose_fold(outline, _rng(params, s, 1), params.operator_xy,
+                           perpendicular_to=s.plan.hand_line)
+        s2 = dataclasses.replace(s, fold=1, plan1=s.plan)
+        return _start_reach(params, s2, t, plan, s.p1)
+    return s
+
+
+def pinch(params: ScriptParams, s: ScriptState, t: float) -> np.ndarray:
+    """Right-hand pinch point [m] in W at time ``t`` (continuous within a phase)."""
+    ph = Phase(s.phase)
+    elapsed = t - s.t0
+    if ph in (Phase.REACH, Phase.WITHDRAW):
+        sp = float(min_jerk(elapsed / s.T))
+        d = s.p1 - s.p0
+        n = np.array([-d[1], d[0], 0.0])
+        n /= np.linalg.norm(n) + 1e-12
+        arc = np.sin(np.pi * sp)
+        return s.p0 + sp * d + arc * (APPROACH_ARC * np.array([0, 0, 1.0]) + s.lateral * n)
+    if ph in (Phase.LIFT, Phase.CARRY, Phase.LAY):
+        prog = progress_with_pause(elapsed, s.T, s.pause)
+        return fold_path(s.p0, s.p1, prog, params.lift_height, s.lateral)
+    if ph in (Phase.CLOSE, Phase.WAIT_ROBOT, Phase.HOVER):
+        return s.p1.copy() if ph != Phase.HOVER else s.p0.copy()
+    return s.p0.copy()
+
+
+def hand_yaw(s: ScriptState, t: float) -> float:
+    """Hand-line yaw [rad] at ``t``: turns with the reach/withdraw, held during the fold."""
+    ph = Phase(s.phase)
+    if ph in (Phase.REACH, Phase.WITHDRAW):
+        sp = float(min_jerk((t - s.t0) / s.T))
+        dy = (s.yaw1 - s.yaw0 + np.pi) % (2 * np.pi) - np.pi
+        return s.yaw0 + sp * dy
+    return s.yaw1
+
+
+def fold_progress(s: ScriptState, t: float) -> float:
+    """Path fraction of the current fold motion (0 outside one)."""
+    if Phase(s.phase) in (Phase.LIFT, Phase.CARRY, Phase.LAY):
+        return progress_with_pause(t - s.t0, s.T, s.pause)
+    return 0.0
