@@ -39,6 +39,7 @@ class LinkStats:
         self.faults: dict[str, int] = {}
         self.state = STATE_STARTING
         self.message = "starting"
+        self.fault_kind = ""
         self.total_exchanges = 0
         self.first_exchange: float | None = None
         self.last_exchange: float | None = None
@@ -81,11 +82,15 @@ class LinkStats:
         return float(np.percentile(a, 50)), float(np.percentile(a, 99))
 
     def fault(self, kind: str, message: str) -> bool:
-        """Count a fault and enter the fault state; True if this is a new fault episode."""
-        self.faults[kind] = self.faults.get(kind, 0) + 1
-        new = self.state != STATE_FAULT or self.message != message
-        self.state = STATE_FAULT
-        self.message = message
+        """Enter the fault state; counts (and returns True for) a new episode of ``kind``.
+
+        Repeats of the same kind while already faulted (every dropped packet of one outage)
+        are one episode.
+        """
+        new = self.state != STATE_FAULT or self.fault_kind != kind
+        if new:
+            self.faults[kind] = self.faults.get(kind, 0) + 1
+        self.state, self.message, self.fault_kind = STATE_FAULT, message, kind
         return new
 
     def set_state(self, state: int, message: str) -> bool:

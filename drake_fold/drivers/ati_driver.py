@@ -1,0 +1,167 @@
+"""ATI F/T driver: serial F/T controller or Net F/T → ``lcmt_force_torque`` [N, N·m].
+
+Serial: stop any stream (CR until the ``>`` prompt), send the original start-up sequence
+(``CD A|B``, ``SA 16``, ``SF``, ``CF``, ``CD R``, ``CF 1``, ``SF``, ``SZ``), then ``QS`` and read
+records. Net F/T: send the RDT start request and read 36-byte records. A record that does not
+parse, or a non-zero sensor status, is dropped and counted; three in a row (or no record for
+``io_timeout``) restart the link. The reading is published only when valid, so a faulted
+sensor goes quiet rather than reporting zeros; ``DRIVER_STATUS`` says why.
+"""
+
+from __future__ import annotations
+
+import socket
+import threading
+import time
+
+import lcm
+import numpy as np
+import serial
+from drake import lcmt_force_torque
+
+from drake_fold.config.hardware import HardwareConfig
+from drake_fold.drivers import ati_protocol as ati
+from drake_fold.drivers.base import DriverBase
+from drake_fold.drivers.link_stats import STATE_OK
+
+MAX_BAD_IN_A_ROW = 3
+
+
+def wrench_message(wrench: np.ndarray, now: float) -> lcmt_force_torque:
+    """``lcmt_force_torque`` of [fx fy fz tx ty tz] [N, N·m] at wall time ``now`` [s]."""
+    msg = lcmt_force_torque()
+    msg.timestamp = int(now * 1e6)
+    msg.fx, msg.fy, msg.fz, msg.tx, msg.ty, msg.tz = (float(x) for x in wrench)
+    return msg
+
+
+class AtiDriver(DriverBase):
+    """Bridges the F/T sensor to LCM over the configured link."""
+
+    def __init__(self, config: HardwareConfig, lc: lcm.LCM | None = None, log=None):
+        self.cfg = config.ati
+        self.channel = config.channels.ft
+        super().__init__("ati", self.cfg.link, lc or lcm.LCM(config.lcm_url),
+                         config.channels.driver_status, log)
+        self.signs = np.array(self.cfg.axis_signs, dtype=float)
+        self.last_wrench: np.ndarray | None = None
+
+    def _publish(self, counts: np.ndarray) -> None:
+        w = self.signs * ati.counts_to_wrench(counts, self.cfg.counts_per_force,
+                                              self.cfg.counts_per_torque)
+        now = time.time()
+        self.last_wrench = w
+        self.lc.publish(self.channel, wrench_message(w, now).encode())
+        self.stats.exchange(now)
+        self.report(STATE_OK, f"streaming over {self.cfg.link}")
+        self.publish_status()
+
+    def run(self, stop: threading.Event) -> None:
+        """Loop until ``stop`` is set."""
+        run_once = self._serial_session if self.cfg.link == "serial" else self._netft_session
+        while not stop.is_set():
+            try:
+                run_once(stop)
+            except TimeoutError as e:
+                self.fault("timeout", f"{e}; restarting in {self.cfg.reconnect_period:g} s")
+            except (serial.SerialException, OSError) as e:
+                self.fault("disconnect", f"{self.cfg.link}: {e}; retrying")
+            except ati.AtiProtocolError as e:
+                kind = "error_status" if "status" in str(e) else "garbled"
+                self.fault(kind, f"{self.cfg.link}: {e}; restarting the stream")
+            stop.wait(self.cfg.reconnect_period)
+
+    # -- serial --------------------------------------------------------------------------
+    def _read_until_prompt(self, port: serial.Serial, what: str) -> bytes:
+        deadline = time.monotonic() + self.cfg.io_timeout
+        buf = b""
+        while time.monotonic() < deadline:
+            buf += port.read(max(1, port.in_waiting))
+            if buf.endswith(ati.PROMPT):
+                return buf
+        raise TimeoutError(f"serial {self.cfg.serial_port}: no '>' prompt after {what} within "
+                           f"{self.cfg.io_timeout:g} s")
+
+    def _serial_session(self, stop: threading.Event) -> None:
+        port = serial.serial_for_url(self.cfg.serial_port, baudrate=self.cfg.baudrate,
+                                     bytesize=8, parity="N", stopbits=1, timeout=0.02)
+        try:
+            port.reset_input_buffer()
+            port.write(b"\r")
+            self._read_until_prompt(port, "CR (stop/reset)")
+            for command in ati.startup_sequence(self.cfg.mode):
+                port.write(ati.encode_command(command))
+                self._read_until_prompt(port, command)
+            port.write(ati.encode_command("QS"))
+            echo = port.read(4)
+            if not echo.startswith(b"QS"):
+                raise ati.AtiProtocolError(f"QS not echoed (got {echo!r})")
+            self.log(f"streaming {self.cfg.mode} records from {self.cfg.serial_port}")
+            splitter = ati.AsciiRecordSplitter()
+            buf = b""
+            bad = 0
+            last_good = time.monotonic()
+            while not stop.is_set():
+                data = port.read(max(1, port.in_waiting))
+                if self.cfg.mode == "ascii":
+                    records = splitter.feed(data)
+                    parse = ati.parse_ascii_record
+                else:
+                    buf += data
+                    n = len(buf) // ati.BINARY_RECORD_SIZE * ati.BINARY_RECORD_SIZE
+                    records = [buf[i:i + ati.BINARY_RECORD_SIZE]
+                               for i in range(0, n, ati.BINARY_RECORD_SIZE)]
+                    buf = buf[n:]
+                    parse = ati.parse_binary_record
+                for rec in records:
+                    if not rec.strip():
+                        continue
+                    try:
+                        self._publish(parse(rec))
+                        bad, last_good = 0, time.monotonic()
+                    except ati.AtiProtocolError as e:
+                        bad += 1
+                        if bad >= MAX_BAD_IN_A_ROW:
+                            raise ati.AtiProtocolError(
+                                f"{bad} bad records in a row, last: {e}") from None
+                if time.monotonic() - last_good > self.cfg.io_timeout:
+                    raise TimeoutError(f"serial {self.cfg.serial_port}: no valid record for "
+                                       f"{self.cfg.io_timeout:g} s")
+        finally:
+            try:
+                port.write(b"\r")
+            except (serial.SerialException, OSError):
+                pass
+            port.close()
+
+    # -- Net F/T -------------------------------------------------------------------------
+    def _netft_session(self, stop: threading.Event) -> None:
+        where = f"Net F/T {self.cfg.host}:{self.cfg.rdt_port}"
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sock.settimeout(self.cfg.io_timeout)
+        try:
+            sock.connect((self.cfg.host, self.cfg.rdt_port))
+            sock.send(ati.encode_rdt_request(ati.RDT_CMD_START, 0))
+            self.log(f"requested RDT streaming from {where}")
+            bad = 0
+            while not stop.is_set():
+                try:
+                    data = sock.recv(64)
+                except TimeoutError:
+                    raise TimeoutError(f"{where}: no RDT record for {self.cfg.io_timeout:g} s")\
+                        from None
+                try:
+                    _, _, counts = ati.decode_rdt_response(data)
+                    self._publish(counts)
+                    bad = 0
+                except ati.AtiProtocolError as e:
+                    bad += 1
+                    if bad >= MAX_BAD_IN_A_ROW:
+                        raise ati.AtiProtocolError(f"{where}: {bad} bad records, last: {e}")\
+                            from None
+        finally:
+            try:
+                sock.send(ati.encode_rdt_request(ati.RDT_CMD_STOP, 0))
+            except OSError:
+                pass
+            sock.close()
