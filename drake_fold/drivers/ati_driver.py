@@ -10,6 +10,7 @@ sensor goes quiet rather than reporting zeros; ``DRIVER_STATUS`` says why.
 
 from __future__ import annotations
 
+import contextlib
 import socket
 import threading
 import time
@@ -128,10 +129,8 @@ class AtiDriver(DriverBase):
                     raise TimeoutError(f"serial {self.cfg.serial_port}: no valid record for "
                                        f"{self.cfg.io_timeout:g} s")
         finally:
-            try:
+            with contextlib.suppress(serial.SerialException, OSError):
                 port.write(b"\r")
-            except (serial.SerialException, OSError):
-                pass
             port.close()
 
     # -- Net F/T -------------------------------------------------------------------------
@@ -160,8 +159,6 @@ class AtiDriver(DriverBase):
                         raise ati.AtiProtocolError(f"{where}: {bad} bad records, last: {e}")\
                             from None
         finally:
-            try:
+            with contextlib.suppress(OSError):
                 sock.send(ati.encode_rdt_request(ati.RDT_CMD_STOP, 0))
-            except OSError:
-                pass
             sock.close()

@@ -6,6 +6,7 @@ bridging LCM and its device. The process wrapper (``drake-fold driver NAME``) ju
 
 from __future__ import annotations
 
+import contextlib
 import sys
 import threading
 import time
@@ -45,10 +46,9 @@ class LcmPump:
 
     def subscribe(self, channel: str, msg_type, slot: LatestMessage) -> None:
         def handler(_channel, data):
-            try:
+            # A message of another type (wrong fingerprint) is ignored.
+            with contextlib.suppress(ValueError, KeyError, IndexError):
                 slot.put(msg_type.decode(data), time.time())
-            except (ValueError, KeyError, IndexError):
-                pass  # not our type: ignore, like a wrong fingerprint
 
         self.lc.subscribe(channel, handler)
 

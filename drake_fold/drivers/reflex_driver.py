@@ -9,6 +9,7 @@ or a lost connection, closes the session and reconnects. Calibration
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
 
@@ -115,10 +116,9 @@ class ReflexDriver(DriverBase):
                 self.publish_status()
                 stop.wait(max(0.0, self.cfg.command_period - (time.time() - t)))
         finally:
-            try:
+            # Closing a dead connection may time out; it is gone anyway.
+            with contextlib.suppress(Exception):
                 ros.close(timeout=0.5)
-            except Exception:  # closing a dead connection may time out; it is gone anyway
-                pass
 
     def _calibrate(self, ros: roslibpy.Ros) -> None:
         service = roslibpy.Service(ros, rp.CALIBRATE_SERVICE, "std_srvs/Empty")

@@ -15,6 +15,7 @@ Faults (RDT): ``timeout``, ``garbled``, ``error_status``.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import select
 import socket
@@ -73,10 +74,8 @@ class AtiSerialEmulator:
         self._stop.set()
 
     def _write(self, data: bytes) -> None:
-        try:
+        with contextlib.suppress(OSError):
             os.write(self._master, data)
-        except OSError:
-            pass
 
     def _record(self) -> bytes:
         counts = ati.wrench_to_counts(self.wrench_fn(time.monotonic() - self._t0), self.cpf,

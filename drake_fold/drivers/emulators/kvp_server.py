@@ -12,6 +12,7 @@ replying), ``garbled`` (reply with junk bytes), ``empty`` (empty value for every
 
 from __future__ import annotations
 
+import contextlib
 import socket
 import threading
 import time
@@ -138,10 +139,8 @@ class KvpServerEmulator:
     def _drop_clients(self) -> None:
         with self._clients_lock:
             for c in self._clients:
-                try:
+                with contextlib.suppress(OSError):
                     c.shutdown(socket.SHUT_RDWR)
-                except OSError:
-                    pass
                 c.close()
             self._clients.clear()
 

@@ -13,6 +13,7 @@ publishing hand_state, ignore commands), ``garbled`` (send non-JSON text frames)
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import threading
 import time
 
@@ -102,10 +103,8 @@ class RosbridgeEmulator:
             self._subscribers.discard(proto)
         elif op == "publish" and msg.get("topic") == rp.COMMAND_TOPIC:
             if not self.faults.active("timeout"):
-                try:
+                with contextlib.suppress(rp.ReflexProtocolError):
                     self.hand.command(rp.parse_pose_command(msg.get("msg", {})), time.monotonic())
-                except rp.ReflexProtocolError:
-                    pass
         elif op == "call_service":
             service = msg.get("service")
             ok = service in (rp.CALIBRATE_SERVICE, rp.CALIBRATE_MANUAL_SERVICE)
