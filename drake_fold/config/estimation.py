@@ -29,9 +29,9 @@ class TrackerConfig:
     unit_scale: float = spec(1.0, lo=0.0, lo_open=True, doc="filter length unit per metre [-]")
     fixed_dt: float = spec(0.0, lo=0.0, hi=10.0,
                            doc="assumed step [s]; 0 = use the frames' timestamps")
-    accel_std: float = spec(1.5, lo=0.0, lo_open=True,
+    accel_std: float = spec(2.0, lo=0.0, lo_open=True,
                             doc="white-noise acceleration std σ_a [filter units/s²]")
-    measurement_var: float = spec(4.0e-5, lo=0.0, lo_open=True,
+    measurement_var: float = spec(3.0e-5, lo=0.0, lo_open=True,
                                   doc="measurement variance R per axis, Tracked [filter units²]")
     constant_input: float = spec(0.0, doc="constant acceleration input u through B [filter units/s²]")
     initial_covariance: str = spec("diagonal", choices=("process_noise", "diagonal"),
@@ -80,10 +80,16 @@ def tracker_preset(name: str) -> TrackerConfig:
             constant_input=0.008, initial_covariance="process_noise", use_tracking_state=False,
             gating=False, tracking_lost_after=60.0, sensor_latency=0.0, prediction_horizon=0.0,
         )
-    raise ConfigError(f"tracker preset: unknown name {name!r} (allowed: original, tuned)")
+    if name == "keraal_fit":
+        # End-to-end grid fit on the Keraal Kinect/Vicon trials (fast rehabilitation moves,
+        # hand speeds up to 5–8 m/s): a loose filter and a wide gate. It follows fast motion
+        # but lets 5–30 cm spikes through; see docs/estimation.md.
+        return TrackerConfig(accel_std=60.0, measurement_var=1.0e-3, gate_probability=0.99999)
+    raise ConfigError(
+        f"tracker preset: unknown name {name!r} (allowed: {', '.join(TRACKER_PRESETS)})")
 
 
-TRACKER_PRESETS = ("tuned", "original")
+TRACKER_PRESETS = ("tuned", "original", "keraal_fit")
 
 
 @dataclasses.dataclass

@@ -1,0 +1,215 @@
+"""Hand tracker core on simulated Kinect streams with ground truth (seeded)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from drake_fold.body import Body, BodyFrame, HandState, JointType, TrackingState
+from drake_fold.config.estimation import TrackerConfig, tracker_preset
+from drake_fold.config.validation import ConfigError
+from drake_fold.estimation.hand_geometry import hand_line_angles, select_operator
+from drake_fold.estimation.hand_tracker_core import HandTrackerCore, filter_positions
+from drake_fold.estimation.joint_filter import JointFilter, MeasurementResult, process_noise
+
+RATE = 30.0
+WRIST_OFFSET = np.array([0.0, 0.07, 0.02])
+
+
+def min_jerk(p0, p1, duration, t):
+    s = np.clip(t / duration, 0.0, 1.0)[:, None]
+    return p0 + (p1 - p0) * (10 * s**3 - 15 * s**4 + 6 * s**5)
+
+
+def simulated_stream(seed: int, jitter: float = 0.006, spike_prob: float = 0.02):
+    """Minimum-jerk reaches between random points, Kinect-like jitter, 1–3-frame spikes."""
+    rng = np.random.default_rng(seed)
+    points = [np.array([0.1, -0.3, 1.5])]
+    for _ in range(6):
+        points.append(np.array([rng.uniform(-0.3, 0.3), rng.uniform(-0.4, 0.1),
+                                rng.uniform(1.2, 1.8)]))
+    times, truth, t0 = [], [], 0.0
+    for a, b in zip(points[:-1], points[1:], strict=True):
+        duration, hold = rng.uniform(1.0, 2.0), rng.uniform(0.2, 0.8)
+        tt = np.arange(0.0, duration + hold, 1.0 / RATE)
+        times.append(t0 + tt)
+        truth.append(min_jerk(a, b, duration, tt))
+        t0 += tt[-1] + 1.0 / RATE
+    t = np.concatenate(times) + rng.normal(0.0, 0.002, sum(len(x) for x in times))
+    truth = np.concatenate(truth)
+    meas = truth + rng.normal(0.0, jitter, truth.shape)
+    i = 10
+    while i < len(t) - 5:
+        if rng.random() < spike_prob:
+            n = int(rng.integers(1, 4))
+            d = rng.normal(size=3)
+            meas[i:i + n] += d / np.linalg.norm(d) * rng.uniform(0.05, 0.30)
+            i += n + 3
+        i += 1
+    return t, truth, meas
+
+
+def frames_from(t, meas, tracking=None, body_id=1):
+    frames = []
+    for k, (tk, m) in enumerate(zip(t, meas, strict=True)):
+        pos = np.tile(m, (25, 1))
+        pos[int(JointType.WristRight)] = m + WRIST_OFFSET
+        tr = np.full(25, int(TrackingState.Tracked)) if tracking is None else tracking[k]
+        frames.append(BodyFrame(float(tk), [Body(body_id, pos, tr)]))
+    return frames
+
+
+def rms(a, b):
+    return float(np.sqrt(np.mean(np.sum((a - b) ** 2, axis=1))))
+
+
+def test_rms_table_tuned_beats_raw_and_original():
+    rows = []
+    for seed in range(4):
+        t, truth, meas = simulated_stream(seed)
+        frames = frames_from(t, meas)
+        _, tuned = filter_positions(frames, tracker_preset("tuned"))
+        _, original = filter_positions(frames, tracker_preset("original"))
+        rows.append((rms(meas, truth), rms(original, truth), rms(tuned, truth)))
+    rows = np.array(rows)
+    print("\nseed  raw[mm]  original[mm]  tuned[mm]")
+    for s, r in enumerate(rows * 1000):
+        print(f"{s:4d} {r[0]:8.1f} {r[1]:13.1f} {r[2]:10.1f}")
+    assert np.all(rows[:, 2] <= 0.5 * rows[:, 0])
+    assert np.all(rows[:, 2] <= 0.5 * rows[:, 1])
+
+
+def test_fifty_cm_two_frame_spike_moves_estimate_less_than_1cm():
+    """The spike's influence = estimate with the spike minus estimate with those two frames
+    lost (NotTracked): < 1 cm for the tuned filter wherever the spike falls. Against the run
+    with the two good frames kept, the difference is only the lost information (printed)."""
+    t, truth, meas = simulated_stream(7, spike_prob=0.0)
+    tuned = tracker_preset("tuned")
+    _, clean = filter_positions(frames_from(t, meas), tuned)
+    influence, vs_clean, original_influence = [], [], []
+    for k in range(30, len(t) - 10, 20):
+        spiked = meas.copy()
+        spiked[k:k + 2] += np.array([0.5, 0.0, 0.0])
+        lost = [np.full(25, 2) for _ in t]
+        lost[k] = lost[k + 1] = np.zeros(25, dtype=int)
+        _, est = filter_positions(frames_from(t, spiked), tuned)
+        _, dropped = filter_positions(frames_from(t, meas, tracking=lost), tuned)
+        influence.append(np.linalg.norm(est - dropped, axis=1).max())
+        vs_clean.append(np.linalg.norm(est - clean, axis=1).max())
+        _, o_est = filter_positions(frames_from(t, spiked), tracker_preset("original"))
+        _, o_clean = filter_positions(frames_from(t, meas), tracker_preset("original"))
+        original_influence.append(np.linalg.norm(o_est - o_clean, axis=1).max())
+    print(f"\nspike influence tuned max {1000 * max(influence):.2f} mm; vs clean run max "
+          f"{1000 * max(vs_clean):.1f} mm (median {1000 * np.median(vs_clean):.1f}); original "
+          f"min {1000 * min(original_influence):.0f} mm")
+    assert max(influence) < 0.01
+    assert max(vs_clean) < 0.03
+    assert min(original_influence) > 0.05
+
+
+def test_original_preset_reproduces_seed_matrices_in_mm():
+    c = tracker_preset("original")
+    f = JointFilter(c)
+    f.step(0.0, np.array([0.1, 0.2, 1.0]))
+    dt = 4.0 / 30.0
+    Q = process_noise(dt, 4.0)
+    assert Q[0, 0] == pytest.approx(1.264e-3, rel=1e-3)  # seed-system-facts §1.1
+    assert Q[0, 3] == pytest.approx(1.896e-2, rel=1e-3)
+    assert Q[3, 3] == pytest.approx(0.2844, rel=1e-3)
+    np.testing.assert_allclose(f.kf.P, Q)  # P0 = Q
+    np.testing.assert_allclose(f.kf.R, 4.0 * np.eye(3))  # mm²
+    np.testing.assert_allclose(f.kf.x[:3, 0], [100.0, 200.0, 1000.0])  # mm inside
+    # Steady state gains of the seed's filter ≈ 0.234 (position) per axis.
+    for k in range(1, 400):
+        f.step(k / 30.0, np.array([0.1, 0.2, 1.0]))
+    assert f.kf.K[0, 0] == pytest.approx(0.234, abs=0.005)
+    assert f.kf.K[3, 0] == pytest.approx(0.233, abs=0.005)
+    # Constant input: a stationary target drifts by u·dt²/2 per step in filter units.
+    assert f.position() == pytest.approx([0.1, 0.2, 1.0], abs=1e-3)
+
+
+def test_inferred_inflates_r_and_not_tracked_predicts_only():
+    c = tracker_preset("tuned")
+    f = JointFilter(c)
+    for k in range(30):
+        f.step(k / 30.0, np.array([0.0, 0.0, 1.5]))
+    before = f.position().copy()
+    r = f.step(30 / 30.0, np.array([0.03, 0.0, 1.5]), TrackingState.NotTracked)
+    assert r == MeasurementResult.SKIPPED
+    np.testing.assert_allclose(f.position(), before, atol=1e-3)
+    g_tracked, g_inferred = JointFilter(c), JointFilter(c)
+    for k in range(30):
+        for g in (g_tracked, g_inferred):
+            g.step(k / 30.0, np.array([0.0, 0.0, 1.5]))
+    g_tracked.step(1.0, np.array([0.02, 0.0, 1.5]), TrackingState.Tracked)
+    g_inferred.step(1.0, np.array([0.02, 0.0, 1.5]), TrackingState.Inferred)
+    assert 0.0 < g_inferred.position()[0] < 0.5 * g_tracked.position()[0]
+    # NaN is treated as no measurement.
+    assert f.step(1.1, np.array([np.nan, 0.0, 1.5])) == MeasurementResult.SKIPPED
+
+
+def test_reacquires_after_a_real_jump():
+    c = tracker_preset("tuned")
+    f = JointFilter(c)
+    for k in range(30):
+        f.step(k / 30.0, np.array([0.0, 0.0, 1.5]))
+    results = [f.step((30 + k) / 30.0, np.array([0.4, 0.0, 1.5])) for k in range(c.reacquire_after)]
+    assert results[0] == MeasurementResult.GATED
+    assert results[-1] == MeasurementResult.REACQUIRED
+    assert f.position()[0] == pytest.approx(0.4)
+
+
+def test_tracking_lost_after_configured_time_and_hand_state():
+    c = TrackerConfig(tracking_lost_after=0.3)
+    core = HandTrackerCore(c)
+    pos = np.tile([0.0, 0.0, 1.5], (25, 1))
+    tracked = np.full(25, 2)
+    for k in range(10):
+        core.process(BodyFrame(k / 30.0, [Body(4, pos, tracked, hand_right=HandState.Closed,
+                                                hand_right_confidence=1)]))
+    e = core.estimate()
+    assert not e.tracking_lost and e.hand_state == HandState.Closed and e.operator_id == 4
+    for k in range(10, 30):
+        core.process(BodyFrame(k / 30.0, []))
+    assert core.estimate().tracking_lost
+    assert core.estimate().hand_state == HandState.Unknown
+
+
+def test_operator_selection_closest_to_point_and_sticky():
+    def body(i, x):
+        return Body(i, np.tile([x, 0.0, 2.0], (25, 1)), np.full(25, 2))
+    point = np.array([0.0, 0.0, 2.0])
+    assert select_operator([body(1, 0.8), body(2, 0.1)], point, None, 1.2).body_id == 2
+    assert select_operator([body(1, 0.3), body(2, 0.1)], point, 1, 1.2).body_id == 1
+    assert select_operator([body(1, 3.0)], point, None, 1.2) is None
+    core = HandTrackerCore(TrackerConfig(), operator_point_C=point)
+    core.process(BodyFrame(0.0, [body(1, 0.8), body(2, 0.1)]))
+    core.process(BodyFrame(0.033, [body(1, 0.05), body(2, 0.1)]))
+    assert core.estimate().operator_id == 2
+    assert core.estimate().position[0] == pytest.approx(0.1, abs=1e-6)
+
+
+def test_hand_line_angles_follow_paper_sign_rule():
+    a = hand_line_angles(np.array([0.0, 0.0, 1.0]))
+    np.testing.assert_allclose(a, [np.pi / 2, np.pi / 2, 0.0])
+    a = hand_line_angles(np.array([-1.0, -1.0, 0.0]))
+    # Only the x angle is negated (the if/elif chain of the seed).
+    np.testing.assert_allclose(a, [-3 * np.pi / 4, 3 * np.pi / 4, np.pi / 2])
+    assert np.all(np.isnan(hand_line_angles(np.zeros(3))))
+
+
+def test_old_frames_are_ignored_and_prediction_leads():
+    core = HandTrackerCore(TrackerConfig(sensor_latency=0.05, prediction_horizon=0.1))
+    t = np.arange(60) / 30.0
+    xs = 0.3 * t
+    for tk, x in zip(t, xs, strict=True):
+        core.process(BodyFrame(float(tk), [Body(0, np.tile([x, 0, 1.5], (25, 1)), np.full(25, 2))]))
+    assert not core.process(BodyFrame(1.0, []))
+    e = core.estimate()
+    assert e.velocity[0] == pytest.approx(0.3, abs=0.03)
+    assert e.prediction[0] == pytest.approx(e.position[0] + 0.15 * e.velocity[0], abs=1e-9)
+
+
+def test_unknown_preset_names_the_key():
+    with pytest.raises(ConfigError, match="tracker preset"):
+        tracker_preset("nope")
