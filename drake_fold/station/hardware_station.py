@@ -1,0 +1,240 @@
+"""The hardware station: the sim station's ports, backed by LCM and the device drivers.
+
+``make_hardware_station(scenario, hardware_config)`` returns a Diagram with exactly the port
+names of :mod:`drake_fold.ports` (inputs ``lwr.position`` (7, rad), ``gripper.command`` (5,
+rad); outputs ``lwr.position_measured`` / ``lwr.velocity_estimated`` /
+``lwr.position_commanded`` (7, rad, rad/s), ``ft.wrench_measured`` (6, N, N·m, sensor frame),
+``gripper.state`` (5, rad), ``kinect.body_frames`` (AbstractValue of BodyFrame)), made of
+``LcmSubscriberSystem``/``LcmPublisherSystem`` and thin converters over the pure functions
+below. Run it in real time (``Simulator.set_target_realtime_rate(1)``): the outgoing messages
+carry the host wall clock in ``utime`` so the drivers can measure command latency.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from drake import lcmt_force_torque, lcmt_iiwa_command, lcmt_iiwa_status
+from pydrake.common.value import AbstractValue
+from pydrake.lcm import DrakeLcm
+from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem, LcmSubscriberSystem
+
+from drake_fold.body import BodyFrame, empty_body_frame
+from drake_fold.config.hardware import HardwareConfig
+from drake_fold.drivers import kinect_protocol as kp
+from drake_fold.drivers.lcmtypes import (
+    lcmt_df_gripper_command,
+    lcmt_df_gripper_status,
+    lcmt_df_kinect_bodies,
+)
+from drake_fold.scenario import Scenario
+
+
+def _wall_utime() -> int:
+    return int(time.time() * 1e6)
+
+
+def arm_status_vectors(msg: lcmt_iiwa_status, q_default: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(q measured, v estimated, q commanded) [rad, rad/s] of a status message.
+
+    Before the first message (``num_joints == 0``) or for a malformed one: ``q_default``,
+    zeros, ``q_default``.
+    """
+    def seven(values):
+        a = np.array(values, dtype=float)
+        return a if a.shape == (7,) and np.all(np.isfinite(a)) else None
+
+    if msg.num_joints == 7:
+        q, v, qc = (seven(msg.joint_position_measured), seven(msg.joint_velocity_estimated),
+                    seven(msg.joint_position_commanded))
+        if q is not None and v is not None and qc is not None:
+            return q, v, qc
+    return q_default.copy(), np.zeros(7), q_default.copy()
+
+
+def arm_command_message(q: np.ndarray, utime: int) -> lcmt_iiwa_command:
+    """``lcmt_iiwa_command`` of 7 joint targets [rad] (no torques)."""
+    msg = lcmt_iiwa_command()
+    msg.utime = int(utime)
+    msg.num_joints = 7
+    msg.joint_position = [float(x) for x in np.asarray(q).reshape(7)]
+    msg.num_torques = 0
+    msg.joint_torque = []
+    return msg
+
+
+def wrench_vector(msg: lcmt_force_torque) -> np.ndarray:
+    """[fx fy fz tx ty tz] [N, N·m] of a message (zeros before the first or if not finite)."""
+    w = np.array([msg.fx, msg.fy, msg.fz, msg.tx, msg.ty, msg.tz], dtype=float)
+    return w if np.all(np.isfinite(w)) else np.zeros(6)
+
+
+def gripper_state_vector(msg: lcmt_df_gripper_status, q_default: np.ndarray) -> np.ndarray:
+    """Five motor positions [rad] of a status (``q_default`` before the first message)."""
+    if msg.utime == 0:
+        return q_default.copy()
+    q = np.array(msg.position, dtype=float)
+    return q if np.all(np.isfinite(q)) else q_default.copy()
+
+
+def gripper_command_message(q: np.ndarray, utime: int) -> lcmt_df_gripper_command:
+    """``lcmt_df_gripper_command`` of five motor targets [rad]."""
+    msg = lcmt_df_gripper_command()
+    msg.utime = int(utime)
+    msg.position = [float(x) for x in np.asarray(q).reshape(5)]
+    return msg
+
+
+def body_frame_of(msg: lcmt_df_kinect_bodies) -> BodyFrame:
+    """BodyFrame of a message; an empty frame before the first or for a malformed message."""
+    if msg.utime == 0:
+        return empty_body_frame()
+    try:
+        return kp.lcm_to_body_frame(msg)
+    except (kp.KinectFormatError, ValueError, IndexError):
+        return BodyFrame(timestamp=float(msg.timestamp), bodies=[])
+
+
+def _abstract(msg_type) -> AbstractValue:
+    return AbstractValue.Make(msg_type())
+
+
+class ArmStatusReceiver(LeafSystem):
+    """``lcmt_iiwa_status`` → three 7-vectors (stateless)."""
+
+    def __init__(self, q_default: np.ndarray):
+        super().__init__()
+        self._q0 = np.asarray(q_default, dtype=float).copy()
+        self.status_input = self.DeclareAbstractInputPort("lcmt_iiwa_status",
+                                                          _abstract(lcmt_iiwa_status))
+        for i, name in enumerate(("position_measured", "velocity_estimated",
+                                  "position_commanded")):
+            self.DeclareVectorOutputPort(name, 7, lambda c, out, i=i: out.SetFromVector(
+                arm_status_vectors(self.status_input.Eval(c), self._q0)[i]))
+
+
+class ArmCommandSender(LeafSystem):
+    """7-vector → ``lcmt_iiwa_command`` stamped with the host wall clock."""
+
+    def __init__(self):
+        super().__init__()
+        self.position_input = self.DeclareVectorInputPort("position", 7)
+        self.DeclareAbstractOutputPort(
+            "lcmt_iiwa_command", lambda: _abstract(lcmt_iiwa_command),
+            lambda c, out: out.set_value(arm_command_message(self.position_input.Eval(c),
+                                                             _wall_utime())))
+
+
+class WrenchReceiver(LeafSystem):
+    """``lcmt_force_torque`` → 6-vector [N, N·m]."""
+
+    def __init__(self):
+        super().__init__()
+        self.msg_input = self.DeclareAbstractInputPort("lcmt_force_torque",
+                                                       _abstract(lcmt_force_torque))
+        self.DeclareVectorOutputPort("wrench", 6, lambda c, out: out.SetFromVector(
+            wrench_vector(self.msg_input.Eval(c))))
+
+
+class GripperStatusReceiver(LeafSystem):
+    """``lcmt_df_gripper_status`` → 5-vector [rad]."""
+
+    def __init__(self, q_default: np.ndarray):
+        super().__init__()
+        self._q0 = np.asarray(q_default, dtype=float).copy()
+        self.msg_input = self.DeclareAbstractInputPort("lcmt_df_gripper_status",
+                                                       _abstract(lcmt_df_gripper_status))
+        self.DeclareVectorOutputPort("state", BasicVector(5), lambda c, out: out.SetFromVector(
+            gripper_state_vector(self.msg_input.Eval(c), self._q0)))
+
+
+class GripperCommandSender(LeafSystem):
+    """5-vector → ``lcmt_df_gripper_command``."""
+
+    def __init__(self):
+        super().__init__()
+        self.position_input = self.DeclareVectorInputPort("position", 5)
+        self.DeclareAbstractOutputPort(
+            "lcmt_df_gripper_command", lambda: _abstract(lcmt_df_gripper_command),
+            lambda c, out: out.set_value(gripper_command_message(self.position_input.Eval(c),
+                                                                 _wall_utime())))
+
+
+class BodyFrameReceiver(LeafSystem):
+    """``lcmt_df_kinect_bodies`` → AbstractValue of BodyFrame."""
+
+    def __init__(self):
+        super().__init__()
+        self.msg_input = self.DeclareAbstractInputPort("lcmt_df_kinect_bodies",
+                                                       _abstract(lcmt_df_kinect_bodies))
+        self.DeclareAbstractOutputPort(
+            "body_frames", lambda: AbstractValue.Make(empty_body_frame()),
+            lambda c, out: out.set_value(body_frame_of(self.msg_input.Eval(c))))
+
+
+def make_hardware_station(scenario: Scenario, hardware_config: HardwareConfig | None = None,
+                          lcm: DrakeLcm | None = None) -> Diagram:
+    """The hardware station Diagram (ports as in :mod:`drake_fold.ports`).
+
+    Args:
+        scenario: supplies ``control_period`` (arm command publish period [s]), the initial
+            joints and gripper command (outputs before the first status), and ``lcm_url``
+            when no ``hardware_config`` is given.
+        hardware_config: channels, drivers and ``lcm_url``; ``status_wait`` [s] is how long
+            ``Simulator.Initialize`` waits for the first arm status.
+        lcm: an existing DrakeLcm (default: a new one on ``hardware_config.lcm_url``).
+    """
+    hw = hardware_config or HardwareConfig(lcm_url=scenario.lcm_url)
+    ch = hw.channels
+    lcm = lcm or DrakeLcm(hw.lcm_url)
+    q0 = np.deg2rad(scenario.arm.initial_q_deg)
+    g0 = np.array(scenario.gripper.initial_command, dtype=float)
+    builder = DiagramBuilder()
+    builder.AddNamedSystem("lcm", LcmInterfaceSystem(lcm))
+
+    status_sub = builder.AddNamedSystem("lwr_status_subscriber", LcmSubscriberSystem.Make(
+        ch.lwr_status, lcmt_iiwa_status, lcm,
+        wait_for_message_on_initialization_timeout=hw.status_wait))
+    status = builder.AddNamedSystem("lwr_status_receiver", ArmStatusReceiver(q0))
+    builder.Connect(status_sub.get_output_port(), status.status_input)
+    builder.ExportOutput(status.GetOutputPort("position_measured"), "lwr.position_measured")
+    builder.ExportOutput(status.GetOutputPort("velocity_estimated"), "lwr.velocity_estimated")
+    builder.ExportOutput(status.GetOutputPort("position_commanded"), "lwr.position_commanded")
+
+    arm_cmd = builder.AddNamedSystem("lwr_command_sender", ArmCommandSender())
+    arm_pub = builder.AddNamedSystem("lwr_command_publisher", LcmPublisherSystem.Make(
+        ch.lwr_command, lcmt_iiwa_command, lcm, publish_period=scenario.control_period))
+    builder.Connect(arm_cmd.get_output_port(), arm_pub.get_input_port())
+    builder.ExportInput(arm_cmd.position_input, "lwr.position")
+
+    ft_sub = builder.AddNamedSystem("ft_subscriber", LcmSubscriberSystem.Make(
+        ch.ft, lcmt_force_torque, lcm))
+    ft = builder.AddNamedSystem("ft_receiver", WrenchReceiver())
+    builder.Connect(ft_sub.get_output_port(), ft.msg_input)
+    builder.ExportOutput(ft.get_output_port(), "ft.wrench_measured")
+
+    g_sub = builder.AddNamedSystem("gripper_status_subscriber", LcmSubscriberSystem.Make(
+        ch.gripper_status, lcmt_df_gripper_status, lcm))
+    g_state = builder.AddNamedSystem("gripper_status_receiver", GripperStatusReceiver(g0))
+    builder.Connect(g_sub.get_output_port(), g_state.msg_input)
+    builder.ExportOutput(g_state.get_output_port(), "gripper.state")
+
+    g_cmd = builder.AddNamedSystem("gripper_command_sender", GripperCommandSender())
+    g_pub = builder.AddNamedSystem("gripper_command_publisher", LcmPublisherSystem.Make(
+        ch.gripper_command, lcmt_df_gripper_command, lcm,
+        publish_period=hw.reflex.command_period))
+    builder.Connect(g_cmd.get_output_port(), g_pub.get_input_port())
+    builder.ExportInput(g_cmd.position_input, "gripper.command")
+
+    k_sub = builder.AddNamedSystem("kinect_subscriber", LcmSubscriberSystem.Make(
+        ch.kinect, lcmt_df_kinect_bodies, lcm))
+    bodies = builder.AddNamedSystem("kinect_receiver", BodyFrameReceiver())
+    builder.Connect(k_sub.get_output_port(), bodies.msg_input)
+    builder.ExportOutput(bodies.get_output_port(), "kinect.body_frames")
+
+    diagram = builder.Build()
+    diagram.set_name("hardware_station")
+    return diagram
