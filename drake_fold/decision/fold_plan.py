@@ -89,8 +89,8 @@ class FoldPlan:
 
 def line_angle(a: np.ndarray, b: np.ndarray) -> float:
     """Angle between the lines along 2-D vectors a and b [rad], in [0, π/2]."""
-    c = abs(float(a @ b)) / (float(np.linalg.norm(a)) * float(np.linalg.norm(b)))
-    return float(np.arccos(min(1.0, c)))
+    cross = abs(float(a[0] * b[1] - a[1] * b[0]))
+    return float(np.arctan2(cross, abs(float(a @ b))))
 
 
 def _match_label(p: np.ndarray, corners: np.ndarray, labels: tuple[str, ...],

@@ -1,0 +1,114 @@
+"""Task phases, control modes, the transition log entry and the task manager's input sample."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from enum import IntEnum
+from typing import NamedTuple
+
+import numpy as np
+
+from drake_fold.body import HandState
+
+
+class Phase(IntEnum):
+    """Task phases (the value is the ``phase`` output code)."""
+
+    Setup = 0  #: waiting for valid cloth corners (fold 2: the folded cloth's corners)
+    WaitForOperator = 1  #: waiting for the operator to hold a corner (closed, near, still)
+    Decide = 2  #: fold plan from the grabbed corner and the hand line
+    RobotApproach = 3  #: travel to the pre-grasp pose above the robot's corner
+    Grasp = 4  #: the four-step corner grasp
+    Collaborate = 5  #: fold together (the collaborative controller follows the hand)
+    Release = 6  #: place the corner at its end, open, retreat
+    Done = 7  #: all folds finished (terminal)
+    Hold = 8  #: stopped; resumes the interrupted phase when conditions are good again
+    Abort = 9  #: stopped for good (terminal)
+
+
+class ControlMode(IntEnum):
+    """What the downstream controller should do (the ``control_mode`` output code)."""
+
+    HOLD = 0  #: hold the current pose (ee_target_W is the pose where the hold began)
+    POSE = 1  #: track ee_target_W (approach, grasp, release)
+    COLLABORATE = 2  #: follow the operator's hand (collaborative MPC)
+    DONE = 3  #: task finished; hold
+
+
+class SafetyStatus(IntEnum):
+    """The safety supervisor's ``safety_status`` input."""
+
+    OK = 0
+    HOLD = 1
+    ABORT = 2
+
+
+class TaskEvent(NamedTuple):
+    """One logged phase transition."""
+
+    t: float
+    phase_from: Phase
+    phase_to: Phase
+    reason: str
+
+
+@dataclasses.dataclass(frozen=True)
+class TaskInputs:
+    """One sample of the task manager's inputs (all in W, SI units).
+
+    Attributes:
+        t: time [s].
+        cloth_corners_W: (4, 3) cloth corners [BR, BL, TL, TR] [m] (re-labelled internally).
+        hand_tip_W: hand tip [m]; hand_line_W: wrist → hand vector [m].
+        hand_state: HandState code (2 open, 3 closed, 0 unknown).
+        tracking_lost: the hand is not tracked.
+        ee_position_W: gripper grasp point [m].
+        force_W: compensated F/T force [N].
+        contact_force_step: force step from the wrench filter [N].
+        gripper_state: measured [f1, f2, f3, preshape1, preshape2] [rad].
+        safety_status: 0 ok, 1 hold, 2 abort (anything else is read as hold).
+    """
+
+    t: float
+    cloth_corners_W: np.ndarray
+    hand_tip_W: np.ndarray
+    hand_line_W: np.ndarray
+    hand_state: int
+    tracking_lost: bool
+    ee_position_W: np.ndarray
+    force_W: np.ndarray
+    contact_force_step: float
+    gripper_state: np.ndarray
+    safety_status: int
+
+    @staticmethod
+    def from_vectors(t: float, cloth_corners_W, hand_tip_W, hand_line_W, hand_state,
+                     tracking_lost, ee_position_W, force_W, contact_force_step, gripper_state,
+                     safety_status) -> TaskInputs:
+        """Build from the raw port vectors, mapping bad values to safe readings.
+
+        A non-finite hand tip counts as lost tracking; a non-finite hand state as Unknown; a
+        non-finite or unknown safety code as HOLD.
+        """
+        tip = np.asarray(hand_tip_W, dtype=float).reshape(3)
+        hs = float(np.asarray(hand_state, dtype=float).reshape(-1)[0])
+        lost = float(np.asarray(tracking_lost, dtype=float).reshape(-1)[0])
+        safety = float(np.asarray(safety_status, dtype=float).reshape(-1)[0])
+        safety_code = int(round(safety)) if math.isfinite(safety) else int(SafetyStatus.HOLD)
+        if safety_code not in (0, 1, 2):
+            safety_code = int(SafetyStatus.HOLD)
+        step = float(np.asarray(contact_force_step, dtype=float).reshape(-1)[0])
+        return TaskInputs(
+            t=float(t),
+            cloth_corners_W=np.asarray(cloth_corners_W, dtype=float).reshape(-1, 3),
+            hand_tip_W=tip,
+            hand_line_W=np.asarray(hand_line_W, dtype=float).reshape(3),
+            hand_state=int(round(hs)) if math.isfinite(hs) else int(HandState.Unknown),
+            tracking_lost=bool(not math.isfinite(lost) or lost > 0.5 or not np.all(np.isfinite(tip))),
+            ee_position_W=np.asarray(ee_position_W, dtype=float).reshape(3),
+            force_W=np.asarray(force_W, dtype=float).reshape(3),
+            contact_force_step=step,
+            gripper_state=np.asarray(gripper_state, dtype=float).reshape(5),
+            safety_status=safety_code,
+        )

@@ -1,0 +1,207 @@
+"""The two-fold task as a pure state machine: ``task_step(state, inputs, dt, cfg, X_WC)``.
+
+:class:`TaskState` is immutable; the :class:`~drake_fold.decision.task_manager.TaskManager`
+LeafSystem keeps it in abstract state and calls :func:`task_step` from a periodic event. The
+phases and their exits (every exit is logged as a :class:`TaskEvent` with time and reason):
+
+* Setup → WaitForOperator when the cloth corners are valid (fold 2: after a settle time, the
+  re-detected corners if they agree with the fold geometry, else the geometry); timeout → Abort.
+* WaitForOperator → Decide when the grab detector fires; timeout ("never grabbed") → Abort.
+* Decide → RobotApproach with a :class:`FoldPlan`; no usable hand line within a timeout → Abort.
+* RobotApproach → Grasp at the pre-grasp pose; timeout → Abort.
+* Grasp → Collaborate when the grasp core reports DONE; failure → one retry, then Abort.
+* Collaborate → Release when hand and robot are at their end corners (or the hand opens there);
+  the hand opening elsewhere or tracking lost → Hold; slip → retry, then Abort.
+* Release → Setup (next fold) or Done.
+* Any phase → Hold on safety HOLD, a non-finite ee position, or (when the operator must hold the
+  cloth) an open hand / lost tracking; Hold → the interrupted phase when all is well for
+  ``resume_dwell``, → Abort after ``hold_timeout``. Safety ABORT → Abort from anywhere.
+
+The robot is never sent towards the hand by this machine: the only hand-derived behaviour is
+``control_mode = COLLABORATE``, and it drops to HOLD on the first sample with the hand open or
+lost (before the grace time turns that into the Hold phase).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from drake_fold.body import HandState
+from drake_fold.config.task import TaskConfig
+from drake_fold.control.grasp_core import (
+    GraspStep,
+    SlipMonitor,
+    corner_bisector_W,
+    down_quaternion_wxyz,
+    grasp_begin,
+    grasp_gripper_command,
+    grasp_point_W,
+    grasp_update,
+    grasp_yaw,
+    pinch_command,
+    ramp_toward,
+)
+from drake_fold.decision.fold_plan import choose_refold_corners, folded_corners, plan_fold
+from drake_fold.decision.grab_detector import GrabState, update_grab
+from drake_fold.decision.phases import ControlMode, Phase, SafetyStatus, TaskInputs
+from drake_fold.decision.task_fold import collaborate_step, release_step
+from drake_fold.decision.task_state import (
+    HOLDING_PHASES,
+    TaskState,
+    abort,
+    enter_hold,
+    labelled_corners,
+    operator_problem,
+    retry_or_abort,
+    start_approach,
+    transition,
+)
+
+
+def _setup(s: TaskState, u: TaskInputs, cfg: TaskConfig, X_WC: object) -> TaskState:
+    t = u.t
+    if s.fold_index == 0:
+        corners, problem = labelled_corners(u, X_WC)
+        if corners is not None:
+            return transition(s, t, Phase.WaitForOperator, "cloth corners known",
+                              corners_W=corners, grab=GrabState())
+        if t - s.since > cfg.setup_timeout:
+            return abort(s, u, f"no valid cloth corners within {cfg.setup_timeout} s: {problem}")
+        return s
+    if t - s.since < cfg.refold_settle_time:
+        return s
+    predicted = folded_corners(s.plan, X_WC)
+    detected, _ = labelled_corners(u, X_WC)
+    corners, why = choose_refold_corners(detected, predicted, s.corners_W, cfg.redetect_tolerance)
+    return transition(s, t, Phase.WaitForOperator, f"fold {s.fold_index + 1}: {why}",
+                      corners_W=np.asarray(corners), corners_before_W=s.corners_W, grab=GrabState())
+
+
+def _wait(s: TaskState, u: TaskInputs, cfg: TaskConfig) -> TaskState:
+    grab, i = update_grab(s.grab, u.t, u.hand_tip_W, u.hand_state, u.tracking_lost, s.corners_W,
+                          cfg.grab)
+    s = dataclasses.replace(s, grab=grab)
+    if i >= 0:
+        label = ("BR", "BL", "TL", "TR")[i] if len(s.corners_W) == 4 else f"P{i}"
+        return transition(s, u.t, Phase.Decide, f"operator holds corner {label}", grabbed=i)
+    if u.t - s.since > cfg.wait_timeout:
+        return abort(s, u, f"operator did not grab a corner within {cfg.wait_timeout} s")
+    return s
+
+
+def _decide(s: TaskState, u: TaskInputs, cfg: TaskConfig) -> TaskState:
+    try:
+        plan = plan_fold(s.corners_W, s.grabbed, u.hand_line_W)
+    except ValueError as e:
+        if u.t - s.since > cfg.decide_timeout:
+            return abort(s, u, f"no fold plan within {cfg.decide_timeout} s: {e}")
+        return s
+    k = plan.labels.index(plan.robot_start_label)
+    n = len(plan.corners_W)
+    inward = corner_bisector_W(plan.corners_W[k], plan.corners_W[(k - 1) % n],
+                               plan.corners_W[(k + 1) % n])
+    g = grasp_point_W(plan.robot_start_W, inward, cfg.grasp)
+    q = tuple(down_quaternion_wxyz(grasp_yaw(inward)))
+    s = dataclasses.replace(s, plan=plan, inward_W=tuple(inward), quat_wxyz=q, attempts=1)
+    return start_approach(s, u, cfg, f"fold {s.fold_index + 1}: {plan.describe()}", g)
+
+
+def _approach(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig) -> TaskState:
+    goal = np.asarray(s.waypoints[s.waypoint])
+    target = ramp_toward(np.asarray(s.target_W), goal, cfg.grasp.travel_speed * dt)
+    s = dataclasses.replace(s, target_W=tuple(target))
+    if np.allclose(target, goal) and np.linalg.norm(u.ee_position_W - goal) <= cfg.grasp.reach_tolerance:
+        if s.waypoint + 1 < len(s.waypoints):
+            return dataclasses.replace(s, waypoint=s.waypoint + 1)
+        g = grasp_begin(u.t, np.asarray(s.grasp_W), cfg.grasp)
+        return transition(s, u.t, Phase.Grasp, f"pre-grasp pose reached (attempt {s.attempts})",
+                          grasp=g, target_W=g.target_W,
+                          gripper=tuple(grasp_gripper_command(g, cfg.grasp)))
+    if u.t - s.since > cfg.approach_timeout:
+        return abort(s, u, f"pre-grasp pose not reached within {cfg.approach_timeout} s")
+    return s
+
+
+def _grasp(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig) -> TaskState:
+    g = grasp_update(s.grasp, u.t, dt, u.ee_position_W, u.force_W, u.contact_force_step, cfg.grasp)
+    s = dataclasses.replace(s, grasp=g, target_W=g.target_W,
+                            gripper=tuple(grasp_gripper_command(g, cfg.grasp)))
+    if g.step == GraspStep.DONE:
+        return transition(s, u.t, Phase.Collaborate,
+                          f"corner {s.plan.robot_start_label} grasped (load {g.load:.3f} N)",
+                          baseline_W=g.baseline_W, slip=SlipMonitor(),
+                          gripper=tuple(pinch_command(cfg.grasp)),
+                          mode=int(ControlMode.COLLABORATE))
+    if g.step == GraspStep.FAILED:
+        return retry_or_abort(s, u, cfg, g.failure)
+    if u.t - s.since > cfg.grasp_timeout:
+        return retry_or_abort(s, u, cfg, f"attempt took longer than {cfg.grasp_timeout} s")
+    return s
+
+
+def _hold(s: TaskState, u: TaskInputs, cfg: TaskConfig) -> TaskState:
+    t = u.t
+    if t - s.since > cfg.hold_timeout:
+        return abort(s, u, f"held for more than {cfg.hold_timeout} s ({s.hold_reason})")
+    good = u.safety_status == SafetyStatus.OK and bool(np.all(np.isfinite(u.ee_position_W)))
+    came_from = Phase(s.hold_from)
+    if came_from in HOLDING_PHASES:
+        good = good and not u.tracking_lost and u.hand_state == HandState.Closed
+    if good and came_from == Phase.Collaborate and np.all(np.isfinite(s.hand_anchor_W)):
+        good = float(np.linalg.norm(u.hand_tip_W - np.asarray(s.hand_anchor_W))) <= cfg.resume_radius
+    if not good:
+        return dataclasses.replace(s, good_since=math.nan)
+    since = s.good_since if math.isfinite(s.good_since) else t
+    if t - since < cfg.resume_dwell:
+        return dataclasses.replace(s, good_since=since)
+    why = f"resume after hold ({s.hold_reason})"
+    if came_from in (Phase.RobotApproach, Phase.Grasp):
+        s = dataclasses.replace(s, target_W=tuple(float(x) for x in u.ee_position_W))
+        return start_approach(s, u, cfg, why + ": re-approach", np.asarray(s.grasp_W))
+    if came_from == Phase.Collaborate:
+        return transition(s, t, Phase.Collaborate, why, mode=int(ControlMode.COLLABORATE),
+                          slip=SlipMonitor())
+    if came_from == Phase.Decide:
+        return transition(s, t, Phase.WaitForOperator, why, grab=GrabState())
+    if came_from == Phase.Release:
+        return transition(s, t, Phase.Release, why, mode=int(ControlMode.POSE))
+    return transition(s, t, came_from, why, grab=GrabState())
+
+
+def task_step(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig, X_WC: object) -> TaskState:
+    """Advance the task by one tick of length dt [s]."""
+    phase = Phase(s.phase)
+    if phase in (Phase.Done, Phase.Abort):
+        return s
+    if not np.all(np.isfinite(s.target_W)) and np.all(np.isfinite(u.ee_position_W)):
+        s = dataclasses.replace(s, target_W=tuple(float(x) for x in u.ee_position_W))
+    if u.safety_status == SafetyStatus.ABORT:
+        return abort(s, u, "safety supervisor: abort")
+    if phase == Phase.Hold:
+        return _hold(s, u, cfg)
+    if u.safety_status != SafetyStatus.OK:
+        return enter_hold(s, u, "safety supervisor: hold")
+    if not np.all(np.isfinite(u.ee_position_W)):
+        return enter_hold(s, u, "end-effector position not finite")
+    if phase in HOLDING_PHASES:
+        s, problem = operator_problem(s, u, cfg)
+        if phase != Phase.Collaborate and problem is not None:
+            return enter_hold(s, u, f"{problem} before the robot's grasp")
+    else:
+        problem = None
+    if phase == Phase.Setup:
+        return _setup(s, u, cfg, X_WC)
+    if phase == Phase.WaitForOperator:
+        return _wait(s, u, cfg)
+    if phase == Phase.Decide:
+        return _decide(s, u, cfg)
+    if phase == Phase.RobotApproach:
+        return _approach(s, u, dt, cfg)
+    if phase == Phase.Grasp:
+        return _grasp(s, u, dt, cfg)
+    if phase == Phase.Collaborate:
+        return collaborate_step(s, u, cfg, problem)
+    return release_step(s, u, dt, cfg)

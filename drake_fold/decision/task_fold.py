@@ -1,0 +1,106 @@
+"""The fold itself: Collaborate (end-of-fold, hand release, slip) and Release (place, open, rise)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from drake_fold.body import HandState
+from drake_fold.config.task import TaskConfig
+from drake_fold.control.grasp_core import GRIPPER_OPEN, pinch_command, ramp_toward, update_slip
+from drake_fold.decision.phases import ControlMode, Phase, TaskInputs
+from drake_fold.decision.task_state import (
+    TaskState,
+    abort,
+    enter_hold,
+    retry_or_abort,
+    transition,
+)
+
+
+def _xy_dist(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.linalg.norm(np.asarray(a)[:2] - np.asarray(b)[:2]))
+
+
+def place_point_W(s: TaskState, cfg: TaskConfig) -> np.ndarray:
+    """Grasp-point goal that lays the robot's corner on its end point [m].
+
+    The corner is pinched ``corner_inset`` inside its tip along the inward bisector; the fold
+    mirrors that direction in the fold line, so the goal is the end point plus the inset along
+    the mirrored bisector, ``touch_height + release_height`` above the cloth.
+    """
+    plan = s.plan
+    m = plan.fold_axis_W
+    d = np.asarray(s.inward_W)
+    d_mirrored = d - 2.0 * float(d @ m) * m
+    goal = plan.robot_end_W + cfg.grasp.corner_inset * d_mirrored
+    goal[2] = plan.robot_end_W[2] + cfg.grasp.touch_height + cfg.release_height
+    return goal
+
+
+def collaborate_step(s: TaskState, u: TaskInputs, cfg: TaskConfig,
+                     problem: str | None) -> TaskState:
+    """One tick of the fold: the collaborative controller follows the hand while all is well."""
+    t, plan = u.t, s.plan
+    hand_ok = not u.tracking_lost and u.hand_state != HandState.Open
+    s = dataclasses.replace(
+        s, target_W=tuple(float(x) for x in u.ee_position_W),
+        gripper=tuple(pinch_command(cfg.grasp)),
+        mode=int(ControlMode.COLLABORATE if hand_ok else ControlMode.HOLD),
+        hand_anchor_W=(tuple(float(x) for x in u.hand_tip_W) if not u.tracking_lost
+                       else s.hand_anchor_W))
+    hand_at_end = not u.tracking_lost and _xy_dist(u.hand_tip_W, plan.human_end_W) <= cfg.end_radius
+    robot_at_end = _xy_dist(u.ee_position_W, plan.robot_end_W) <= cfg.end_radius
+    release = dict(release_step=0, mode=int(ControlMode.POSE),
+                   waypoints=(tuple(place_point_W(s, cfg)),))
+    if problem == "operator opened the hand":
+        if hand_at_end:
+            return transition(s, t, Phase.Release, "operator released at the end corner", **release)
+        return enter_hold(s, u, "operator opened the hand mid-fold")
+    if problem is not None:
+        return enter_hold(s, u, f"{problem} mid-fold")
+    if hand_at_end and robot_at_end:
+        since = s.end_since if math.isfinite(s.end_since) else t
+        if t - since >= cfg.end_dwell:
+            return transition(s, t, Phase.Release, "hand and robot at their end corners", **release)
+        s = dataclasses.replace(s, end_since=since)
+    else:
+        s = dataclasses.replace(s, end_since=math.nan)
+    height = float(u.ee_position_W[2]) - float(plan.robot_start_W[2]) - cfg.grasp.touch_height
+    slip, slipped, load = update_slip(s.slip, t, u.force_W, np.asarray(s.baseline_W), height,
+                                      cfg.grasp)
+    s = dataclasses.replace(s, slip=slip)
+    if slipped:
+        return retry_or_abort(s, u, cfg, f"slip during the fold (load {load:.3f} N)")
+    if t - s.since > cfg.collaborate_timeout:
+        return abort(s, u, f"fold not finished within {cfg.collaborate_timeout} s")
+    return s
+
+
+def release_step(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig) -> TaskState:
+    """Place the corner at its end point, open the gripper, rise; then the next fold or Done.
+
+    ``waypoints[0]`` holds the current move's goal; ``end_since`` times the opening.
+    """
+    t = u.t
+    if t - s.since > cfg.release_timeout:
+        return abort(s, u, f"release not finished within {cfg.release_timeout} s")
+    tol = cfg.grasp.reach_tolerance
+    if s.release_step == 1:
+        if t - s.end_since < cfg.open_time:
+            return s
+        goal = np.asarray(s.target_W) + [0.0, 0.0, cfg.retreat_height]
+        return dataclasses.replace(s, release_step=2, waypoints=(tuple(goal),))
+    goal = np.asarray(s.waypoints[0])
+    target = ramp_toward(np.asarray(s.target_W), goal, cfg.grasp.travel_speed * dt)
+    s = dataclasses.replace(s, target_W=tuple(target))
+    if not (np.allclose(target, goal) and np.linalg.norm(u.ee_position_W - goal) <= tol):
+        return s
+    if s.release_step == 0:
+        return dataclasses.replace(s, release_step=1, end_since=t, gripper=tuple(GRIPPER_OPEN))
+    if s.fold_index + 1 < cfg.folds:
+        return transition(s, t, Phase.Setup, f"fold {s.fold_index + 1} done",
+                          fold_index=s.fold_index + 1, mode=int(ControlMode.HOLD))
+    return transition(s, t, Phase.Done, f"all {cfg.folds} folds done", mode=int(ControlMode.DONE))

@@ -1,0 +1,169 @@
+"""The task state machine (pure core) driven by a scripted kinematic cell."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from kinematic_cell import LABELS, X_WC, Faults, KinematicCell, rectangle
+
+from drake_fold.config.task import TaskConfig
+from drake_fold.decision.phases import ControlMode, Phase, TaskInputs
+from drake_fold.decision.task_core import task_step
+from drake_fold.decision.task_state import TaskState
+
+DT = 0.01
+FULL_FOLD = [
+    (Phase.Setup, Phase.WaitForOperator), (Phase.WaitForOperator, Phase.Decide),
+    (Phase.Decide, Phase.RobotApproach), (Phase.RobotApproach, Phase.Grasp),
+    (Phase.Grasp, Phase.Collaborate), (Phase.Collaborate, Phase.Release)]
+
+
+class PureTask:
+    def __init__(self, cfg: TaskConfig | None = None):
+        self.cfg = cfg or TaskConfig()
+        self.initial = TaskState()
+        self.modes: list[tuple[float, int, np.ndarray, np.ndarray]] = []
+
+    def step(self, state: TaskState, u: TaskInputs) -> TaskState:
+        new = task_step(state, u, DT, self.cfg, X_WC)
+        self.modes.append((u.t, new.mode, new.ee_target.copy(), u.hand_tip_W.copy()))
+        return new
+
+
+def transitions(state: TaskState) -> list[tuple[Phase, Phase]]:
+    return [(e.phase_from, e.phase_to) for e in state.events]
+
+
+@pytest.mark.parametrize("yaw_deg", [-20.0, 0.0, 25.0])
+def test_two_folds_full_sequence(yaw_deg):
+    cell = KinematicCell(rectangle(yaw=np.deg2rad(yaw_deg)), seed=int(yaw_deg) + 50)
+    task = PureTask()
+    final = cell.run(task, t_end=200.0, dt=DT)
+    assert Phase(final.phase) == Phase.Done, final.events[-1]
+    expected = FULL_FOLD + [(Phase.Release, Phase.Setup)] + FULL_FOLD + [(Phase.Release, Phase.Done)]
+    assert transitions(final) == expected
+    times = [e.t for e in final.events]
+    assert times == sorted(times)
+    decide = [e.reason for e in final.events if e.phase_from == Phase.Decide]
+    assert "robot TR→BR" in decide[0] and "human TL" in decide[0]
+    assert "robot BR→BL" in decide[1] and "human TR" in decide[1]
+    assert "fold geometry" in final.events[7].reason  # fold 2 corners from the fold geometry
+    assert final.fold_index == 1 and final.mode == ControlMode.DONE
+    # The fold-2 corners are the once-folded sheet (a quarter of the way... half the area).
+    from drake_fold.decision.corners import signed_area
+    assert abs(signed_area(final.corners_W[:, :2])) == pytest.approx(0.075, rel=1e-6)
+
+
+def test_ee_target_is_pointing_down_with_grasp_yaw():
+    cell = KinematicCell(rectangle(), seed=3)
+    task = PureTask()
+    cell.run(task, t_end=200.0, dt=DT)
+    q = [m[2][3:] for m in task.modes if m[1] == ControlMode.POSE]
+    from pydrake.common.eigen_geometry import Quaternion
+    from pydrake.math import RotationMatrix
+    R = RotationMatrix(Quaternion(q[-1] / np.linalg.norm(q[-1]))).matrix()
+    np.testing.assert_allclose(R[:, 2], [0.0, 0.0, -1.0], atol=1e-12)
+
+
+def test_operator_opens_hand_mid_fold_holds_then_aborts():
+    cell = KinematicCell(rectangle(), faults=Faults(open_hand_mid_fold_at=0.4), seed=4)
+    task = PureTask()
+    final = cell.run(task, t_end=200.0, dt=DT)
+    assert Phase(final.phase) == Phase.Abort
+    hold = [e for e in final.events if e.phase_to == Phase.Hold]
+    assert hold and hold[0].reason == "operator opened the hand mid-fold"
+    assert final.events[-1].phase_from == Phase.Hold and "held for more than" in (
+        final.events[-1].reason)
+    # From the first sample with the hand open, the robot holds: mode HOLD, target fixed.
+    t_hold = hold[0].t
+    after = [m for m in task.modes if m[0] >= t_hold]
+    assert all(m[1] == ControlMode.HOLD for m in after)
+    targets = np.array([m[2][:3] for m in after])
+    assert np.max(np.abs(targets - targets[0])) < 1e-12
+    hands = np.array([m[3] for m in after])
+    assert np.linalg.norm(targets[0] - hands[-1]) > 0.05  # not moved towards the (stale) hand
+
+
+def test_mode_drops_to_hold_on_the_first_open_sample():
+    cfg = TaskConfig(hand_open_grace=0.5)
+    cell = KinematicCell(rectangle(), faults=Faults(open_hand_mid_fold_at=0.5), seed=5)
+    task = PureTask(cfg)
+    final = cell.run(task, t_end=200.0, dt=DT)
+    t_hold = next(e.t for e in final.events if e.phase_to == Phase.Hold)
+    grace = [m for m in task.modes if t_hold - 0.5 + 1e-9 <= m[0] < t_hold]
+    assert len(grace) >= 45 and all(m[1] == ControlMode.HOLD for m in grace)
+
+
+def test_tracking_lost_mid_fold_holds():
+    cell = KinematicCell(rectangle(), faults=Faults(lose_tracking_at=0.3), seed=6)
+    final = cell.run(PureTask(), t_end=200.0, dt=DT)
+    reasons = [e.reason for e in final.events if e.phase_to == Phase.Hold]
+    assert reasons == ["hand tracking lost mid-fold"]
+    assert Phase(final.phase) == Phase.Abort
+
+
+def test_never_grabs_aborts_after_the_wait_timeout():
+    cfg = TaskConfig(wait_timeout=8.0)
+    cell = KinematicCell(rectangle(), faults=Faults(never_grab=True))
+    task = PureTask(cfg)
+    final = cell.run(task, t_end=60.0, dt=DT)
+    assert transitions(final) == [(Phase.Setup, Phase.WaitForOperator),
+                                  (Phase.WaitForOperator, Phase.Abort)]
+    assert "did not grab a corner within 8.0 s" in final.events[-1].reason
+    assert final.events[-1].t == pytest.approx(8.0, abs=0.05)
+    assert all(m[1] == ControlMode.HOLD for m in task.modes)
+
+
+def test_no_contact_retries_once_then_aborts():
+    cfg = TaskConfig()
+    cell = KinematicCell(rectangle(), faults=Faults(no_contact=True), seed=8)
+    final = cell.run(PureTask(cfg), t_end=300.0, dt=DT)
+    grasp_exits = [e for e in final.events if e.phase_from == Phase.Grasp]
+    assert [e.phase_to for e in grasp_exits] == [Phase.RobotApproach, Phase.Abort]
+    assert "no contact within travel" in grasp_exits[0].reason and "retry 1" in grasp_exits[0].reason
+    assert "no attempts left (2)" in grasp_exits[1].reason
+
+
+def test_corner_not_lifted_detected():
+    cell = KinematicCell(rectangle(), faults=Faults(no_load=True), seed=9)
+    final = cell.run(PureTask(), t_end=300.0, dt=DT)
+    grasp_exits = [e for e in final.events if e.phase_from == Phase.Grasp]
+    assert len(grasp_exits) == 2 and all("corner not lifted" in e.reason for e in grasp_exits)
+    assert Phase(final.phase) == Phase.Abort
+
+
+def test_safety_hold_resumes_and_abort_is_terminal():
+    cell = KinematicCell(rectangle(), faults=Faults(safety_hold_between=(4.0, 6.0)), seed=10)
+    final = cell.run(PureTask(), t_end=200.0, dt=DT)
+    hold = [e for e in final.events if Phase.Hold in (e.phase_from, e.phase_to)]
+    assert hold[0].reason == "safety supervisor: hold"
+    assert hold[1].phase_from == Phase.Hold and "resume" in hold[1].reason
+    assert Phase(final.phase) == Phase.Done
+    s = TaskState()
+    u = KinematicCell(rectangle()).inputs(0.0, s)
+    a = task_step(s, dataclasses.replace(u, safety_status=2), DT, TaskConfig(), X_WC)
+    assert Phase(a.phase) == Phase.Abort and a.events[-1].reason == "safety supervisor: abort"
+    assert task_step(a, u, DT, TaskConfig(), X_WC) is a
+
+
+def test_bad_inputs_are_safe():
+    s = TaskState()
+    cell = KinematicCell(rectangle())
+    u = cell.inputs(0.0, s)
+    bad = TaskInputs.from_vectors(0.0, np.full(12, np.nan), [np.nan] * 3, [0, 0, 0], np.nan, 0,
+                                  [0.4, 0.0, 0.5], [0, 0, 0], np.nan, np.zeros(5), np.nan)
+    assert bad.tracking_lost and bad.hand_state == 0 and bad.safety_status == 1
+    h = task_step(s, bad, DT, TaskConfig(), X_WC)
+    assert Phase(h.phase) == Phase.Hold and h.events[-1].reason == "safety supervisor: hold"
+    h2 = task_step(s, dataclasses.replace(u, ee_position_W=np.array([np.nan, 0, 0])), DT,
+                   TaskConfig(), X_WC)
+    assert h2.events[-1].reason == "end-effector position not finite"
+    cfg = TaskConfig(setup_timeout=1.0)
+    s = TaskState()
+    for k in range(150):
+        s = task_step(s, dataclasses.replace(u, t=k * DT, cloth_corners_W=np.full((4, 3), np.nan)),
+                      DT, cfg, X_WC)
+    assert Phase(s.phase) == Phase.Abort and "no valid cloth corners" in s.events[-1].reason
+    assert LABELS == ("BR", "BL", "TL", "TR")
