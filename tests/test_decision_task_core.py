@@ -6,7 +6,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from kinematic_cell import LABELS, X_WC, Faults, KinematicCell, rectangle
+from test_decision_kinematic_cell import LABELS, X_WC, Faults, KinematicCell, rectangle
 
 from drake_fold.config.task import TaskConfig
 from drake_fold.decision.phases import ControlMode, Phase, TaskInputs

@@ -155,3 +155,16 @@ class KinematicCell:
             self.advance(t, dt, state)
             t += dt
         return state
+
+
+def test_the_stand_in_cell_reads_contact_and_load():
+    from drake_fold.decision.task_state import TaskState
+
+    cell = KinematicCell(rectangle())
+    s = TaskState()
+    assert abs(cell.inputs(0.0, s).force_W[2]) < 0.05
+    cell.ee = np.array([0.6, 0.0, 0.199])
+    assert cell.inputs(0.0, s).force_W[2] > 1.0
+    cell.ee = np.array([0.6, 0.0, 0.25])
+    held = dataclasses.replace(s, gripper=(2.25, 2.25, 2.0, 0.9, 0.9))
+    assert cell.inputs(0.0, held).force_W[2] < -0.02
