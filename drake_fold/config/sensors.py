@@ -3,23 +3,56 @@
 
 import dataclasses
 
-from drake_fold.config.validation import spec
+from drake_fold.config.validation import ConfigError, spec
 
 
 @dataclasses.dataclass
 class KinectConfig:
-    """Kinect v2 body stream model."""
+    """Kinect v2 body stream model (defaults fitted to the KERAAL Kinect + Vicon recordings by
+    ``drake-fold fit-sensors``; see docs/sensor_models.md)."""
 
     rate: float = spec(30.0, lo=1.0, hi=120.0, doc="body frame rate [Hz]")
     latency: float = spec(0.06, lo=0.0, hi=1.0, doc="capture-to-output latency [s]")
-    jitter_std: float = spec(0.006, lo=0.0, hi=0.2, doc="per-joint white jitter std per axis [m]")
-    spike_rate: float = spec(0.01, lo=0.0, hi=1.0, doc="probability a frame starts a spike [-]")
-    spike_magnitude: list[float] = spec(factory=lambda: [0.05, 0.30], lo=0.0, hi=2.0,
-                                        doc="spike size range [m]")
-    spike_frames: list[int] = spec(factory=lambda: [1, 3], lo=1, hi=30, doc="spike length range [frames]")
-    hand_state_flip_rate: float = spec(0.01, lo=0.0, hi=1.0, doc="probability of a wrong hand state [-]")
+    jitter_std: float = spec(0.0046, lo=0.0, hi=0.2,
+                             doc="white jitter std per axis of the arm joints [m] (fitted)")
+    trunk_jitter_std: float = spec(0.00033, lo=0.0, hi=0.2,
+                                   doc="white jitter std per axis of the other joints [m] (fitted)")
+    spike_rate: float = spec(0.034, lo=0.0, hi=1.0,
+                             doc="probability a frame starts a spike, per hand [-] (fitted)")
+    spike_magnitude: list[float] = spec(factory=lambda: [0.05, 0.26], lo=0.0, hi=2.0,
+                                        doc="spike size range [m] (fitted)")
+    spike_frames: list[int] = spec(factory=lambda: [1, 3], lo=1, hi=30,
+                                   doc="spike length range [frames] (fitted)")
+    inferred_jitter_std: float = spec(0.03, lo=0.0, hi=1.0,
+                                      doc="extra noise std of Inferred (occluded) joints [m]")
+    not_tracked_after: int = spec(15, lo=0, hi=100000,
+                                  doc="occluded frames in a row before a joint is NotTracked")
+    hand_state_flip_rate: float = spec(0.01, lo=0.0, hi=1.0,
+                                       doc="probability a frame starts a wrong hand state [-]")
     occlusion: bool = spec(True, doc="mark joints Inferred/NotTracked when occluded")
+    occlusion_margin: float = spec(0.04, lo=0.0, hi=1.0,
+                                   doc="occluders this close to a joint do not hide it [m]")
+    cloth_occlusion_radius: float = spec(0.02, lo=0.0, hi=0.2,
+                                         doc="radius of the sphere around each cloth particle "
+                                             "that blocks the view [m]")
+    field_of_view_deg: list[float] = spec(factory=lambda: [70.6, 60.0], lo=1.0, hi=179.0,
+                                          doc="depth camera field of view, horizontal (X) and "
+                                              "vertical (Y) [deg]")
+    depth_range: list[float] = spec(factory=lambda: [0.5, 4.5], lo=0.0, hi=20.0,
+                                    doc="trackable depth range (camera Z) [m]")
     second_person: bool = spec(False, doc="a second person stands in view")
+    second_person_position: list[float] = spec(factory=lambda: [1.2, 0.9, -0.70], lo=-10.0,
+                                               hi=10.0, doc="second person's feet in W [m]")
+
+    def check(self) -> None:
+        for name, n in (("spike_magnitude", 2), ("spike_frames", 2), ("field_of_view_deg", 2),
+                        ("depth_range", 2), ("second_person_position", 3)):
+            if len(getattr(self, name)) != n:
+                raise ConfigError(f"{name}: expected {n} numbers, got {getattr(self, name)}")
+        for name in ("spike_magnitude", "spike_frames", "depth_range"):
+            lo, hi = getattr(self, name)
+            if lo > hi:
+                raise ConfigError(f"{name}: expected [min, max], got {[lo, hi]}")
 
 
 @dataclasses.dataclass
@@ -39,14 +72,25 @@ class CameraConfig:
 
 @dataclasses.dataclass
 class FtSensorConfig:
-    """Simulated ATI Gamma reading."""
+    """Simulated ATI Gamma reading (noise fitted to the original cell's ASCII capture by
+    ``drake-fold fit-sensors``; see docs/sensor_models.md)."""
 
     rate: float = spec(500.0, lo=100.0, hi=7000.0, doc="sample rate [Hz]")
-    force_noise_std: list[float] = spec(factory=lambda: [0.05, 0.05, 0.05], lo=0.0, hi=10.0,
-                                        doc="force noise std per axis [N]")
-    torque_noise_std: list[float] = spec(factory=lambda: [0.003, 0.003, 0.003], lo=0.0, hi=1.0,
-                                         doc="torque noise std per axis [N·m]")
+    force_noise_std: list[float] = spec(factory=lambda: [0.014, 0.027, 0.055], lo=0.0, hi=10.0,
+                                        doc="Gaussian force noise std per axis [N] (fitted)")
+    torque_noise_std: list[float] = spec(factory=lambda: [0.0012, 0.0013, 0.0015], lo=0.0,
+                                         hi=1.0, doc="Gaussian torque noise std per axis [N·m] "
+                                                     "(fitted)")
     bias: list[float] = spec(factory=lambda: [0.0] * 6, lo=-100.0, hi=100.0,
                              doc="constant bias [fx fy fz tx ty tz] [N, N·m]")
+    bias_random_std: list[float] = spec(factory=lambda: [0.0] * 6, lo=0.0, hi=100.0,
+                                        doc="std of an extra per-run bias drawn from the seed "
+                                            "[N, N·m]")
     counts_per_force: float = spec(20.0, lo=0.0, lo_open=True, doc="quantisation [counts/N]")
     counts_per_torque: float = spec(333.33, lo=0.0, lo_open=True, doc="quantisation [counts/N·m]")
+
+    def check(self) -> None:
+        for name, n in (("force_noise_std", 3), ("torque_noise_std", 3), ("bias", 6),
+                        ("bias_random_std", 6)):
+            if len(getattr(self, name)) != n:
+                raise ConfigError(f"{name}: expected {n} numbers, got {getattr(self, name)}")
