@@ -105,11 +105,11 @@ class WrenchFilterConfig:
     gravity: float = spec(9.81, lo=0.0, hi=20.0, doc="gravity magnitude [m/s²]")
     gravity_compensation: bool = spec(True, doc="subtract the tool's (and cloth's) weight")
     smoothing: bool = spec(True, doc="Kalman-smooth the compensated wrench")
-    force_process_std: float = spec(200.0, lo=0.0, lo_open=True,
+    force_process_std: float = spec(2.0, lo=0.0, lo_open=True,
                                     doc="random-walk rate of the true force [N/√s]")
     force_measurement_var: float = spec(0.25, lo=0.0, lo_open=True,
                                         doc="force measurement variance [N²]")
-    torque_process_std: float = spec(10.0, lo=0.0, lo_open=True,
+    torque_process_std: float = spec(0.2, lo=0.0, lo_open=True,
                                      doc="random-walk rate of the true torque [N·m/√s]")
     torque_measurement_var: float = spec(1.0e-3, lo=0.0, lo_open=True,
                                          doc="torque measurement variance [(N·m)²]")

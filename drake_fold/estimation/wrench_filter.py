@@ -1,0 +1,210 @@
+"""Wrist F/T processing: tare, tool gravity compensation, Kalman smoothing, rotation to world.
+
+Measured: ``w_S = [f; τ]`` the tool side exerts on the sensor, about the sensor origin,
+expressed in the sensor frame S (orientation of the LWR flange, drake_fold.kinematics). For a
+static tool of mass m with centre of mass c_S, ``f_S = m·g_S`` and ``τ_S = c_S × f_S`` with
+``g_S = R_WSᵀ [0, 0, −g]``. The tare stores ``bias = mean(w_S − gravity(q))`` over the first
+samples (or after a request), so ``w_contact = w_S − bias − gravity(q)`` is the wrench due to
+everything else (the person pulling the cloth, contact with the table).
+
+:class:`WrenchFilterCore` is the pure core; :class:`WrenchFilter` the Drake LeafSystem.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from filterpy.kalman import KalmanFilter
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
+
+from drake_fold import kinematics
+from drake_fold.config.estimation import WrenchFilterConfig
+from drake_fold.config.validation import validate
+
+
+def gravity_wrench_S(R_WS: np.ndarray, masses: list[tuple[float, np.ndarray]],
+                     g: float) -> np.ndarray:
+    """Wrench [f; τ] (6) that point masses hanging beyond the sensor exert on it [N, N·m].
+
+    Args:
+        R_WS: sensor orientation in the world (3×3).
+        masses: (mass [kg], position in S [m]) pairs.
+        g: gravity magnitude [m/s²] (world −z).
+    """
+    g_S = R_WS.T @ np.array([0.0, 0.0, -g])
+    w = np.zeros(6)
+    for m, c in masses:
+        f = m * g_S
+        w[:3] += f
+        w[3:] += np.cross(np.asarray(c, float), f)
+    return w
+
+
+def sensor_rotation(q: np.ndarray) -> np.ndarray:
+    """R_WS (3×3): the sensor has the flange orientation."""
+    return kinematics.forward_kinematics(q)[:3, :3]
+
+
+class WrenchFilterCore:
+    """Tare + gravity compensation + per-axis random-walk Kalman filter (filterpy)."""
+
+    def __init__(self, config: WrenchFilterConfig) -> None:
+        self.config = config
+        self.bias = np.zeros(6)
+        self._tare_sum = np.zeros(6)
+        self._tare_count = 0
+        self.tared = config.tare_samples == 0
+        self.time = float("nan")
+        self.kf: KalmanFilter | None = None
+        self.wrench_S = np.zeros(6)  # compensated, smoothed, sensor frame
+        self.R_WS = np.eye(3)
+        self.last_force_W = np.zeros(3)
+        self.force_step = 0.0
+        self.rejected = 0
+
+    def request_tare(self) -> None:
+        """Start a new tare over the next ``tare_samples`` samples."""
+        self._tare_sum[:] = 0.0
+        self._tare_count = 0
+        self.tared = self.config.tare_samples == 0
+        self.kf = None
+
+    def _gravity(self, R_WS: np.ndarray, held_mass: float) -> np.ndarray:
+        c = self.config
+        if not c.gravity_compensation:
+            return np.zeros(6)
+        masses = [(c.tool_mass, np.asarray(c.tool_com_S))]
+        if held_mass > 0.0:
+            masses.append((held_mass, np.asarray(c.held_mass_point_S)))
+        return gravity_wrench_S(R_WS, masses, c.gravity)
+
+    def _process_noise(self, dt: float) -> np.ndarray:
+        c = self.config
+        return np.diag([c.force_process_std**2 * dt] * 3 + [c.torque_process_std**2 * dt] * 3)
+
+    def _make_filter(self, z: np.ndarray, dt: float) -> KalmanFilter:
+        c = self.config
+        kf = KalmanFilter(dim_x=6, dim_z=6)
+        kf.x = z.reshape(6, 1).copy()
+        kf.F = np.eye(6)
+        kf.H = np.eye(6)
+        kf.R = np.diag([c.force_measurement_var] * 3 + [c.torque_measurement_var] * 3)
+        # Start at the steady-state posterior of the random walk for this sample period, so
+        # the filter does not behave like a running mean over its first samples.
+        q, r = np.diag(self._process_noise(max(dt, 1e-4))), np.diag(kf.R)
+        prior = (q + np.sqrt(q * q + 4.0 * q * r)) / 2.0
+        kf.P = np.diag(prior * r / (prior + r))
+        return kf
+
+    def step(self, t: float, wrench_measured_S: np.ndarray, q: np.ndarray,
+             held_mass: float = 0.0) -> bool:
+        """Process one sample at time t [s] with arm joints q [rad].
+
+        Returns:
+            False if the sample was rejected (non-finite, beyond the sensor's range, or not newer).
+        """
+        c = self.config
+        w = np.asarray(wrench_measured_S, float).reshape(6)
+        q = np.asarray(q, float).reshape(7)
+        if (not np.all(np.isfinite(w)) or not np.all(np.isfinite(q))
+                or np.any(np.abs(w[:3]) > c.max_abs_force)
+                or np.any(np.abs(w[3:]) > c.max_abs_torque)
+                or (np.isfinite(self.time) and not t > self.time)):
+            self.rejected += 1
+            return False
+        dt = t - self.time if np.isfinite(self.time) else 0.0
+        self.time = t
+        self.R_WS = sensor_rotation(q)
+        raw = w - self._gravity(self.R_WS, max(float(held_mass), 0.0))
+        if not self.tared:
+            self._tare_sum += raw
+            self._tare_count += 1
+            if self._tare_count >= c.tare_samples:
+                self.bias = self._tare_sum / self._tare_count
+                self.tared = True
+            return True
+        z = raw - self.bias
+        if not c.smoothing:
+            self.wrench_S = z
+        else:
+            if self.kf is None:
+                self.kf = self._make_filter(z, dt)
+            else:
+                self.kf.predict(Q=self._process_noise(dt))
+                self.kf.update(z.reshape(6, 1))
+            self.wrench_S = self.kf.x[:, 0].copy()
+        f_W = self.R_WS @ self.wrench_S[:3]
+        self.force_step = float(np.linalg.norm(f_W - self.last_force_W))
+        self.last_force_W = f_W
+        return True
+
+    def wrench_W(self) -> np.ndarray:
+        """Compensated, smoothed wrench [f; τ] rotated to the world frame (zero until tared)."""
+        if not self.tared:
+            return np.zeros(6)
+        return np.concatenate([self.R_WS @ self.wrench_S[:3], self.R_WS @ self.wrench_S[3:]])
+
+
+class WrenchFilter(LeafSystem):
+    """LeafSystem over :class:`WrenchFilterCore`.
+
+    Inputs: ``wrench_measured`` (6, [fx fy fz tx ty tz] sensor frame, N / N·m),
+    ``lwr_position`` (7, rad), optional ``held_mass`` (1, kg), optional ``tare_request``
+    (1: a rising edge above 0.5 starts a new tare).
+    Outputs: ``wrench_W`` (6, compensated, world frame), ``force_W`` (3, N),
+    ``contact_force_step`` (1, |Δf_W| between the last two samples, N), ``tared`` (1: 0/1).
+
+    Args:
+        config: filter configuration (``wrench_preset("tuned")`` by default).
+        period: sample period [s] (the F/T rate, e.g. 0.002).
+    """
+
+    def __init__(self, config: WrenchFilterConfig | None = None, period: float = 0.002) -> None:
+        super().__init__()
+        if not period > 0.0:
+            raise ValueError(f"period must be > 0, got {period}")
+        self._config = config or WrenchFilterConfig()
+        validate(self._config)
+        self._state = self.DeclareAbstractState(AbstractValue.Make(
+            [WrenchFilterCore(self._config), 0.0]))
+        self._wrench = self.DeclareVectorInputPort("wrench_measured", 6)
+        self._q = self.DeclareVectorInputPort("lwr_position", 7)
+        self._held = self.DeclareVectorInputPort("held_mass", 1)
+        self._tare = self.DeclareVectorInputPort("tare_request", 1)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
+        deps = {self.abstract_state_ticket(self._state)}
+        self._outputs = {
+            "wrench_W": self.DeclareVectorOutputPort(
+                "wrench_W", 6, self._calc(lambda c: c.wrench_W()), prerequisites_of_calc=deps),
+            "force_W": self.DeclareVectorOutputPort(
+                "force_W", 3, self._calc(lambda c: c.wrench_W()[:3]), prerequisites_of_calc=deps),
+            "contact_force_step": self.DeclareVectorOutputPort(
+                "contact_force_step", 1, self._calc(lambda c: np.array([c.force_step])),
+                prerequisites_of_calc=deps),
+            "tared": self.DeclareVectorOutputPort(
+                "tared", 1, self._calc(lambda c: np.array([float(c.tared)])),
+                prerequisites_of_calc=deps),
+        }
+
+    def get_output(self, name: str):
+        """Output port by name."""
+        return self._outputs[name]
+
+    def _calc(self, fn):
+        def calc(context, output: BasicVector) -> None:
+            core = context.get_abstract_state(self._state).get_value()[0]
+            output.SetFromVector(fn(core))
+        return calc
+
+    def _update(self, context, state) -> EventStatus:
+        value = state.get_mutable_abstract_state(self._state).get_mutable_value()
+        core, last_request = value
+        if self._tare.HasValue(context):
+            request = float(self._tare.Eval(context)[0])
+            if request > 0.5 >= last_request:
+                core.request_tare()
+            value[1] = request
+        held = float(self._held.Eval(context)[0]) if self._held.HasValue(context) else 0.0
+        core.step(context.get_time(), self._wrench.Eval(context), self._q.Eval(context),
+                  held if np.isfinite(held) else 0.0)
+        return EventStatus.Succeeded()

@@ -1,0 +1,109 @@
+"""WrenchFilter: tare, gravity compensation over arm poses, smoothing, world rotation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
+
+from drake_fold.config.estimation import WrenchFilterConfig, wrench_preset
+from drake_fold.estimation.wrench_filter import (
+    WrenchFilter,
+    WrenchFilterCore,
+    gravity_wrench_S,
+    sensor_rotation,
+)
+
+Q_A = np.deg2rad([0.0, 35.0, 0.0, -85.0, 0.0, 60.0, 0.0])
+Q_B = np.deg2rad([40.0, 60.0, -20.0, -60.0, 30.0, -45.0, 80.0])
+BIAS = np.array([-5.05, -4.9, -11.35, -0.057, 0.114, -0.114])  # the seed's ATI capture baseline
+
+
+def reading(q, contact_W=(0.0, 0.0, 0.0), mass=0.85, com=(0, 0, 0.06), held=0.0, rng=None):
+    R = sensor_rotation(q)
+    masses = [(mass, np.array(com))] + ([(held, np.array([0, 0, 0.16]))] if held else [])
+    w = gravity_wrench_S(R, masses, 9.81) + BIAS
+    w[:3] += R.T @ np.asarray(contact_W, float)
+    if rng is not None:
+        w += np.concatenate([rng.normal(0, 0.5, 3), rng.normal(0, 0.01, 3)])
+    return w
+
+
+def test_gravity_wrench_hanging_tool():
+    w = gravity_wrench_S(np.eye(3), [(1.0, np.array([0.1, 0, 0]))], 9.81)
+    np.testing.assert_allclose(w[:3], [0, 0, -9.81])
+    np.testing.assert_allclose(w[3:], [0, 0.981, 0])  # r × f with r = x, f = −z → +y
+
+
+def test_compensation_across_poses_and_contact_in_world():
+    rng = np.random.default_rng(0)
+    core = WrenchFilterCore(WrenchFilterConfig(tare_samples=50))
+    t = 0.0
+    for _ in range(50):
+        t += 0.002
+        core.step(t, reading(Q_A, rng=rng), Q_A)
+    assert core.tared
+    np.testing.assert_allclose(core.bias, BIAS, atol=0.25)  # 0.5 N noise, 50 samples
+    # Move to another pose: without contact the compensated force stays near zero.
+    for _ in range(500):
+        t += 0.002
+        core.step(t, reading(Q_B, rng=rng), Q_B)
+    assert np.linalg.norm(core.wrench_W()[:3]) < 0.4  # tare error + smoothed 0.5 N noise
+    # A person pulls with 5 N along world +x; the filter reports it in the world frame.
+    for _ in range(500):
+        t += 0.002
+        core.step(t, reading(Q_B, contact_W=np.array([5.0, 0, 0]), rng=rng), Q_B)
+    np.testing.assert_allclose(core.wrench_W()[:3], [5.0, 0, 0], atol=0.4)
+    # Smoothing: noise std 0.5 N in, much less out.
+    samples = []
+    for _ in range(300):
+        t += 0.002
+        core.step(t, reading(Q_B, contact_W=np.array([5.0, 0, 0]), rng=rng), Q_B)
+        samples.append(core.wrench_W()[0])
+    assert np.std(samples) < 0.2
+
+
+def test_held_cloth_mass_and_bad_samples():
+    core = WrenchFilterCore(WrenchFilterConfig(tare_samples=5, smoothing=False))
+    for k in range(5):
+        core.step(k * 0.01, reading(Q_A), Q_A)
+    core.step(0.1, reading(Q_A, held=0.2), Q_A, held_mass=0.2)
+    assert np.linalg.norm(core.wrench_W()) < 1e-9
+    core.step(0.11, reading(Q_A, held=0.2), Q_A, held_mass=0.0)
+    assert core.wrench_W()[2] == pytest.approx(-0.2 * 9.81, abs=1e-6)  # weight along world −z
+    before = core.wrench_W().copy()
+    assert not core.step(0.12, np.full(6, np.nan), Q_A)
+    assert not core.step(0.13, np.array([80.0, 0, 0, 0, 0, 0]), Q_A)  # beyond 65 N
+    np.testing.assert_allclose(core.wrench_W(), before)
+
+
+def test_original_preset_is_much_slower():
+    rng = np.random.default_rng(1)
+    fast, slow = WrenchFilterCore(wrench_preset("tuned")), WrenchFilterCore(wrench_preset("original"))
+    t = 0.0
+    for k in range(300):
+        t += 0.002
+        contact = np.array([0, 0, -5.0]) if k >= 100 else np.zeros(3)
+        for c in (fast, slow):
+            c.step(t, reading(Q_A, contact_W=contact, rng=rng), Q_A)
+    assert fast.wrench_W()[2] == pytest.approx(-5.0, abs=0.5)
+    assert abs(slow.wrench_W()[2]) < 1.0
+
+
+def test_leaf_system_ports_and_step():
+    builder = DiagramBuilder()
+    wf = builder.AddSystem(WrenchFilter(WrenchFilterConfig(tare_samples=10), period=0.002))
+    w = builder.AddSystem(ConstantVectorSource(reading(Q_A)))
+    q = builder.AddSystem(ConstantVectorSource(Q_A))
+    builder.Connect(w.get_output_port(), wf.get_input_port(0))
+    builder.Connect(q.get_output_port(), wf.get_input_port(1))
+    diagram = builder.Build()
+    sim = Simulator(diagram)
+    sim.AdvanceTo(0.1)
+    ctx = wf.GetMyContextFromRoot(sim.get_context())
+    assert wf.get_output("tared").Eval(ctx)[0] == 1.0
+    assert np.linalg.norm(wf.get_output("wrench_W").Eval(ctx)) < 1e-6
+    assert wf.get_output("contact_force_step").Eval(ctx)[0] < 1e-6
+    assert wf.get_output("force_W").Eval(ctx).shape == (3,)
