@@ -9,7 +9,8 @@ tracker: tuned
 diff_ik:
   position_weight: 1.0
   orientation_weight: 0.1
-  damping: 1.0e-4
+  damping: 0.02
+  singular_threshold: 0.08
   posture_weight: 1.0e-3
   posture_gain: 1.0
   nominal_q_deg: [0.0, -35.0, 0.0, 85.0, 0.0, -60.0, 0.0]
@@ -18,7 +19,7 @@ diff_ik:
   velocity_fraction: 0.9
   acceleration_limit_deg: [300.0, 300.0, 300.0, 300.0, 300.0, 300.0, 300.0]
   joint_margin_deg: 3.0
-  cartesian_speed_limit: 0.3
+  cartesian_speed_limit: 0.33
   angular_speed_limit: 1.5
 admittance:
   law: mass_damper
@@ -60,7 +61,7 @@ mpc:
 safety:
   joint_margin_deg: 1.0
   velocity_fraction: 1.0
-  ee_speed_limit: 0.35
+  ee_speed_limit: 0.4
   workspace_min: [0.20, -0.60, 0.19]
   workspace_max: [1.05, 0.60, 0.90]
   tension_limit: 40.0

@@ -13,7 +13,8 @@ tracker: original
 diff_ik:
   position_weight: 1.0
   orientation_weight: 0.1
-  damping: 1.0e-4
+  damping: 0.02
+  singular_threshold: 0.08
   posture_weight: 1.0e-3
   posture_gain: 1.0
   nominal_q_deg: [0.0, -35.0, 0.0, 85.0, 0.0, -60.0, 0.0]

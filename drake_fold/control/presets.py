@@ -37,8 +37,11 @@ class DiffIkPreset:
                                   doc="weight of the translational twist error [1/(m/s)^2]")
     orientation_weight: float = spec(0.1, lo=0.0,
                                      doc="weight of the angular twist error [1/(rad/s)^2]")
-    damping: float = spec(1e-4, lo=0.0, lo_open=True,
-                          doc="joint-velocity damping (bounded near singularities) [1/(rad/s)^2]")
+    damping: float = spec(0.02, lo=0.0, lo_open=True,
+                          doc="joint-velocity damping at a singularity [1/(rad/s)^2]")
+    singular_threshold: float = spec(0.08, lo=0.0, lo_open=True,
+                                     doc="damping fades in below this singular value of the "
+                                         "weighted Jacobian [m/rad]")
     posture_weight: float = spec(1e-3, lo=0.0,
                                  doc="weight of the nullspace posture term [1/(rad/s)^2]")
     posture_gain: float = spec(1.0, lo=0.0, doc="posture velocity per posture error [1/s]")

@@ -1,0 +1,97 @@
+"""``DifferentialIK``: a Drake LeafSystem shell over :class:`~.diff_ik_core.DiffIkCore`.
+
+Ports:
+    inputs  ``ee_target_W`` (7: grasp-point position [m] + quaternion wxyz, W; optional),
+            ``ee_velocity_W`` (6: feed-forward grasp-point twist [ω; v] [rad/s, m/s]; optional),
+            ``q_measured`` (7 [rad]).
+    outputs ``q_command`` (7 [rad], the integrated command; NaN before the first tick), ``diff_ik_status`` (1: 0 ok,
+            1 inaccurate, 2 solver failed → braking, 3 bad input → braking, −1 not started).
+
+State (discrete, one group of 16): ``[started, q_command (7), v_command (7), status]``. On the
+first tick (or at Simulator initialisation) ``q_command`` is set from ``q_measured``. The osqp
+workspace in the core is scratch memory: every solve is warm-started from the Context's
+``v_command``, so results depend only on the Context (to solver tolerance).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
+
+from drake_fold.control.diff_ik_core import STATUS_BAD_INPUT, DiffIkCore
+
+_N_STATE = 16
+
+
+class DifferentialIK(LeafSystem):
+    """QP differential IK that integrates to the joint command.
+
+    Args:
+        preset: a :class:`~drake_fold.control.presets.ControllerPreset` (uses ``.diff_ik``) or a
+            :class:`~drake_fold.control.presets.DiffIkPreset`.
+        period: tick [s]; default the preset's ``period``.
+    """
+
+    def __init__(self, preset, period: float | None = None) -> None:
+        super().__init__()
+        ik_preset = getattr(preset, "diff_ik", preset)
+        if period is None:
+            period = preset.period
+        self.period = float(period)
+        self.core = DiffIkCore(ik_preset, self.period)
+        self._target = self.DeclareVectorInputPort("ee_target_W", 7)
+        self._velocity = self.DeclareVectorInputPort("ee_velocity_W", 6)
+        self._q_measured = self.DeclareVectorInputPort("q_measured", 7)
+        initial = np.zeros(_N_STATE)
+        initial[15] = -1.0
+        self._state = self.DeclareDiscreteState(initial)
+        self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._update)
+        self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
+        self.DeclareVectorOutputPort("q_command", 7, self._calc_q, {self.xd_ticket()})
+        self.DeclareVectorOutputPort("diff_ik_status", 1, self._calc_status, {self.xd_ticket()})
+
+    def set_initial_q(self, context, q: np.ndarray) -> None:
+        """Start the command at joints ``q`` [rad] (instead of the first measurement)."""
+        x = np.zeros(_N_STATE)
+        x[0] = 1.0
+        x[1:8] = q
+        context.get_mutable_discrete_state(self._state).SetFromVector(x)
+
+    def _initialize(self, context, discrete_state) -> EventStatus:
+        x = context.get_discrete_state(self._state).CopyToVector()
+        if x[0] < 0.5 and self._q_measured.HasValue(context):
+            q = self._q_measured.Eval(context)
+            if np.all(np.isfinite(q)):
+                x[:] = 0.0
+                x[0], x[1:8], x[15] = 1.0, q, 0.0
+                discrete_state.get_mutable_vector(self._state).SetFromVector(x)
+                return EventStatus.Succeeded()
+        return EventStatus.DidNothing()
+
+    def _update(self, context, discrete_state) -> EventStatus:
+        x = context.get_discrete_state(self._state).CopyToVector()
+        if x[0] < 0.5:
+            q = self._q_measured.Eval(context) if self._q_measured.HasValue(context) else None
+            if q is None or not np.all(np.isfinite(q)):
+                return EventStatus.DidNothing()  # nothing to integrate from yet
+            x[:] = 0.0
+            x[0], x[1:8] = 1.0, q
+        target = self._target.Eval(context) if self._target.HasValue(context) else None
+        twist = (self._velocity.Eval(context) if self._velocity.HasValue(context)
+                 else np.zeros(6))
+        try:
+            q_next, v, status = self.core.step(x[1:8], x[8:15], target, twist)
+        except (ValueError, np.linalg.LinAlgError):
+            v = self.core.braking_velocity(x[1:8], x[8:15])
+            q_next, status = x[1:8] + self.period * v, STATUS_BAD_INPUT
+        x[1:8], x[8:15], x[15] = q_next, v, float(status)
+        discrete_state.get_mutable_vector(self._state).SetFromVector(x)
+        return EventStatus.Succeeded()
+
+    def _calc_q(self, context, output: BasicVector) -> None:
+        x = context.get_discrete_state(self._state).get_value()
+        # Before the first tick there is no command: NaN tells the SafetySupervisor to hold.
+        output.SetFromVector(x[1:8] if x[0] >= 0.5 else np.full(7, np.nan))
+
+    def _calc_status(self, context, output: BasicVector) -> None:
+        output.SetFromVector([context.get_discrete_state(self._state).get_value()[15]])

@@ -1,0 +1,330 @@
+"""Pure numeric core of the QP differential inverse kinematics of the grasp point.
+
+One QP per tick over the joint velocities ``v`` (7) held for one period ``h``::
+
+    min  ‖W^½ (J v − V)‖² + λ(σ) ‖v‖² + w_n ‖N (v − v_posture)‖²
+    s.t. lo ≤ v ≤ hi                       (box: joint speed, acceleration, braking to limits)
+         d_i · (J_v v) ≤ r   for 14 d_i    (optional Cartesian speed cap, inner polytope)
+
+``J`` is the grasp-point Jacobian (rows [ω; v], world frame), ``V`` the desired twist
+(feed-forward plus pose feedback), ``W = diag(w_o I₃, w_p I₃)``, ``N = I − J⁺J`` the nullspace
+projector and ``v_posture = k (q_nom − q)``. The damping ``λ(σ)`` grows from 0 to ``damping``
+as the smallest singular value of ``W^½ J`` drops below ``singular_threshold``, so away from
+singularities a feasible twist is reproduced exactly and near them velocities stay bounded.
+
+The box makes every command sequence respect the limits by construction: with the previous
+velocity ``v⁻`` and acceleration bound ``a``, ``v ∈ [v⁻ − a h, v⁻ + a h]``, ``|v| ≤ v_max`` and
+``v ≤ a(−1.5h + √(2.25h² + 2d/a))`` toward a limit at distance ``d`` (so the joint can always
+brake to rest before the limit; the bound is invariant, hence the box is never empty). The solver
+result is clipped to the box, so tolerances never leak a limit.
+
+Kinematics come from the DH table in :mod:`drake_fold.kinematics`, evaluated with scalar math
+(~10× faster than the 4×4 numpy chain for one configuration; tested equal).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+
+from drake_fold import kinematics as kin
+
+_D = [float(d) for d in kin.DH_D]
+_CA = [float(round(math.cos(a))) for a in kin.DH_ALPHA]
+_SA = [float(round(math.sin(a))) for a in kin.DH_ALPHA]
+_GX, _GY, _GZ = (float(v) for v in kin.P_F_GRASP)
+
+#: Status codes of a diff-IK tick.
+STATUS_OK, STATUS_INACCURATE, STATUS_SOLVER_FAILED, STATUS_BAD_INPUT = 0, 1, 2, 3
+
+#: Unit directions of the Cartesian speed polytope (faces of a cube and an octahedron).
+_SPEED_DIRECTIONS = np.vstack([
+    np.vstack([np.eye(3), -np.eye(3)]),
+    np.array([[sx, sy, sz] for sx in (1, -1) for sy in (1, -1) for sz in (1, -1)]) / math.sqrt(3),
+])
+#: Largest |x| over {x : d_i·x ≤ 1}: vertices like (1, (√3−1)/2, (√3−1)/2) … (1, √3−1, 0).
+_SPEED_POLYTOPE_OUTER = math.sqrt(1.0 + (math.sqrt(3.0) - 1.0) ** 2)
+
+
+def grasp_kinematics(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Grasp-point pose and Jacobian by the DH table with scalar math.
+
+    Args:
+        q: joint angles (7) [rad].
+
+    Returns:
+        ``(R_WG (3×3), p_WG (3) [m], J (6×7) rows [ω; v] in W)``; equal to
+        :func:`drake_fold.kinematics.grasp_point_pose` / ``grasp_point_jacobian``.
+    """
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
+    px = py = pz = 0.0
+    axes = []
+    for i in range(7):
+        axes.append((r02, r12, r22, px, py, pz))
+        c, s = math.cos(q[i]), math.sin(q[i])
+        d, ca, sa = _D[i], _CA[i], _SA[i]
+        px += d * r02
+        py += d * r12
+        pz += d * r22
+        # R ← R · Rz(q): new columns 0, 1; column 2 unchanged.
+        a0, a1 = r00 * c + r01 * s, r01 * c - r00 * s
+        b0, b1 = r10 * c + r11 * s, r11 * c - r10 * s
+        e0, e1 = r20 * c + r21 * s, r21 * c - r20 * s
+        # R ← R · Rx(alpha): col1' = ca col1 + sa col2, col2' = ca col2 − sa col1.
+        r00, r10, r20 = a0, b0, e0
+        r01, r02 = ca * a1 + sa * r02, ca * r02 - sa * a1
+        r11, r12 = ca * b1 + sa * r12, ca * r12 - sa * b1
+        r21, r22 = ca * e1 + sa * r22, ca * r22 - sa * e1
+    gx = px + r00 * _GX + r01 * _GY + r02 * _GZ
+    gy = py + r10 * _GX + r11 * _GY + r12 * _GZ
+    gz = pz + r20 * _GX + r21 * _GY + r22 * _GZ
+    J = np.empty((6, 7))
+    for i, (zx, zy, zz, ax, ay, az) in enumerate(axes):
+        dx, dy, dz = gx - ax, gy - ay, gz - az
+        J[0, i], J[1, i], J[2, i] = zx, zy, zz
+        J[3, i] = zy * dz - zz * dy
+        J[4, i] = zz * dx - zx * dz
+        J[5, i] = zx * dy - zy * dx
+    R = np.array([[r00, r01, r02], [r10, r11, r12], [r20, r21, r22]])
+    return R, np.array([gx, gy, gz]), J
+
+
+def quaternion_to_rotation(quat_wxyz: np.ndarray) -> np.ndarray:
+    """Rotation matrix of a (not necessarily unit) quaternion [w, x, y, z]."""
+    w, x, y, z = (float(v) for v in quat_wxyz)
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    if not n > 1e-9:
+        raise ValueError(f"quaternion has no direction: {quat_wxyz}")
+    w, x, y, z = w / n, x / n, y / n, z / n
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def rotation_error(R_target: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """Rotation vector (3) [rad] of ``R_target Rᵀ`` (world frame), angle in [0, π]."""
+    E = R_target @ R.T
+    cos_angle = max(-1.0, min(1.0, 0.5 * (E[0, 0] + E[1, 1] + E[2, 2] - 1.0)))
+    angle = math.acos(cos_angle)
+    axis = np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])
+    s = math.sin(angle)
+    if s > 1e-6:
+        return axis * (angle / (2.0 * s))
+    if cos_angle > 0.0:  # tiny angle: first order
+        return 0.5 * axis
+    # angle ≈ π: axis from the diagonal of (E + I)/2 = n nᵀ.
+    B = 0.5 * (E + np.eye(3))
+    k = int(np.argmax(np.diag(B)))
+    n = B[:, k] / math.sqrt(max(B[k, k], 1e-12))
+    return n * angle
+
+
+def braking_velocity_bound(distance: np.ndarray, accel: np.ndarray, h: float) -> np.ndarray:
+    """Largest velocity toward a limit ``distance`` away that can still brake in time [rad/s].
+
+    With steps of length ``h`` and deceleration ``accel``, the distance covered from velocity
+    ``v`` until rest is at most ``h v + v²/(2a) + h v/2``; solving for ``v`` gives the bound.
+    """
+    d = np.maximum(distance, 0.0)
+    return accel * (-1.5 * h + np.sqrt(2.25 * h * h + 2.0 * d / accel))
+
+
+#: osqp's infinity (bounds beyond it are treated as absent).
+OSQP_INF = 1e30
+SOLVED = int(osqp.SolverStatus.OSQP_SOLVED)
+INACCURATE = int(osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
+MAX_ITER = int(osqp.SolverStatus.OSQP_MAX_ITER_REACHED)
+
+
+class OsqpWorkspace:
+    """An osqp problem set up once; each :meth:`solve` updates data in place and warm-starts.
+
+    Uses osqp's compiled solver object directly when available (the Python wrapper's
+    ``update`` bookkeeping for derivatives costs more than the solve of a small QP), else the
+    public API. Bounds must already be within ±:data:`OSQP_INF`.
+    """
+
+    def __init__(self, P: sp.csc_matrix, q: np.ndarray, A: sp.csc_matrix, lower: np.ndarray,
+                 upper: np.ndarray, **settings) -> None:
+        base = dict(verbose=False, polishing=False, warm_starting=True, adaptive_rho=True,
+                    check_termination=5)
+        base.update(settings)
+        self.solver = osqp.OSQP()
+        self.solver.setup(sp.triu(P, format="csc"), q, A, lower, upper, **base)
+        self._raw = getattr(self.solver, "_solver", None)
+
+    def solve(self, *, q=None, lower=None, upper=None, Px=None, Ax=None, x0=None,
+              y0=None) -> tuple[np.ndarray | None, int]:
+        """Update the given data, warm-start from ``x0``/``y0``, solve; ``(x, status_val)``."""
+        raw = self._raw
+        if raw is None:
+            kwargs = {k: v for k, v in (("q", q), ("l", lower), ("u", upper), ("Px", Px),
+                                        ("Ax", Ax)) if v is not None}
+            self.solver.update(**kwargs)
+            if x0 is not None or y0 is not None:
+                self.solver.warm_start(x=x0, y=y0)
+            res = self.solver.solve(raise_error=False)
+            return res.x, int(res.info.status_val)
+        if q is not None or lower is not None or upper is not None:
+            raw.update_data_vec(q=q, l=lower, u=upper)
+        if Px is not None or Ax is not None:
+            raw.update_data_mat(P_x=Px, P_i=None, A_x=Ax, A_i=None)
+        if x0 is not None or y0 is not None:
+            raw.warm_start(x0, y0)
+        raw.solve()
+        return np.array(raw.solution.x), int(raw.info.status_val)
+
+    @property
+    def iterations(self) -> int:
+        """Iterations of the last solve."""
+        return int(self._raw.info.iter) if self._raw is not None else -1
+
+
+class DiffIkCore:
+    """Warm-started, set-up-once osqp QP for grasp-point differential IK.
+
+    Args:
+        preset: a :class:`~drake_fold.control.presets.DiffIkPreset`.
+        period: tick ``h`` [s] over which each velocity is held.
+    """
+
+    def __init__(self, preset, period: float) -> None:
+        if not period > 0.0:
+            raise ValueError(f"period must be > 0, got {period}")
+        self.preset = preset
+        self.h = float(period)
+        self.q_min = kin.Q_MIN + np.deg2rad(preset.joint_margin_deg)
+        self.q_max = kin.Q_MAX - np.deg2rad(preset.joint_margin_deg)
+        self.v_max = kin.V_MAX * preset.velocity_fraction
+        self.a_max = np.asarray(preset.acceleration_limit, dtype=float)
+        self.q_nominal = np.asarray(preset.nominal_q, dtype=float)
+        w = np.r_[[preset.orientation_weight] * 3, [preset.position_weight] * 3]
+        self.w = w
+        self.w_sqrt = np.sqrt(w)
+        self.use_speed_cap = preset.cartesian_speed_limit > 0.0
+        self.speed_rhs = preset.cartesian_speed_limit / _SPEED_POLYTOPE_OUTER
+        n_rows = 7 + (len(_SPEED_DIRECTIONS) if self.use_speed_cap else 0)
+        self._triu = np.triu_indices(7)
+        P0 = sp.csc_matrix(np.triu(np.ones((7, 7))))
+        A_dense = np.ones((n_rows, 7))
+        A_dense[:7] = np.eye(7) + 0.0
+        A_pattern = sp.csc_matrix(np.where(A_dense != 0.0, 1.0, 0.0))
+        # Pattern order of A's data (csc, column-major), to write values in place.
+        rows, cols = A_pattern.nonzero()
+        order = np.lexsort((rows, cols))
+        self._A_rows, self._A_cols = rows[order], cols[order]
+        P_rows, P_cols = P0.nonzero()
+        order = np.lexsort((P_rows, P_cols))
+        self._P_rows, self._P_cols = P_rows[order], P_cols[order]
+        self._l = np.full(n_rows, -OSQP_INF)
+        self._u = np.full(n_rows, OSQP_INF)
+        if self.use_speed_cap:
+            self._u[7:] = self.speed_rhs
+        self._A_full = np.zeros((n_rows, 7))
+        self._A_full[:7] = np.eye(7)
+        self.qp = OsqpWorkspace(P0, np.zeros(7), A_pattern, -np.ones(n_rows), np.ones(n_rows),
+                                eps_abs=1e-7, eps_rel=1e-7, max_iter=400)
+
+    def velocity_box(self, q: np.ndarray, v_prev: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Joint velocity bounds ``lo, hi`` (7 each) [rad/s] for the next tick."""
+        h, a = self.h, self.a_max
+        hi = np.minimum(np.minimum(self.v_max, v_prev + a * h),
+                        braking_velocity_bound(self.q_max - q, a, h))
+        lo = np.maximum(np.maximum(-self.v_max, v_prev - a * h),
+                        -braking_velocity_bound(q - self.q_min, a, h))
+        # Guard against a state outside the invariant (e.g. a measured start beyond a margin):
+        # keep the box non-empty, position limits first.
+        bad = lo > hi
+        if np.any(bad):
+            mid = np.clip(v_prev, -self.v_max, self.v_max)
+            lo = np.where(bad, np.minimum(mid, hi), lo)
+            hi = np.where(bad, np.maximum(mid, lo), hi)
+        return lo, hi
+
+    def desired_twist(self, R: np.ndarray, p: np.ndarray, target: np.ndarray | None,
+                      twist_ff: np.ndarray) -> np.ndarray:
+        """Desired grasp-point twist [ω; v] (6) [rad/s, m/s]: feed-forward + pose feedback."""
+        V = np.array(twist_ff, dtype=float)
+        if target is not None:
+            R_target = quaternion_to_rotation(target[3:7])
+            V[:3] += self.preset.orientation_gain * rotation_error(R_target, R)
+            V[3:] += self.preset.position_gain * (np.asarray(target[:3]) - p)
+        w_norm = math.sqrt(V[0] ** 2 + V[1] ** 2 + V[2] ** 2)
+        if w_norm > self.preset.angular_speed_limit:
+            V[:3] *= self.preset.angular_speed_limit / w_norm
+        cap = self.preset.cartesian_speed_limit
+        v_norm = math.sqrt(V[3] ** 2 + V[4] ** 2 + V[5] ** 2)
+        if cap > 0.0 and v_norm > cap:
+            V[3:] *= cap / v_norm
+        return V
+
+    def solve_velocity(self, q: np.ndarray, v_prev: np.ndarray, J: np.ndarray,
+                       V: np.ndarray) -> tuple[np.ndarray, int]:
+        """Joint velocities (7) [rad/s] that best realise twist ``V``; and a status code."""
+        p = self.preset
+        Jw = J * self.w_sqrt[:, None]
+        _, sv, Vt = np.linalg.svd(Jw)
+        sigma_min = float(sv[-1])
+        thr = p.singular_threshold
+        lam = p.damping * (1.0 - (sigma_min / thr) ** 2) if sigma_min < thr else 0.0
+        # Nullspace projector: right singular vectors beyond the numerical rank.
+        rank = int(np.count_nonzero(sv > 1e-9 * max(float(sv[0]), 1e-12)))
+        Vn = Vt[rank:]
+        N = Vn.T @ Vn
+        v_posture = p.posture_gain * (self.q_nominal - q)
+        P = Jw.T @ Jw + p.posture_weight * N
+        P.flat[::8] += lam + 1e-9
+        qvec = -(Jw.T @ (self.w_sqrt * V)) - p.posture_weight * (N @ v_posture)
+        lo, hi = self.velocity_box(q, v_prev)
+        self._l[:7], self._u[:7] = lo, hi
+        if self.use_speed_cap:
+            self._A_full[7:] = _SPEED_DIRECTIONS @ J[3:]
+        x, status_val = self.qp.solve(
+            q=qvec, lower=self._l, upper=self._u, Px=P[self._P_rows, self._P_cols],
+            Ax=self._A_full[self._A_rows, self._A_cols] if self.use_speed_cap else None,
+            x0=np.minimum(np.maximum(v_prev, lo), hi))
+        if status_val == SOLVED and np.all(np.isfinite(x)):
+            return np.minimum(np.maximum(x, lo), hi), STATUS_OK
+        if x is not None and np.all(np.isfinite(x)) and status_val in (INACCURATE, MAX_ITER):
+            v = np.minimum(np.maximum(x, lo), hi)
+            if not self.use_speed_cap or np.max(_SPEED_DIRECTIONS @ (J[3:] @ v)) <= (
+                    self.speed_rhs * 1.001):
+                return v, STATUS_INACCURATE
+        return self.braking_velocity(q, v_prev), STATUS_SOLVER_FAILED
+
+    def braking_velocity(self, q: np.ndarray, v_prev: np.ndarray) -> np.ndarray:
+        """Decelerate toward rest within the box (the reaction to a failed solve or bad input)."""
+        lo, hi = self.velocity_box(q, v_prev)
+        return np.clip(np.zeros(7), lo, hi)
+
+    def step(self, q: np.ndarray, v_prev: np.ndarray, target: np.ndarray | None,
+             twist_ff: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+        """One tick: the next commanded joints.
+
+        Args:
+            q: current commanded joints (7) [rad].
+            v_prev: previous commanded joint velocity (7) [rad/s].
+            target: grasp-point target [x, y, z, qw, qx, qy, qz] in W [m] or None (velocity only).
+            twist_ff: feed-forward grasp-point twist [ω; v] in W (6) [rad/s, m/s].
+
+        Returns:
+            ``(q_next (7) [rad], v (7) [rad/s], status)``; on bad input or a failed solve the
+            joints brake to rest (status ``STATUS_BAD_INPUT`` / ``STATUS_SOLVER_FAILED``).
+        """
+        q = np.asarray(q, dtype=float)
+        v_prev = np.asarray(v_prev, dtype=float)
+        ok = np.all(np.isfinite(twist_ff)) and (target is None or np.all(np.isfinite(target)))
+        if ok and target is not None:
+            ok = float(np.dot(target[3:7], target[3:7])) > 1e-12
+        if not ok:
+            v = self.braking_velocity(q, v_prev)
+            return q + self.h * v, v, STATUS_BAD_INPUT
+        R, p, J = grasp_kinematics(q)
+        V = self.desired_twist(R, p, target, twist_ff)
+        v, status = self.solve_velocity(q, v_prev, J, V)
+        return q + self.h * v, v, status

@@ -1,0 +1,191 @@
+"""Follower systems: ``CollaborativeMpc`` (the default), ``AdmittanceFollower``, and their shell.
+
+Every follower has the same ports, so a preset can swap one for another:
+
+    inputs  ``hand_position_W`` (3 [m]), ``hand_velocity_W`` (3 [m/s]) — the HandTracker's
+            estimate of the operator's hand; ``fold_plan`` (abstract: a
+            :class:`drake_fold.decision.fold_plan.FoldPlan` or None, or any object with its
+            fields); ``ee_position_W`` (3 [m], measured grasp point); ``force_W`` (3 [N], the
+            force the cloth exerts on the gripper, in W); optional ``ee_yaw_W`` (1 [rad],
+            measured gripper yaw; if unconnected the yaw starts from the held-edge heading).
+    outputs ``ee_target_W`` (7: grasp-point position + quaternion wxyz, gripper pointing down),
+            ``ee_velocity_W`` (6: feed-forward twist [ω; v]), ``mpc_status`` (1: 0 ok,
+            1 inaccurate solve used, 2 no plan → hold, 3 bad input → hold, 4 solver failed →
+            hold). Before the first tick ``ee_target_W`` is NaN (the IK then brakes).
+
+State: one abstract value, a :class:`~.mpc_core.FollowerState`, updated by a periodic
+unrestricted event. The osqp workspace inside the core is scratch memory warm-started from the
+state's last solution.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
+
+from drake_fold.control.admittance import AdmittanceCore, AdmittanceFollowerCore, AdmittanceState
+from drake_fold.control.mpc_core import (
+    MPC_BAD_INPUT,
+    MPC_INACCURATE,
+    MPC_NO_PLAN,
+    MPC_OK,
+    MPC_SOLVER_FAILED,
+    CollaborativeMpcCore,
+    FollowerState,
+    braking_step,
+    finite,
+    predict_hand,
+    step_plan_and_start,
+    with_outputs,
+    wrap_angle,
+    yaw_track_step,
+)
+
+
+class MpcFollowerCore:
+    """Pure tick of the collaborative MPC follower (see :mod:`~.mpc_core`).
+
+    Args:
+        preset: :class:`~drake_fold.control.presets.ControllerPreset`.
+        period: controller tick [s].
+        table_top_height: table top above the base [m].
+    """
+
+    def __init__(self, preset, period: float, table_top_height: float = 0.20) -> None:
+        self.preset = preset
+        self.h = float(period)
+        self.mpc = CollaborativeMpcCore(preset.mpc, table_top_height)
+        self.admittance = AdmittanceCore(preset.admittance, self.h)
+        N, H = self.mpc.N, self.mpc.h
+        self.times = H * np.arange(1, N + 1)
+
+    def step(self, state: FollowerState, hand_p, hand_v, plan, ee_p, force, ee_yaw=None
+             ) -> FollowerState:
+        """One controller tick; returns the new state with outputs filled."""
+        m = self.preset.mpc
+        try:
+            state = step_plan_and_start(state, plan, hand_p, ee_p, ee_yaw,
+                                        np.deg2rad(m.yaw_offset_deg))
+        except ValueError:
+            return braking_step(state, self.h, m.max_acceleration, MPC_BAD_INPUT)
+        if not state.started:
+            return dataclasses.replace(state, status=MPC_BAD_INPUT)
+        if state.plan is None:
+            return braking_step(state, self.h, m.max_acceleration, MPC_NO_PLAN)
+        if not finite(hand_p, hand_v):
+            return braking_step(state, self.h, m.max_acceleration, MPC_BAD_INPUT)
+        if finite(ee_p) and np.linalg.norm(state.p - ee_p) > m.resync_distance:
+            state = dataclasses.replace(state, p=np.array(ee_p, dtype=float), v=np.zeros(3),
+                                        warm=None)
+        geom = state.plan
+        adm = self.admittance.step(state.admittance or AdmittanceState(),
+                                   force if force is not None else np.zeros(3), geom.fold_axis)
+        corner_now = np.asarray(hand_p) - state.hand_to_corner
+        corner, corner_vel = predict_hand(corner_now, np.asarray(hand_v), self.times,
+                                          m.latency_compensation, m.max_extrapolation)
+        ref = corner + state.edge
+        ref[:, :2] += adm.offset
+        ref_vel = corner_vel.copy()
+        ref_vel[:, :2] += adm.velocity
+        warm = self.mpc.shift(state.warm) if state.warm is not None else None
+        v_plan, _, status = self.mpc.solve(state.p, state.v, ref, ref_vel, corner,
+                                           geom.held_edge_length + m.edge_margin, warm)
+        if status == MPC_SOLVER_FAILED:
+            held = braking_step(state, self.h, m.max_acceleration, MPC_SOLVER_FAILED)
+            return dataclasses.replace(held, admittance=adm, warm=None)
+        frac = min(1.0, self.h / self.mpc.h)
+        v_new = state.v + (v_plan[0] - state.v) * frac
+        p_new = state.p + 0.5 * self.h * (state.v + v_new)
+        d = p_new - corner_now
+        yaw_ref = state.yaw0 + wrap_angle(np.arctan2(d[1], d[0]) - state.edge_angle0)
+        yaw, yaw_rate = yaw_track_step(state.yaw, state.yaw_rate, yaw_ref, self.h,
+                                       m.max_yaw_rate, m.max_yaw_acceleration)
+        new = dataclasses.replace(state, p=p_new, v=v_new, yaw=yaw, yaw_rate=yaw_rate,
+                                  admittance=adm, warm=self.mpc.last_solution())
+        return with_outputs(new, MPC_OK if status == MPC_OK else MPC_INACCURATE)
+
+
+class FollowerSystem(LeafSystem):
+    """The Drake shell shared by every follower core (ports in the module docstring).
+
+    Args:
+        core: object with ``step(state, hand_p, hand_v, plan, ee_p, force, ee_yaw) -> state``.
+        period: update period [s].
+    """
+
+    def __init__(self, core, period: float) -> None:
+        super().__init__()
+        self.core = core
+        self.period = float(period)
+        self._hand_p = self.DeclareVectorInputPort("hand_position_W", 3)
+        self._hand_v = self.DeclareVectorInputPort("hand_velocity_W", 3)
+        self._plan = self.DeclareAbstractInputPort("fold_plan", AbstractValue.Make(object()))
+        self._ee_p = self.DeclareVectorInputPort("ee_position_W", 3)
+        self._force = self.DeclareVectorInputPort("force_W", 3)
+        self._ee_yaw = self.DeclareVectorInputPort("ee_yaw_W", 1)
+        self._state = self.DeclareAbstractState(AbstractValue.Make(FollowerState()))
+        self.DeclarePeriodicUnrestrictedUpdateEvent(self.period, 0.0, self._update)
+        deps = {self.abstract_state_ticket(self._state)}
+        self.DeclareVectorOutputPort("ee_target_W", 7, self._calc_target, deps)
+        self.DeclareVectorOutputPort("ee_velocity_W", 6, self._calc_twist, deps)
+        self.DeclareVectorOutputPort("mpc_status", 1, self._calc_status, deps)
+
+    def _read(self, port, context, default=None):
+        return port.Eval(context) if port.HasValue(context) else default
+
+    def _update(self, context, state) -> EventStatus:
+        old = context.get_abstract_state(self._state).get_value()
+        plan = self._plan.Eval(context) if self._plan.HasValue(context) else None
+        if type(plan) is object:
+            plan = None
+        yaw = self._read(self._ee_yaw, context)
+        new = self.core.step(old, self._read(self._hand_p, context),
+                             self._read(self._hand_v, context), plan,
+                             self._read(self._ee_p, context), self._read(self._force, context),
+                             None if yaw is None else float(yaw[0]))
+        state.get_mutable_abstract_state(self._state).set_value(new)
+        return EventStatus.Succeeded()
+
+    def follower_state(self, context) -> FollowerState:
+        """The current :class:`~.mpc_core.FollowerState` in this system's context."""
+        return context.get_abstract_state(self._state).get_value()
+
+    def _calc_target(self, context, output: BasicVector) -> None:
+        output.SetFromVector(self.follower_state(context).target)
+
+    def _calc_twist(self, context, output: BasicVector) -> None:
+        output.SetFromVector(self.follower_state(context).twist)
+
+    def _calc_status(self, context, output: BasicVector) -> None:
+        output.SetFromVector([float(self.follower_state(context).status)])
+
+
+class CollaborativeMpc(FollowerSystem):
+    """The collaborative MPC follower at the controller rate.
+
+    Args:
+        preset: :class:`~drake_fold.control.presets.ControllerPreset`.
+        period: tick [s]; default the preset's ``period``.
+        table_top_height: table top above the base [m] (the scenario's ``cell``).
+    """
+
+    def __init__(self, preset, period: float | None = None,
+                 table_top_height: float = 0.20) -> None:
+        period = preset.period if period is None else period
+        super().__init__(MpcFollowerCore(preset, period, table_top_height), period)
+
+
+class AdmittanceFollower(FollowerSystem):
+    """Admittance-only follower (no vision in the loop), same ports as CollaborativeMpc."""
+
+    def __init__(self, preset, period: float | None = None,
+                 table_top_height: float = 0.20) -> None:
+        period = preset.period if period is None else period
+        super().__init__(AdmittanceFollowerCore(preset, period, table_top_height), period)
+
+
+__all__ = ["MPC_OK", "MPC_INACCURATE", "MPC_NO_PLAN", "MPC_BAD_INPUT", "MPC_SOLVER_FAILED",
+           "MpcFollowerCore", "FollowerSystem", "CollaborativeMpc", "AdmittanceFollower"]

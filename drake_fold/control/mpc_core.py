@@ -1,0 +1,418 @@
+"""Pure numeric core of the collaborative MPC of the grasp-point position (and the fold geometry).
+
+The robot's corner follows the operator's corner so that the held edge stays straight and is
+never over-stretched. Over a horizon of ``N`` steps of length ``h`` the QP chooses knot velocities
+``v_1..v_N`` (3 each; ``v_0`` is the current command velocity) and positions ``p_1..p_N``::
+
+    min  Σ_k (p_k − r_k)ᵀ W (p_k − r_k) + w_v ‖v_k − ṙ_k‖² + w_a ‖v_k − v_{k−1}‖² + w_s s_k²
+    s.t. p_{k+1} = p_k + h (v_k + v_{k+1})/2        (velocity piecewise linear in time)
+         |v_k − v_{k−1}| ≤ a h per axis,  v_k,xy in the inner S-gon of the speed disc,
+         |v_k,z| ≤ v_z,  box_lo ≤ p_k ≤ box_hi (z ≥ table + min height),
+         n_kᵀ (p_k − c_k) ≤ L + s_k,  s_k ≥ 0        (edge length, linearised about the last plan)
+
+The reference is ``r_k = c_k + e + δ``: ``c_k`` the operator's corner predicted from the hand
+tracker (latency compensated by linear extrapolation), ``e`` the held edge from the operator's
+corner to the robot's (at most ``L`` long), ``δ`` the admittance offset. ``n_k`` is the unit
+direction of ``p_k − c_k`` in the previous plan; the matrix is rewritten (one refactorisation)
+only when a direction turned by more than :data:`NORMAL_UPDATE_ANGLE`, so most ticks only
+update vectors. Speeds hold along the whole piecewise-linear velocity since the constraint sets
+are convex.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import scipy.sparse as sp
+
+from drake_fold.control.diff_ik_core import INACCURATE, MAX_ITER, OSQP_INF, SOLVED, OsqpWorkspace
+
+#: Edge-constraint directions are refreshed when one turned by more than this [rad].
+NORMAL_UPDATE_ANGLE = math.radians(2.0)
+
+#: mpc_status codes.
+MPC_OK, MPC_INACCURATE, MPC_NO_PLAN, MPC_BAD_INPUT, MPC_SOLVER_FAILED = 0, 1, 2, 3, 4
+
+
+@dataclasses.dataclass(frozen=True)
+class FoldGeometry:
+    """The numbers of a fold plan the followers use (W, metres)."""
+
+    human_corner: np.ndarray
+    robot_start: np.ndarray
+    robot_end: np.ndarray
+    human_end: np.ndarray
+    held_edge_length: float
+    fold_axis: np.ndarray
+
+
+def _attr(plan, name: str) -> np.ndarray:
+    for key in (f"{name}_W", name):
+        if hasattr(plan, key):
+            return np.asarray(getattr(plan, key), dtype=float).reshape(-1)
+    raise AttributeError(f"fold plan has no {name!r} (nor {name}_W)")
+
+
+def fold_geometry(plan) -> FoldGeometry | None:
+    """Read a FoldPlan (``drake_fold.decision.fold_plan``) or any object with its fields.
+
+    Accepts ``human_corner``, ``robot_start``, ``robot_end``, ``human_end`` (3 each, with or
+    without a ``_W`` suffix), ``held_edge_length`` and ``fold_axis``. Returns None for None.
+
+    Raises:
+        ValueError: a field is missing, not finite, or the fold axis has no direction.
+    """
+    if plan is None:
+        return None
+    try:
+        fields = {n: _attr(plan, n) for n in ("human_corner", "robot_start", "robot_end",
+                                               "human_end", "fold_axis")}
+        length = float(plan.held_edge_length)
+    except (AttributeError, TypeError) as e:
+        raise ValueError(f"not a fold plan: {e}") from None
+    axis = fields["fold_axis"]
+    if axis.size == 2:
+        axis = np.r_[axis, 0.0]
+    if not all(np.all(np.isfinite(v)) for v in fields.values()) or not math.isfinite(length):
+        raise ValueError("fold plan has non-finite values")
+    n = float(np.linalg.norm(axis[:2]))
+    if n < 1e-9 or not length > 0.0:
+        raise ValueError("fold plan has no fold axis or a non-positive edge length")
+    return FoldGeometry(fields["human_corner"][:3], fields["robot_start"][:3],
+                        fields["robot_end"][:3], fields["human_end"][:3], length,
+                        np.r_[axis[:2] / n, 0.0])
+
+
+def yaw_quaternion(yaw: float) -> np.ndarray:
+    """Quaternion wxyz of the grasp frame pointing down (z_G = −z_W) with yaw about W z [rad].
+
+    ``R_WG = Rz(yaw) · Rx(π)``.
+    """
+    return np.array([0.0, math.cos(0.5 * yaw), math.sin(0.5 * yaw), 0.0])
+
+
+def yaw_of_rotation(R: np.ndarray) -> float:
+    """Yaw [rad] of a grasp frame (the heading of its x axis in the table plane)."""
+    return math.atan2(R[1, 0], R[0, 0])
+
+
+def wrap_angle(a: float) -> float:
+    """Angle wrapped to (−π, π] [rad]."""
+    return math.atan2(math.sin(a), math.cos(a))
+
+
+def yaw_track_step(yaw: float, rate: float, yaw_ref: float, h: float, max_rate: float,
+                   max_accel: float) -> tuple[float, float]:
+    """One step of a rate- and acceleration-limited yaw tracker that brakes in time.
+
+    Returns:
+        ``(yaw, rate)`` after ``h`` seconds [rad, rad/s].
+    """
+    err = wrap_angle(yaw_ref - yaw)
+    braking = math.sqrt(2.0 * max_accel * abs(err))
+    desired = math.copysign(min(max_rate, braking, abs(err) / max(h, 1e-9)), err)
+    dv = max(-max_accel * h, min(max_accel * h, desired - rate))
+    new_rate = rate + dv
+    return wrap_angle(yaw + 0.5 * h * (rate + new_rate)), new_rate
+
+
+def predict_hand(p: np.ndarray, v: np.ndarray, times: np.ndarray, latency: float,
+                 max_extrapolation: float) -> tuple[np.ndarray, np.ndarray]:
+    """Hand positions/velocities (len(times), 3) extrapolated ``latency + t`` ahead (capped)."""
+    t = np.asarray(times, dtype=float) + latency
+    t_eff = np.minimum(t, max_extrapolation)
+    pos = p[None, :] + t_eff[:, None] * v[None, :]
+    vel = np.where((t < max_extrapolation)[:, None], v[None, :], 0.0)
+    return pos, vel
+
+
+@dataclasses.dataclass(frozen=True)
+class FollowerState:
+    """What a follower (MPC, original, admittance-only) carries from tick to tick.
+
+    Attributes:
+        started: ``p`` has been set from ``ee_position_W``.
+        p, v: commanded grasp-point position [m] and velocity [m/s] (3 each).
+        yaw, yaw_rate: commanded gripper yaw [rad] and rate [rad/s].
+        plan: the latched fold geometry (None: no plan yet).
+        plan_key: identity of the latched plan object (a new object re-latches).
+        hand_to_corner: hand position minus the operator's corner at the latch [m].
+        edge: operator's corner → robot corner at the latch, at most L long [m].
+        edge_angle0, yaw0: held-edge heading and gripper yaw at the latch [rad].
+        admittance: the admittance state (:class:`~.admittance.AdmittanceState`).
+        warm: the last QP solution (MPC) for warm starts.
+        last_hand: hand position at the previous command tick (original follower) [m].
+        target, twist, status: the outputs (7, 6, code).
+    """
+
+    started: bool = False
+    p: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+    v: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+    yaw: float = 0.0
+    yaw_rate: float = 0.0
+    plan: FoldGeometry | None = None
+    plan_key: int = 0
+    hand_to_corner: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+    edge: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+    edge_angle0: float = 0.0
+    yaw0: float = 0.0
+    admittance: object = None
+    warm: np.ndarray | None = None
+    last_hand: np.ndarray | None = None
+    target: np.ndarray = dataclasses.field(default_factory=lambda: np.full(7, np.nan))
+    twist: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(6))
+    status: int = MPC_NO_PLAN
+
+
+def finite(*arrays) -> bool:
+    """All given arrays are finite (None counts as not finite)."""
+    return all(a is not None and bool(np.all(np.isfinite(a))) for a in arrays)
+
+
+def start_state(state: FollowerState, ee_position: np.ndarray, ee_yaw: float | None
+                ) -> FollowerState:
+    """Set the commanded position from the measurement on the first valid tick."""
+    if state.started or not finite(ee_position):
+        return state
+    yaw = float(ee_yaw) if ee_yaw is not None and math.isfinite(ee_yaw) else state.yaw
+    return dataclasses.replace(state, started=True, p=np.array(ee_position, dtype=float),
+                               v=np.zeros(3), yaw=yaw, yaw_rate=0.0)
+
+
+def latch_plan(state: FollowerState, plan, hand: np.ndarray, yaw_offset: float,
+               ee_yaw: float | None) -> FollowerState:
+    """Latch a new fold plan: edge vector, hand-to-corner offset, yaw references."""
+    geom = fold_geometry(plan)
+    if geom is None:
+        return dataclasses.replace(state, plan=None, plan_key=0)
+    e = geom.robot_start - geom.human_corner
+    n = float(np.linalg.norm(e))
+    if n > geom.held_edge_length:
+        e = e * (geom.held_edge_length / n)
+    angle0 = math.atan2(e[1], e[0])
+    if ee_yaw is not None and math.isfinite(ee_yaw):
+        yaw0 = float(ee_yaw)
+    elif state.started and state.plan is not None:
+        yaw0 = state.yaw
+    else:
+        yaw0 = wrap_angle(angle0 + yaw_offset)
+    offset = hand - geom.human_corner if finite(hand) else np.zeros(3)
+    yaw = state.yaw if state.started and state.plan is not None else yaw0
+    return dataclasses.replace(state, plan=geom, plan_key=id(plan), hand_to_corner=offset,
+                               edge=e, edge_angle0=angle0, yaw0=yaw0, yaw=yaw, warm=None)
+
+
+def braking_step(state: FollowerState, h: float, max_accel: float, status: int
+                 ) -> FollowerState:
+    """Hold: decelerate the command to rest at ``max_accel`` [m/s²], keep the yaw."""
+    dv = np.clip(-state.v, -max_accel * h, max_accel * h)
+    v = state.v + dv
+    p = state.p + 0.5 * h * (state.v + v)
+    return with_outputs(dataclasses.replace(state, p=p, v=v, yaw_rate=0.0), status)
+
+
+def with_outputs(state: FollowerState, status: int) -> FollowerState:
+    """Fill the outputs from the commanded position/velocity/yaw."""
+    target = np.r_[state.p, yaw_quaternion(state.yaw)]
+    twist = np.r_[0.0, 0.0, state.yaw_rate, state.v]
+    return dataclasses.replace(state, target=target, twist=twist, status=int(status))
+
+
+def step_plan_and_start(state: FollowerState, plan, hand, ee_position, ee_yaw,
+                        yaw_offset: float) -> FollowerState:
+    """Start from the measurement and (re-)latch the plan when a new plan object arrives."""
+    state = start_state(state, ee_position, ee_yaw)
+    if plan is None:
+        if state.plan is not None:
+            state = dataclasses.replace(state, plan=None, plan_key=0)
+        return state
+    if state.plan is None or state.plan_key != id(plan):
+        state = latch_plan(state, plan, hand, yaw_offset, ee_yaw)
+    return state
+
+
+class CollaborativeMpcCore:
+    """The sparse osqp MPC, set up once; :meth:`solve` updates vectors and warm-starts.
+
+    Args:
+        preset: :class:`~drake_fold.control.presets.MpcPreset`.
+        table_top_height: table top above the robot base [m] (for the minimum height).
+    """
+
+    def __init__(self, preset, table_top_height: float = 0.20) -> None:
+        self.preset = pr = preset
+        N, h = pr.horizon, pr.step
+        self.N, self.h = N, h
+        S = pr.speed_polygon_sides
+        self.box_lo = np.array(pr.workspace_min, dtype=float)
+        self.box_lo[2] = max(self.box_lo[2], table_top_height + pr.min_height_over_table)
+        self.box_hi = np.array(pr.workspace_max, dtype=float)
+        if not np.all(self.box_lo < self.box_hi):
+            raise ValueError("workspace box is empty above the table's minimum height")
+        vxy = math.sqrt(pr.max_speed ** 2 - pr.max_vertical_speed ** 2)
+        ang = (np.arange(S) + 0.5) * 2.0 * math.pi / S
+        self.sides = np.c_[np.cos(ang), np.sin(ang)]
+        self.side_rhs = vxy * math.cos(math.pi / S)  # vertices on the disc of radius vxy
+        nv, npos = 3 * N, 3 * N
+        self.iv, self.ip, self.isl = 0, nv, nv + npos
+        n = nv + npos + N
+        self.n = n
+        # ---- cost (constant) ------------------------------------------------------------
+        Wp = np.array([pr.position_weight, pr.position_weight, pr.vertical_weight])
+        wpos = np.tile(Wp, N)
+        wpos[-3:] *= 1.0 + pr.terminal_weight
+        self.wpos = wpos
+        Pv = 2.0 * pr.velocity_weight * sp.eye(nv)
+        Dd = sp.eye(N) - sp.eye(N, k=-1)  # v_k − v_{k−1} (v_0 enters the linear term)
+        Pv = Pv + 2.0 * pr.acceleration_weight * sp.kron(Dd.T @ Dd, sp.eye(3))
+        P = sp.block_diag([Pv, sp.diags(2.0 * wpos), 2.0 * pr.edge_slack_weight * sp.eye(N)])
+        # ---- constraints -------------------------------------------------------------------
+        blocks, self.row = [], {}
+        r = 0
+
+        def add(name, M):
+            nonlocal r
+            blocks.append(sp.csc_matrix(M))
+            self.row[name] = (r, r + M.shape[0])
+            r += M.shape[0]
+
+        Ivv = sp.eye(nv)
+        Zv = sp.csc_matrix((nv, nv))
+        # dynamics: p_k − p_{k−1} − h/2 (v_{k−1} + v_k) = 0  (p_0, v_0 in the bounds)
+        Dp = sp.kron(sp.eye(N) - sp.eye(N, k=-1), sp.eye(3))
+        Sv = sp.kron(sp.eye(N) + sp.eye(N, k=-1), sp.eye(3))
+        add("dyn", sp.hstack([-0.5 * h * Sv, Dp, sp.csc_matrix((nv, N))]))
+        add("speed_xy", sp.hstack([sp.kron(sp.eye(N), np.c_[self.sides, np.zeros(S)]),
+                                   sp.csc_matrix((S * N, npos + N))]))
+        add("speed_z", sp.hstack([sp.kron(sp.eye(N), np.array([[0.0, 0.0, 1.0]])),
+                                  sp.csc_matrix((N, npos + N))]))
+        add("accel", sp.hstack([sp.kron(Dd, sp.eye(3)), sp.csc_matrix((nv, npos + N))]))
+        add("box", sp.hstack([Zv, Ivv, sp.csc_matrix((npos, N))]))
+        ones_pattern = sp.kron(sp.eye(N), np.ones((1, 3)))
+        add("edge", sp.hstack([sp.csc_matrix((N, nv)), ones_pattern, -sp.eye(N)]))
+        add("slack", sp.hstack([sp.csc_matrix((N, nv + npos)), sp.eye(N)]))
+        A = sp.vstack(blocks, format="csc")
+        A.sort_indices()
+        self.m = A.shape[0]
+        self.A = A
+        # Where the edge normals live in A.data (csc: column-major, rows sorted).
+        e0, _ = self.row["edge"]
+        self._edge_data_idx = np.empty((N, 3), dtype=int)
+        for k in range(N):
+            for j in range(3):
+                col = self.ip + 3 * k + j
+                start, end = A.indptr[col], A.indptr[col + 1]
+                rows = A.indices[start:end]
+                self._edge_data_idx[k, j] = start + int(np.nonzero(rows == e0 + k)[0][0])
+        self.normals = np.tile([1.0, 0.0, 0.0], (N, 1))
+        A.data[self._edge_data_idx.reshape(-1)] = self.normals.reshape(-1)
+        self.lower = np.zeros(self.m)
+        self.upper = np.zeros(self.m)
+        self._fill_constant_bounds()
+        self.qp = OsqpWorkspace(P, np.zeros(n), A, self.lower, self.upper, eps_abs=1e-5,
+                                eps_rel=1e-5, max_iter=pr.max_iterations)
+        self.refactorisations = 0
+
+    def _fill_constant_bounds(self) -> None:
+        pr, h = self.preset, self.h
+        a, b = self.row["speed_xy"]
+        self.lower[a:b], self.upper[a:b] = -OSQP_INF, self.side_rhs
+        a, b = self.row["speed_z"]
+        self.lower[a:b], self.upper[a:b] = -pr.max_vertical_speed, pr.max_vertical_speed
+        a, b = self.row["accel"]
+        self.lower[a:b], self.upper[a:b] = -pr.max_acceleration * h, pr.max_acceleration * h
+        a, b = self.row["slack"]
+        self.lower[a:b], self.upper[a:b] = 0.0, OSQP_INF
+        a, b = self.row["edge"]
+        self.lower[a:b] = -OSQP_INF
+
+    def solve(self, p0: np.ndarray, v0: np.ndarray, ref_pos: np.ndarray, ref_vel: np.ndarray,
+              corner_pos: np.ndarray, edge_limit: float, warm: np.ndarray | None = None
+              ) -> tuple[np.ndarray, np.ndarray, int]:
+        """Plan the horizon.
+
+        Args:
+            p0, v0: current commanded grasp-point position [m] and velocity [m/s] (3 each).
+            ref_pos, ref_vel: (N, 3) reference positions [m] and velocities [m/s].
+            corner_pos: (N, 3) predicted operator corner [m].
+            edge_limit: maximum corner distance ``L`` [m] (≤ 0 disables the constraint).
+            warm: previous solution (n) to warm-start from (shifted by the caller), or None.
+
+        Returns:
+            ``(v (N, 3) knot velocities, p (N, 3) positions, status)`` with status
+            :data:`MPC_OK`, :data:`MPC_INACCURATE` or :data:`MPC_SOLVER_FAILED` (then v, p are
+            zeros and the caller must hold).
+        """
+        pr, N, h = self.preset, self.N, self.h
+        a_h = pr.max_acceleration * h
+        # bounds that depend on the state
+        a, _ = self.row["dyn"]
+        self.lower[a:a + 3] = self.upper[a:a + 3] = p0 + 0.5 * h * v0
+        self.lower[a + 3:a + 3 * N] = self.upper[a + 3:a + 3 * N] = 0.0
+        a, _ = self.row["accel"]
+        self.lower[a:a + 3], self.upper[a:a + 3] = v0 - a_h, v0 + a_h
+        # the box, widened only as far as a command already outside/heading out must go to stop
+        d_stop = v0 * v0 / (2.0 * pr.max_acceleration)
+        lo = np.minimum(self.box_lo, p0 - np.where(v0 < 0.0, d_stop, 0.0))
+        hi = np.maximum(self.box_hi, p0 + np.where(v0 > 0.0, d_stop, 0.0))
+        a, b = self.row["box"]
+        self.lower[a:b], self.upper[a:b] = np.tile(lo, N), np.tile(hi, N)
+        # edge normals: directions from the operator's corner to the robot in the last plan
+        Ax = None
+        a, b = self.row["edge"]
+        if edge_limit > 0.0:
+            guess = warm[self.ip:self.isl].reshape(N, 3) if warm is not None else ref_pos
+            d = guess - corner_pos
+            norms = np.linalg.norm(d, axis=1)
+            good = norms > 1e-6
+            new = np.where(good[:, None], d / np.maximum(norms, 1e-6)[:, None], self.normals)
+            if np.max(np.arccos(np.clip(np.sum(new * self.normals, axis=1), -1, 1))) > \
+                    NORMAL_UPDATE_ANGLE:
+                self.normals = new
+                self.A.data[self._edge_data_idx.reshape(-1)] = new.reshape(-1)
+                Ax = self.A.data
+                self.refactorisations += 1
+            self.upper[a:b] = edge_limit + np.sum(self.normals * corner_pos, axis=1)
+        else:
+            self.upper[a:b] = OSQP_INF
+        # linear cost
+        q = np.zeros(self.n)
+        q[:3 * N] = -2.0 * pr.velocity_weight * ref_vel.reshape(-1)
+        q[:3] += -2.0 * pr.acceleration_weight * v0
+        q[self.ip:self.isl] = -2.0 * self.wpos * ref_pos.reshape(-1)
+        x, status_val = self.qp.solve(q=q, lower=self.lower, upper=self.upper, Ax=Ax, x0=warm)
+        if x is not None and np.all(np.isfinite(x)) and status_val in (SOLVED, INACCURATE,
+                                                                         MAX_ITER):
+            v = x[:3 * N].reshape(N, 3)
+            p = x[self.ip:self.isl].reshape(N, 3)
+            if status_val == SOLVED:
+                return v, p, MPC_OK
+            if self._feasible(v, v0):
+                return v, p, MPC_INACCURATE
+        return np.zeros((N, 3)), np.zeros((N, 3)), MPC_SOLVER_FAILED
+
+    def _feasible(self, v: np.ndarray, v0: np.ndarray, tol: float = 1e-3) -> bool:
+        """Speed and acceleration constraints hold (for an inaccurate solution)."""
+        pr = self.preset
+        if np.max(v[:, :2] @ self.sides.T) > self.side_rhs + tol:
+            return False
+        if np.max(np.abs(v[:, 2])) > pr.max_vertical_speed + tol:
+            return False
+        dv = np.diff(np.vstack([v0, v]), axis=0)
+        return bool(np.max(np.abs(dv)) <= pr.max_acceleration * self.h + tol)
+
+    def shift(self, x: np.ndarray) -> np.ndarray:
+        """A solution shifted one horizon step (for warm starts; last step repeated)."""
+        N = self.N
+        v = x[:3 * N].reshape(N, 3)
+        p = x[self.ip:self.isl].reshape(N, 3)
+        s = x[self.isl:]
+        return np.concatenate([np.vstack([v[1:], v[-1:]]).reshape(-1),
+                               np.vstack([p[1:], p[-1:]]).reshape(-1), np.r_[s[1:], s[-1:]]])
+
+    def last_solution(self) -> np.ndarray | None:
+        """The raw primal solution of the last solve (n)."""
+        raw = self.qp._raw
+        return np.array(raw.solution.x) if raw is not None else None
