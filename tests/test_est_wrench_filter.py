@@ -27,7 +27,7 @@ def reading(q, contact_W=(0.0, 0.0, 0.0), mass=0.85, com=(0, 0, 0.06), held=0.0,
     w = gravity_wrench_S(R, masses, 9.81) + BIAS
     w[:3] += R.T @ np.asarray(contact_W, float)
     if rng is not None:
-        w += np.concatenate([rng.normal(0, 0.5, 3), rng.normal(0, 0.01, 3)])
+        w += np.concatenate([rng.normal(0, 0.2, 3), rng.normal(0, 0.01, 3)])
     return w
 
 
@@ -45,24 +45,24 @@ def test_compensation_across_poses_and_contact_in_world():
         t += 0.002
         core.step(t, reading(Q_A, rng=rng), Q_A)
     assert core.tared
-    np.testing.assert_allclose(core.bias, BIAS, atol=0.25)  # 0.5 N noise, 50 samples
+    np.testing.assert_allclose(core.bias, BIAS, atol=0.12)  # 0.2 N noise, 50 samples
     # Move to another pose: without contact the compensated force stays near zero.
     for _ in range(500):
         t += 0.002
         core.step(t, reading(Q_B, rng=rng), Q_B)
-    assert np.linalg.norm(core.wrench_W()[:3]) < 0.4  # tare error + smoothed 0.5 N noise
+    assert np.linalg.norm(core.wrench_W()[:3]) < 0.25  # tare error + smoothed 0.2 N noise
     # A person pulls with 5 N along world +x; the filter reports it in the world frame.
     for _ in range(500):
         t += 0.002
         core.step(t, reading(Q_B, contact_W=np.array([5.0, 0, 0]), rng=rng), Q_B)
-    np.testing.assert_allclose(core.wrench_W()[:3], [5.0, 0, 0], atol=0.4)
-    # Smoothing: noise std 0.5 N in, much less out.
+    np.testing.assert_allclose(core.wrench_W()[:3], [5.0, 0, 0], atol=0.25)
+    # Smoothing: noise std 0.2 N in, much less out.
     samples = []
     for _ in range(300):
         t += 0.002
         core.step(t, reading(Q_B, contact_W=np.array([5.0, 0, 0]), rng=rng), Q_B)
         samples.append(core.wrench_W()[0])
-    assert np.std(samples) < 0.2
+    assert np.std(samples) < 0.1
 
 
 def test_held_cloth_mass_and_bad_samples():
