@@ -1,0 +1,120 @@
+"""``TaskManager``: the two-fold task as a Drake LeafSystem (thin shell over ``task_core``).
+
+The phase machine lives in :func:`drake_fold.decision.task_core.task_step`; this system keeps
+its :class:`~drake_fold.decision.task_state.TaskState` in abstract state and advances it from a
+periodic unrestricted-update event every ``period`` seconds. Nothing is stored on ``self``.
+
+Inputs (vectors, world frame W, SI):
+    ``cloth_corners_W`` (12: [BR, BL, TL, TR] × xyz, re-labelled internally with X_WC),
+    ``hand_tip_W`` (3), ``hand_line_W`` (3, wrist → hand), ``hand_state`` (1, HandState code),
+    ``tracking_lost`` (1, > 0.5 = lost), ``ee_position_W`` (3, gripper grasp point),
+    ``force_W`` (3, compensated F/T force), ``contact_force_step`` (1) [N],
+    ``gripper_state`` (5) [rad], ``safety_status`` (1: 0 ok, 1 hold, 2 abort).
+    ``contact_force_step``, ``gripper_state`` and ``safety_status`` may stay unconnected (read
+    as 0, zeros and OK); the others must be connected.
+
+Outputs:
+    ``phase`` (1, :class:`Phase` code), ``fold_index`` (1, 0 or 1), ``fold_plan`` (abstract:
+    :class:`FoldPlan` or None), ``ee_target_W`` (7: xyz [m] + quaternion wxyz; grasp frame z
+    along −W z, yaw from the grasp; NaN until the first tick with a finite ee position),
+    ``gripper_command`` (5: f1 f2 f3 preshape1 preshape2 [rad]), ``control_mode`` (1,
+    :class:`ControlMode` code: 0 hold, 1 pose target, 2 collaborate, 3 done), ``events``
+    (abstract: list of :class:`TaskEvent` (t, phase_from, phase_to, reason)).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, Context, EventStatus, LeafSystem, State
+
+from drake_fold.config.task import TaskConfig
+from drake_fold.decision.corners import as_pose_matrix
+from drake_fold.decision.phases import TaskInputs
+from drake_fold.decision.task_core import task_step
+from drake_fold.decision.task_state import TaskState
+
+#: Vector inputs: name → size.
+TASK_INPUTS: dict[str, int] = {
+    "cloth_corners_W": 12, "hand_tip_W": 3, "hand_line_W": 3, "hand_state": 1,
+    "tracking_lost": 1, "ee_position_W": 3, "force_W": 3, "contact_force_step": 1,
+    "gripper_state": 5, "safety_status": 1,
+}
+#: Inputs that read as a default when left unconnected.
+OPTIONAL_INPUTS: dict[str, np.ndarray] = {
+    "contact_force_step": np.zeros(1), "gripper_state": np.zeros(5), "safety_status": np.zeros(1),
+}
+
+
+class TaskManager(LeafSystem):
+    """Phase machine of the collaborative two-fold task.
+
+    Args:
+        period: update period [s] (e.g. the controller tick or the Kinect's 1/30 s).
+        X_WC: Kinect pose in W (4×4 array or RigidTransform), used to label corners.
+        config: thresholds and timeouts (default :class:`TaskConfig`).
+        initial_ee_position_W: optional hold position [m] output before the first tick.
+    """
+
+    def __init__(self, period: float, X_WC: object, config: TaskConfig | None = None,
+                 initial_ee_position_W: np.ndarray | None = None) -> None:
+        super().__init__()
+        if not period > 0.0:
+            raise ValueError(f"period must be > 0, got {period}")
+        self._period = float(period)
+        self._X_WC = as_pose_matrix(X_WC)
+        self._cfg = config or TaskConfig()
+        init = TaskState()
+        if initial_ee_position_W is not None:
+            p = np.asarray(initial_ee_position_W, dtype=float).reshape(3)
+            init = TaskState(target_W=tuple(float(x) for x in p))
+        self._inputs = {name: self.DeclareVectorInputPort(name, n)
+                        for name, n in TASK_INPUTS.items()}
+        self._state_index = self.DeclareAbstractState(AbstractValue.Make(init))
+        self.DeclarePeriodicUnrestrictedUpdateEvent(self._period, 0.0, self._update)
+        self.DeclareVectorOutputPort("phase", 1, lambda c, o: self._out(c, o, "phase"))
+        self.DeclareVectorOutputPort("fold_index", 1, lambda c, o: self._out(c, o, "fold"))
+        self.DeclareAbstractOutputPort("fold_plan", lambda: AbstractValue.Make(None),
+                                       self._calc_plan)
+        self.DeclareVectorOutputPort("ee_target_W", 7, lambda c, o: self._out(c, o, "target"))
+        self.DeclareVectorOutputPort("gripper_command", 5,
+                                     lambda c, o: self._out(c, o, "gripper"))
+        self.DeclareVectorOutputPort("control_mode", 1, lambda c, o: self._out(c, o, "mode"))
+        self.DeclareAbstractOutputPort("events", lambda: AbstractValue.Make([]), self._calc_events)
+
+    @property
+    def period(self) -> float:
+        return self._period
+
+    def task_state(self, context: Context) -> TaskState:
+        """The current :class:`TaskState` (for logging and tests)."""
+        return context.get_abstract_state(self._state_index).get_value()
+
+    def _read(self, context: Context, name: str) -> np.ndarray:
+        port = self._inputs[name]
+        if name in OPTIONAL_INPUTS and not port.HasValue(context):
+            return OPTIONAL_INPUTS[name]
+        return port.Eval(context)
+
+    def _update(self, context: Context, state: State) -> EventStatus:
+        r = {name: self._read(context, name) for name in TASK_INPUTS}
+        u = TaskInputs.from_vectors(
+            context.get_time(), r["cloth_corners_W"], r["hand_tip_W"], r["hand_line_W"],
+            r["hand_state"], r["tracking_lost"], r["ee_position_W"], r["force_W"],
+            r["contact_force_step"], r["gripper_state"], r["safety_status"])
+        new = task_step(self.task_state(context), u, self._period, self._cfg, self._X_WC)
+        state.get_mutable_abstract_state(self._state_index).set_value(new)
+        return EventStatus.Succeeded()
+
+    def _out(self, context: Context, output: BasicVector, what: str) -> None:
+        s = self.task_state(context)
+        value = {"phase": lambda: [s.phase], "fold": lambda: [s.fold_index],
+                 "target": lambda: s.ee_target, "gripper": lambda: s.gripper,
+                 "mode": lambda: [s.mode]}[what]()
+        output.SetFromVector(np.asarray(value, dtype=float))
+
+    def _calc_plan(self, context: Context, output: AbstractValue) -> None:
+        output.set_value(self.task_state(context).plan)
+
+    def _calc_events(self, context: Context, output: AbstractValue) -> None:
+        output.set_value(list(self.task_state(context).events))
