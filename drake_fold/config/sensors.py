@@ -76,7 +76,7 @@ class FtSensorConfig:
     ``drake-fold fit-sensors``; see docs/sensor_models.md)."""
 
     rate: float = spec(500.0, lo=100.0, hi=7000.0, doc="sample rate [Hz]")
-    force_noise_std: list[float] = spec(factory=lambda: [0.014, 0.027, 0.055], lo=0.0, hi=10.0,
+    force_noise_std: list[float] = spec(factory=lambda: [0.0141, 0.0270, 0.0554], lo=0.0, hi=10.0,
                                         doc="Gaussian force noise std per axis [N] (fitted)")
     torque_noise_std: list[float] = spec(factory=lambda: [0.0012, 0.0013, 0.0015], lo=0.0,
                                          hi=1.0, doc="Gaussian torque noise std per axis [N·m] "

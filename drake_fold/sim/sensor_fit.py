@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 from scipy.ndimage import median_filter
+from scipy.stats import norm
 
 from drake_fold.datasets.keraal import (
     VICON_LEFT_HAND,
@@ -227,7 +228,8 @@ class AtiNoiseFit:
         static_windows: number of windows judged static (of ``windows``).
         windows: number of windows examined.
         std_counts: (6,) per-axis std in the static windows [counts] (includes quantisation).
-        gaussian_std_counts: (6,) the same minus the quantisation variance 1/12 [counts].
+        gaussian_std_counts: (6,) std of the Gaussian noise before rounding to counts that gives
+            that spread (:func:`gaussian_std_from_counts`) [counts].
         force_noise_std: (3,) Gaussian force noise std [N].
         torque_noise_std: (3,) Gaussian torque noise std [N·m].
         rest_mean_counts: (6,) mean of the first static window [counts].
@@ -241,6 +243,36 @@ class AtiNoiseFit:
     force_noise_std: np.ndarray
     torque_noise_std: np.ndarray
     rest_mean_counts: np.ndarray
+
+
+def quantised_std(sigma: float, n_offsets: int = 64) -> float:
+    """RMS over offsets μ ∈ [0, 1) of std(round(μ + σ Z)) [counts], Z standard normal.
+
+    The within-window spread of an integer-valued reading whose underlying value sits at an
+    unknown fraction of a count (below ~0.5 count of noise it is not ``sqrt(σ² + 1/12)``).
+    """
+    if sigma <= 0.0:
+        return 0.0
+    mu = (np.arange(n_offsets) + 0.5) / n_offsets
+    k = np.arange(-int(6 * sigma) - 2, int(6 * sigma) + 3)[None, :]
+    P = norm.cdf((k + 0.5 - mu[:, None]) / sigma) - norm.cdf((k - 0.5 - mu[:, None]) / sigma)
+    m1 = (P * k).sum(axis=1)
+    m2 = (P * k * k).sum(axis=1)
+    return float(np.sqrt(np.mean(m2 - m1 * m1)))
+
+
+def gaussian_std_from_counts(observed: float) -> float:
+    """Invert :func:`quantised_std`: the Gaussian std [counts] behind an observed spread."""
+    if observed <= 0.0:
+        return 0.0
+    lo, hi = 0.0, max(2.0 * observed, 1.0)
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        if quantised_std(mid) < observed:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
 
 
 def parse_ati_ascii(path: Path) -> np.ndarray:
@@ -289,7 +321,7 @@ def fit_ati_noise(path: Path, counts_per_force: float = 20.0, counts_per_torque:
     stds, means = np.array(stds), np.array(means)
     static = np.all(stds <= static_factor * np.median(stds, axis=0), axis=1)
     std = np.sqrt(np.mean(stds[static] ** 2, axis=0))
-    gauss = np.sqrt(np.maximum(std**2 - 1.0 / 12.0, 0.0))
+    gauss = np.array([gaussian_std_from_counts(float(v)) for v in std])
     return AtiNoiseFit(records=len(x), static_windows=int(static.sum()), windows=n_win,
                        std_counts=std, gaussian_std_counts=gauss,
                        force_noise_std=gauss[:3] / counts_per_force,

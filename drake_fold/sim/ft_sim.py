@@ -1,0 +1,101 @@
+"""Simulated ATI Gamma F/T reading: the physical wrench plus fitted noise, bias, quantisation.
+
+Pure core :func:`ft_sample`; LeafSystem :class:`SimulatedFtSensor` samples it at ``rate`` into
+discrete state (zero-order hold). Sample ``k`` draws its noise from
+``numpy.random.default_rng([seed, k])``; the optional per-run bias from
+``default_rng([seed, 0xB1A5])``.
+
+Ports:
+    input:  ``wrench_true`` (6: [fx, fy, fz, tx, ty, tz] [N, N·m], sensor frame).
+    output: ``wrench_measured`` (6, same layout, multiples of 1/counts_per_force and
+            1/counts_per_torque).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from drake_fold.config.sensors import FtSensorConfig
+
+BIAS_STREAM = 0xB1A5
+
+
+def counts_per_unit(config: FtSensorConfig) -> np.ndarray:
+    """(6,) counts per N (forces) and per N·m (torques)."""
+    return np.array([config.counts_per_force] * 3 + [config.counts_per_torque] * 3)
+
+
+def noise_std(config: FtSensorConfig) -> np.ndarray:
+    """(6,) Gaussian noise std [N, N·m]."""
+    return np.array(list(config.force_noise_std) + list(config.torque_noise_std), float)
+
+
+def run_bias(config: FtSensorConfig, seed: int) -> np.ndarray:
+    """(6,) total bias of a run: the configured bias plus the seeded random part [N, N·m]."""
+    rng = np.random.default_rng([int(seed), BIAS_STREAM])
+    return (np.asarray(config.bias, float)
+            + rng.standard_normal(6) * np.asarray(config.bias_random_std, float))
+
+
+def quantise(wrench: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """Round to whole counts, as the ATI controller reports them."""
+    return np.round(np.asarray(wrench, float) * counts) / counts
+
+
+def ft_sample(wrench_true: np.ndarray, bias: np.ndarray, std: np.ndarray, counts: np.ndarray,
+              rng: np.random.Generator) -> np.ndarray:
+    """One reading: ``quantise(true + bias + N(0, std²))``.
+
+    Raises:
+        ValueError: ``wrench_true`` is not 6 finite numbers.
+    """
+    w = np.asarray(wrench_true, float).reshape(-1)
+    if w.shape != (6,) or not np.all(np.isfinite(w)):
+        raise ValueError(f"wrench_true must be 6 finite numbers, got {w}")
+    return quantise(w + bias + rng.standard_normal(6) * std, counts)
+
+
+class SimulatedFtSensor(LeafSystem):
+    """The ATI reading at ``config.rate`` (zero-order hold between samples).
+
+    A non-finite true wrench (a diverged physics step) holds the previous reading instead of
+    stopping the control loop; ``num_rejected`` counts such samples (state element 7).
+
+    Args:
+        config: noise, bias, quantisation and rate.
+        seed: random seed.
+    """
+
+    def __init__(self, config: FtSensorConfig, seed: int) -> None:
+        super().__init__()
+        self._seed = int(seed)
+        self._counts = counts_per_unit(config)
+        self._std = noise_std(config)
+        self._bias = run_bias(config, seed)
+        self._input = self.DeclareVectorInputPort("wrench_true", 6)
+        # state: [reading(6), sample index, rejected count]
+        x0 = np.concatenate([quantise(self._bias, self._counts), [0.0, 0.0]])
+        self._state = self.DeclareDiscreteState(x0)
+        self.DeclarePeriodicDiscreteUpdateEvent(1.0 / config.rate, 0.0, self._sample)
+        self.DeclareVectorOutputPort("wrench_measured", 6, self._calc,
+                                     prerequisites_of_calc={self.xd_ticket()})
+
+    def num_rejected(self, context) -> int:
+        """Samples whose true wrench was not finite (the reading was held)."""
+        return int(context.get_discrete_state(self._state).get_value()[7])
+
+    def _sample(self, context, discrete_state) -> None:
+        x = context.get_discrete_state(self._state).get_value().copy()
+        k = int(x[6])
+        rng = np.random.default_rng([self._seed, k])
+        try:
+            x[:6] = ft_sample(self._input.Eval(context), self._bias, self._std, self._counts,
+                              rng)
+        except ValueError:
+            x[7] += 1.0
+        x[6] = k + 1
+        discrete_state.get_mutable_vector(self._state).SetFromVector(x)
+
+    def _calc(self, context, output: BasicVector) -> None:
+        output.SetFromVector(context.get_discrete_state(self._state).get_value()[:6])
