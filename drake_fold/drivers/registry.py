@@ -7,6 +7,7 @@ entry point without the CLI's command discovery (faster start; used by the selft
 from __future__ import annotations
 
 import argparse
+import json
 import signal
 import sys
 import threading
@@ -45,7 +46,7 @@ def run_driver(name: str, config: HardwareConfig, duration: float | None = None)
     driver.log(f"started (LCM {config.lcm_url})")
     driver.run(stop)
     driver.publish_status(force=True)
-    driver.log(f"stopped: {driver.stats.summary()}")
+    driver.log(f"stopped: {json.dumps(driver.stats.summary())}")
     return 0
 
 

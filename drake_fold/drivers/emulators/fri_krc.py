@@ -60,7 +60,7 @@ class FriKrcEmulator:
         self.state = fri.STATE_MON
         self.faults = FaultSwitch(FAULTS)
         self.lock = threading.Lock()
-        self._answered: collections.deque[bool] = collections.deque(maxlen=100)
+        self._answered: collections.deque[bool] = collections.deque(maxlen=500)
         self._perfect_since: float | None = None
         self._stop = threading.Event()
         self._sock = self._open()
@@ -139,7 +139,7 @@ class FriKrcEmulator:
                     self.answered += ok
                     awaiting = None
                 frac = sum(self._answered) / max(len(self._answered), 1)
-                quality = quality_of(frac) if len(self._answered) >= 10 else fri.QUALITY_OK
+                quality = quality_of(frac) if len(self._answered) >= 50 else fri.QUALITY_OK
                 if self.faults.active("quality_drop"):
                     quality = fri.QUALITY_BAD
                 if quality == fri.QUALITY_PERFECT:
