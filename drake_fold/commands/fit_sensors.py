@@ -50,7 +50,8 @@ def run(args: argparse.Namespace) -> int:
           f"{_fmt(k.spike_magnitude)} m, spike_frames {list(k.spike_frames)}")
     a = fit_ati_noise(args.ati, args.counts_per_force, args.counts_per_torque)
     print(f"ATI capture: {a.records} records, {a.static_windows}/{a.windows} static windows")
-    print(f"  std [counts] {_fmt(a.std_counts)}; minus quantisation {_fmt(a.gaussian_std_counts)}")
+    print(f"  std [counts] {_fmt(a.std_counts)}; Gaussian before rounding "
+          f"{_fmt(a.gaussian_std_counts)}")
     print(f"  force_noise_std {_fmt(a.force_noise_std)} N, torque_noise_std "
           f"{_fmt(a.torque_noise_std)} N·m; rest reading {_fmt(a.rest_mean_counts)} counts")
     return 0
