@@ -5,8 +5,6 @@ Owned by the decision code (``drake_fold/decision``) and the grasp sequencer
 :func:`drake_fold.config.validation.load_typed` (errors name the key).
 """
 
-from __future__ import annotations
-
 import dataclasses
 
 from drake_fold.config.validation import ConfigError, spec
