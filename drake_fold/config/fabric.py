@@ -19,15 +19,31 @@ class FabricConfig:
     resolution: list[int] = spec(factory=lambda: [13, 21], lo=3, hi=200,
                                  doc="particles along x and y [-]")
     areal_density: float = spec(0.4, lo=0.0, lo_open=True, doc="mass per area [kg/m²] (denim ≈ 0.4)")
-    thickness: float = spec(0.002, lo=0.0, lo_open=True, hi=0.05, doc="cloth thickness [m]")
-    stretch_stiffness: float = spec(800.0, lo=0.0, lo_open=True, doc="structural spring stiffness [N/m]")
-    shear_stiffness: float = spec(200.0, lo=0.0, doc="shear spring stiffness [N/m]")
-    bend_stiffness: float = spec(0.5, lo=0.0, doc="bending spring stiffness [N/m]")
-    damping: float = spec(0.5, lo=0.0, doc="spring damping [N·s/m]")
-    air_drag: float = spec(0.02, lo=0.0, doc="velocity damping per particle [N·s/m]")
+    thickness: float = spec(0.002, lo=0.0, lo_open=True, hi=0.05,
+                            doc="cloth thickness: particle centres stay thickness/2 above the table "
+                                "and layers stay thickness apart [m]")
+    stretch_stiffness: float = spec(2000.0, lo=0.0, lo_open=True,
+                                    doc="membrane stretch stiffness (per unit width, "
+                                        "resolution-independent) [N/m]")
+    shear_stiffness: float = spec(200.0, lo=0.0, doc="membrane shear stiffness [N/m]")
+    bend_stiffness: float = spec(2e-5, lo=0.0, hi=1.0,
+                                 doc="bending rigidity per unit width (denim ≈ 1e-5..1e-4) [N·m]")
+    damping: float = spec(0.01, lo=0.0, doc="viscous damping along the stretch springs [N·s/m]")
+    air_drag: float = spec(1.0, lo=0.0, hi=100.0, doc="mass-proportional air drag rate [1/s]")
     friction: float = spec(0.6, lo=0.0, hi=3.0, doc="Coulomb friction with the table [-]")
-    update_period: float = spec(0.002, lo=1e-5, hi=0.05, doc="cloth integration step [s]")
-    substeps: int = spec(4, lo=1, hi=100, doc="solver substeps per update [-]")
+    self_friction: float = spec(0.4, lo=0.0, hi=3.0, doc="Coulomb friction between cloth layers [-]")
+    grasp_radius: float = spec(0.03, lo=0.001, hi=0.2,
+                               doc="a closing grasp holds the nearest particle within this [m]")
+    grasp_stiffness: float = spec(2000.0, lo=1.0, hi=1e6,
+                                  doc="stiffness of a held particle's attachment spring [N/m]")
+    grasp_damping: float = spec(1.0, lo=0.0, hi=1e3,
+                                doc="damping of a held particle's attachment [N·s/m]")
+    grasp_layers: int = spec(4, lo=1, hi=8,
+                             doc="at most this many stacked layers are held by one grasp [-]")
+    update_period: float = spec(0.005, lo=1e-4, hi=0.05, doc="period of the cloth update [s]")
+    substeps: int = spec(1, lo=1, hi=100, doc="implicit solver steps per update [-]")
+    iterations: int = spec(6, lo=1, hi=100,
+                           doc="projective-dynamics local/global iterations per step [-]")
 
     def check(self) -> None:
         if len(self.size) != 2 or len(self.resolution) != 2:

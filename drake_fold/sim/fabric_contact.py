@@ -1,0 +1,167 @@
+"""Position-level contact projections of the cloth solver: table plane and stacked layers.
+
+Both work on the positions at the end of a step ``x`` given the positions at its start
+``x_n``; friction limits the tangential displacement of a contact over the step by
+``μ × (normal correction)``, which is Coulomb friction for an impulse-based step (the normal
+correction is the normal impulse divided by m/h). All pure numpy.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from drake_fold.sim.cloth_geometry import ClothGrid
+
+
+def _friction(dxy: np.ndarray, normal_correction: np.ndarray, mu: float) -> np.ndarray:
+    """Tangential displacement left after Coulomb friction (rows of ``dxy``, shape (M, 2))."""
+    mag = np.linalg.norm(dxy, axis=1)
+    limit = mu * normal_correction
+    keep = np.where(mag > limit, (mag - limit) / np.maximum(mag, 1e-15), 0.0)
+    return dxy * keep[:, None]
+
+
+def table_contact(x: np.ndarray, x_n: np.ndarray, table_height: float, thickness: float,
+                  lo_xy: tuple[float, float], hi_xy: tuple[float, float],
+                  mu: float, extra_normal: np.ndarray | None = None
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Keep particle centres ``thickness/2`` above the table top, with Coulomb friction.
+
+    Only particles over the table top (xy inside ``lo_xy``..``hi_xy``) that started the step
+    no lower than the table surface are pushed up; a particle under the table's edge is left
+    alone.
+
+    Args:
+        x: (N, 3) end-of-step positions [m]; x_n: (N, 3) start-of-step positions [m].
+        table_height: table top z [m]; thickness: cloth thickness [m].
+        lo_xy, hi_xy: table top extent in W [m]; mu: friction coefficient [-].
+        extra_normal: (N,) normal correction [m] pressed onto particles by layers above them
+            (adds to their friction limit), or None.
+
+    Returns:
+        (N, 3) projected positions (a new array) and the (N,) mask of particles in contact.
+    """
+    z_min = table_height + 0.5 * thickness
+    over = ((x[:, 0] >= lo_xy[0]) & (x[:, 0] <= hi_xy[0])
+            & (x[:, 1] >= lo_xy[1]) & (x[:, 1] <= hi_xy[1]))
+    pen = z_min - x[:, 2]
+    started_above = x_n[:, 2] >= table_height - thickness
+    normal = np.maximum(pen, 0.0)
+    if extra_normal is not None:
+        normal = normal + extra_normal * (pen > -0.5 * thickness)
+    hit = over & started_above & (normal > 0)
+    out = x.copy()
+    if not np.any(hit):
+        return out, hit
+    out[hit, 2] = np.maximum(out[hit, 2], z_min)
+    d = _friction(x[hit, :2] - x_n[hit, :2], normal[hit], mu)
+    out[hit, :2] = x_n[hit, :2] + d
+    return out, hit
+
+
+def layer_pairs(grid: ClothGrid, x: np.ndarray, thickness: float,
+                group: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Candidate pairs (a, b) of particles from non-adjacent parts of the cloth that are close.
+
+    A 3-D broad phase (radius: half the grid-cell diagonal widened by twice the thickness);
+    pairs closer than 2 cells in the grid are dropped (the springs keep those apart), and so
+    are pairs held by the same grasp (``group[i]`` = grasp holding i, −1 = none).
+    """
+    radius = 0.5 * np.hypot(grid.dx, grid.dy) * 1.05
+    pairs = cKDTree(x).query_pairs(np.hypot(radius, 2.0 * thickness), output_type="ndarray")
+    if len(pairs) == 0:
+        return np.zeros(0, int), np.zeros(0, int)
+    a, b = pairs[:, 0], pairs[:, 1]
+    far = np.max(np.abs(grid.grid_ij[a] - grid.grid_ij[b]), axis=1) >= 2
+    if group is not None:
+        far &= ~((group[a] >= 0) & (group[a] == group[b]))
+    return a[far], b[far]
+
+
+def _pair_normals(normals: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Unit separation direction of each pair: the mean of the two surface normals (one
+    flipped when the layers face each other, as in a fold), oriented with n_z ≥ 0."""
+    na, nb = normals[a], normals[b]
+    sign = np.where(np.einsum("ij,ij->i", na, nb) >= 0, 1.0, -1.0)
+    n = na + sign[:, None] * nb
+    norm = np.linalg.norm(n, axis=1, keepdims=True)
+    n = np.where(norm > 1e-9, n / np.maximum(norm, 1e-9), na)
+    return n * np.where(n[:, 2] < 0, -1.0, 1.0)[:, None]
+
+
+def separate_layers(grid: ClothGrid, x: np.ndarray, x_n: np.ndarray, v_free: np.ndarray,
+                    thickness: float, mu: float, group: np.ndarray | None = None,
+                    passes: int = 4
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Keep overlapping cloth layers ``thickness`` apart along their normal, with friction.
+
+    For every candidate pair (see :func:`layer_pairs`) the separation direction n is the
+    pair's mean surface normal; the particle that was on the +n side at the start of the step
+    is "upper". When the two overlap sideways (distance across n below half the cell
+    diagonal, so a layer lying on another always has a partner under each particle) and their
+    gap along n is below ``thickness``, they are pushed apart: all of the push goes to the
+    upper one for near-horizontal layers (the lower one rests on what is under it), half to
+    each otherwise. Friction (horizontal layers) limits the upper particle's sliding relative
+    to the lower by μ × push. Velocities: the push adds none; an upper particle approaching
+    its lower partner takes the partner's normal velocity (inelastic).
+
+    Args:
+        x: (N, 3) positions after the solve and table contact [m]; x_n: start of step [m].
+        v_free: (N, 3) velocities before any contact projection [m/s].
+        thickness: layer gap [m]; mu: inter-layer friction [-].
+        group: (N,) grasp holding each particle (−1 = none): layers held together by one
+            grasp are not separated from each other. passes: projection sweeps.
+
+    Returns:
+        (N, 3) projected positions; (N, 3) velocities (v_free with the inelastic contact
+        corrections); (N,) normal correction [m] pressed onto each lower particle; (N,) mask
+        of particles pushed along a steep (non-vertical) normal, whose velocity should be
+        taken from the returned velocities as a whole.
+    """
+    out = x.copy()
+    v = v_free.copy()
+    load = np.zeros(len(x))
+    pushed = np.zeros(len(x), bool)
+    a, b = layer_pairs(grid, out, thickness, group)
+    if len(a) == 0:
+        return out, v, load, pushed
+    from drake_fold.sim.cloth_geometry import vertex_normals
+
+    n = _pair_normals(vertex_normals(grid, out), a, b)
+    a_up = np.einsum("ij,ij->i", x_n[a] - x_n[b], n) >= 0
+    up, lo = np.where(a_up, a, b), np.where(a_up, b, a)
+    radius = 0.5 * np.hypot(grid.dx, grid.dy) * 1.05
+    flat = n[:, 2] > 0.7
+    share_up = np.where(flat, 1.0, 0.5)
+    for _ in range(passes):
+        d = out[up] - out[lo]
+        gap = np.einsum("ij,ij->i", d, n)
+        side = d - gap[:, None] * n
+        viol = (gap < thickness) & (np.einsum("ij,ij->i", side, side) < radius * radius)
+        if not np.any(viol):
+            break
+        u, lw, nv = up[viol], lo[viol], n[viol]
+        push = (thickness - gap[viol])
+        su = share_up[viol]
+        corr = np.zeros_like(out)
+        np.add.at(corr, u, (su * push)[:, None] * nv)
+        np.add.at(corr, lw, (-(1.0 - su) * push)[:, None] * nv)
+        cnt = np.zeros(len(out))
+        np.add.at(cnt, u, 1.0)
+        np.add.at(cnt, lw, 1.0 - su)
+        out += corr / np.maximum(cnt, 1.0)[:, None]
+        pushed[u[~flat[viol]]] = True
+        pushed[lw[~flat[viol]]] = True
+        fl = flat[viol]
+        if np.any(fl):
+            uf, lf = u[fl], lw[fl]
+            rel = (out[uf, :2] - x_n[uf, :2]) - (out[lf, :2] - x_n[lf, :2])
+            rel = _friction(rel, push[fl], mu)
+            out[uf, :2] = x_n[uf, :2] + (out[lf, :2] - x_n[lf, :2]) + rel
+            np.add.at(load, lf, push[fl])
+        vn_rel = np.einsum("ij,ij->i", v_free[u] - v_free[lw], nv)
+        approach = np.minimum(vn_rel, 0.0)
+        v[u] -= (su * approach)[:, None] * nv
+        v[lw] += ((1.0 - su) * approach)[:, None] * nv
+    return out, v, load, pushed
