@@ -22,6 +22,7 @@ from drake_fold.sim.kinect_core import (
     in_view,
     measure_person,
     segments_blocked,
+    table_blocked,
 )
 from drake_fold.sim.kinect_sim import SimulatedKinect, error_model
 from drake_fold.sim.operator_body import synthesize_body
@@ -47,6 +48,14 @@ def test_segments_blocked_geometry():
     # on the ray: blocked; off the ray: free; the sphere right at the end (within margin): free
     assert blocked.tolist() == [True, False, False]
     assert not segments_blocked(o, pts, np.zeros((0, 3)), np.zeros(0), 0.04).any()
+
+
+def test_table_hides_the_legs_not_the_hand():
+    box = (0.32, 1.12, -0.6, 0.6, 0.2)  # the default table top
+    P = true_body_W()
+    blocked = table_blocked(default_X_WC().translation(), P, box)
+    assert blocked[J.FootLeft] and blocked[J.AnkleRight]
+    assert not blocked[J.HandRight] and not blocked[J.SpineBase]
 
 
 def test_in_view():

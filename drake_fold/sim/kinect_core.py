@@ -4,7 +4,7 @@ Geometry: a joint is *occluded* when the segment from the camera origin to the j
 through an occluder sphere (robot links, ``[cx, cy, cz, r]`` in W) or within
 ``cloth_occlusion_radius`` of a cloth particle, ignoring anything closer than
 ``occlusion_margin`` to the joint itself (the hand touching the cloth or the gripper is not
-hidden by it). A joint is *out of view* outside the field of view or the depth range.
+hidden by it), or, when a table box is given, crosses the table top (legs under the table). A joint is *out of view* outside the field of view or the depth range.
 
 Error model per frame (all draws from the generator passed in):
 
@@ -92,6 +92,25 @@ def segments_blocked(origin: np.ndarray, points: np.ndarray, centres: np.ndarray
     dist = np.linalg.norm(closest - np.asarray(centres)[None], axis=2)
     before_end = s * L[:, None] < (L[:, None] - margin)
     return np.any((dist < np.asarray(radii)[None, :]) & before_end, axis=1)
+
+
+def table_blocked(origin: np.ndarray, points: np.ndarray, box: tuple[float, ...]) -> np.ndarray:
+    """(J,) whether the segment origin→point crosses the table top rectangle from above.
+
+    Args:
+        origin: (3,) camera position in W (above the table) [m].
+        points: (J, 3) joints in W [m].
+        box: ``(x_min, x_max, y_min, y_max, z_top)`` of the table top in W [m].
+    """
+    x0, x1, y0, y1, zt = box
+    points = np.asarray(points, float).reshape(-1, 3)
+    below = points[:, 2] < zt
+    dz = origin[2] - points[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.where(below & (dz > 0), (origin[2] - zt) / dz, np.nan)
+    hit = origin + s[:, None] * (points - origin)
+    inside = (hit[:, 0] >= x0) & (hit[:, 0] <= x1) & (hit[:, 1] >= y0) & (hit[:, 1] <= y1)
+    return below & (origin[2] > zt) & inside
 
 
 def in_view(p_C: np.ndarray, fov_half: tuple[float, float],

@@ -30,6 +30,7 @@ from drake_fold.sim.kinect_core import (
     measure_person,
     release,
     segments_blocked,
+    table_blocked,
 )
 from drake_fold.sim.operator_body import rest_pinch_point, synthesize_body
 
@@ -77,11 +78,15 @@ class SimulatedKinect(LeafSystem):
         seed: random seed.
         num_occluders: M, number of occluder spheres on ``occluders_W``.
         num_cloth_particles: N, number of particles on ``cloth_particles_W`` (may be 0).
+        table_box: optional ``(x_min, x_max, y_min, y_max, z_top)`` of the table top in W [m];
+            joints below it whose camera ray crosses it are occluded.
     """
 
     def __init__(self, config: KinectConfig, X_WC: RigidTransform, seed: int,
-                 num_occluders: int = 0, num_cloth_particles: int = 0) -> None:
+                 num_occluders: int = 0, num_cloth_particles: int = 0,
+                 table_box: tuple[float, float, float, float, float] | None = None) -> None:
         super().__init__()
+        self._table_box = None if table_box is None else tuple(float(v) for v in table_box)
         self._config = config
         self._model = error_model(config)
         self._X_CW = X_WC.inverse()
@@ -110,6 +115,8 @@ class SimulatedKinect(LeafSystem):
         spheres = self._vector(self._occluder_port, context, 4)
         blocked = segments_blocked(self._p_WC, p_W, spheres[:, :3], spheres[:, 3],
                                    self._config.occlusion_margin)
+        if self._table_box is not None:
+            blocked |= table_blocked(self._p_WC, p_W, self._table_box)
         cloth = self._vector(self._cloth_port, context, 3)
         if len(cloth) and self._config.cloth_occlusion_radius > 0:
             blocked |= segments_blocked(self._p_WC, p_W, cloth,
