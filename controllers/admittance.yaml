@@ -51,14 +51,14 @@ mpc:
   workspace_max: [0.95, 0.45, 0.70]
   min_height_over_table: 0.015
   edge_margin: 0.0
-  edge_slack_weight: 100000.0
+  edge_slack_weight: 10000.0
   latency_compensation: 0.06
   max_extrapolation: 0.4
   yaw_offset_deg: 0.0
   max_yaw_rate: 0.6
   max_yaw_acceleration: 3.0
   resync_distance: 0.05
-  max_iterations: 200
+  max_iterations: 400
 safety:
   joint_margin_deg: 1.0
   velocity_fraction: 1.0

@@ -97,7 +97,8 @@ class MpcFollowerCore:
             held = braking_step(state, self.h, m.max_acceleration, MPC_SOLVER_FAILED)
             return dataclasses.replace(held, admittance=adm, warm=None)
         frac = min(1.0, self.h / self.mpc.h)
-        v_new = state.v + (v_plan[0] - state.v) * frac
+        a_h = m.max_acceleration * self.h  # exact per-tick bound despite solver tolerance
+        v_new = state.v + np.clip((v_plan[0] - state.v) * frac, -a_h, a_h)
         p_new = state.p + 0.5 * self.h * (state.v + v_new)
         d = p_new - corner_now
         yaw_ref = state.yaw0 + wrap_angle(np.arctan2(d[1], d[0]) - state.edge_angle0)

@@ -382,6 +382,9 @@ class CollaborativeMpcCore:
         q[:3 * N] = -2.0 * pr.velocity_weight * ref_vel.reshape(-1)
         q[:3] += -2.0 * pr.acceleration_weight * v0
         q[self.ip:self.isl] = -2.0 * self.wpos * ref_pos.reshape(-1)
+        # plus a linear (exact-penalty) slack cost, so small violations are not traded for
+        # tracking: any slack costs at least edge_slack_weight/10 per metre
+        q[self.isl:] = 0.1 * pr.edge_slack_weight
         x, status_val = self.qp.solve(q=q, lower=self.lower, upper=self.upper, Ax=Ax, x0=warm)
         if x is not None and np.all(np.isfinite(x)) and status_val in (SOLVED, INACCURATE,
                                                                          MAX_ITER):

@@ -128,7 +128,7 @@ class MpcPreset:
                                         doc="grasp point at least this above the table top [m]")
     edge_margin: float = spec(0.0, lo=-0.1, hi=0.1,
                               doc="allowed corner distance = held_edge_length + this [m]")
-    edge_slack_weight: float = spec(1e5, lo=0.0, lo_open=True,
+    edge_slack_weight: float = spec(1e4, lo=0.0, lo_open=True,
                                     doc="quadratic penalty of edge-length slack [1/m^2]")
     latency_compensation: float = spec(0.06, lo=0.0, hi=1.0,
                                        doc="hand extrapolated by this before the horizon [s]")
@@ -141,7 +141,7 @@ class MpcPreset:
                                        doc="yaw acceleration bound [rad/s^2]")
     resync_distance: float = spec(0.05, lo=0.001, hi=1.0,
                                   doc="re-start from ee_position_W if the plan is this far off [m]")
-    max_iterations: int = spec(200, lo=10, hi=10000, doc="osqp iteration cap [-]")
+    max_iterations: int = spec(400, lo=10, hi=10000, doc="osqp iteration cap [-]")
 
     def check(self) -> None:
         _len_check(self, (("workspace_min", 3), ("workspace_max", 3)))

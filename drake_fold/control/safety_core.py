@@ -1,0 +1,227 @@
+"""Pure core of the SafetySupervisor: the only place limits are enforced.
+
+Every tick :meth:`SafetyCore.step` checks each cause below against the preset
+(:class:`~drake_fold.control.presets.SafetyPreset`) and produces the joint command that goes to
+the robot:
+
+=================  ===============================================================================
+cause              condition
+=================  ===============================================================================
+``nan``            any input not finite
+``joint_position`` ``q_command`` outside ``Q_MIN + margin … Q_MAX − margin``, or ``q_measured``
+                   outside ``Q_MIN … Q_MAX``
+``joint_velocity`` ``|v_estimated| > velocity_fraction · V_MAX`` on any joint
+``joint_step``     ``|q_command − last output| > velocity_fraction · V_MAX · h`` (while passing)
+``ee_speed``       grasp-point speed, measured (``J(q) v``) or commanded (step / h), over the limit
+``workspace``      commanded grasp point outside the box and moving further out
+``tension``        ``|force_W| > tension_limit``
+``ft_overload``    any ``|f_i| > force_overload`` or ``|τ_i| > torque_overload`` (sensor frame)
+``kinect_stale``   in a vision phase, ``t − kinect_timestamp > kinect_timeout`` (after the grace)
+``ft_stale``       ``t − ft_timestamp > ft_timeout`` (after the grace)
+``operator_lost``  in a vision phase, ``tracking_lost`` set
+=================  ===============================================================================
+
+Reaction: status 0 (ok) passes ``q_command`` through. Any cause → status 1 (hold): the output
+brakes from its current velocity to rest at ``hold_deceleration`` (never a jump) and stays
+there. A hold longer than ``abort_timeout``, or a cause in ``abort_causes``, → status 2 (abort,
+latched: the output stays held). When every cause has been clear for ``resume_delay`` the output
+re-joins ``q_command`` at ``resume_speed_fraction · V_MAX`` (acceleration-limited) and then
+passes again. Each cause's onset, clearing, the abort and the resume are logged as
+``(t, cause, detail)``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from drake_fold import kinematics as kin
+from drake_fold.control.diff_ik_core import grasp_kinematics
+
+STATUS_OK, STATUS_HOLD, STATUS_ABORT = 0, 1, 2
+CAUSES = ("nan", "joint_position", "joint_velocity", "joint_step", "ee_speed", "workspace",
+          "tension", "ft_overload", "kinect_stale", "ft_stale", "operator_lost")
+#: Events kept in the state (oldest dropped first).
+MAX_EVENTS = 2000
+
+
+@dataclasses.dataclass(frozen=True)
+class SafetyInputs:
+    """One tick's inputs (None = port not connected, that check is skipped)."""
+
+    q_command: np.ndarray | None
+    q_measured: np.ndarray | None
+    v_estimated: np.ndarray | None = None
+    wrench_measured: np.ndarray | None = None
+    force_W: np.ndarray | None = None
+    kinect_timestamp: float | None = None
+    ft_timestamp: float | None = None
+    tracking_lost: float | None = None
+    task_phase: float | None = None
+
+
+@dataclasses.dataclass(frozen=True)
+class SafetyState:
+    """Supervisor state: last output (q, v), status, active causes, timers, event log."""
+
+    started: bool = False
+    q_out: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(7))
+    v_out: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(7))
+    status: int = STATUS_HOLD
+    active: frozenset = frozenset()
+    hold_since: float = math.nan
+    clear_since: float = math.nan
+    events: tuple = ()
+
+
+def _vec(x) -> np.ndarray | None:
+    return None if x is None else np.asarray(x, dtype=float).reshape(-1)
+
+
+class SafetyCore:
+    """Checks and reactions of the supervisor.
+
+    Args:
+        preset: :class:`~drake_fold.control.presets.SafetyPreset`.
+        period: tick ``h`` [s].
+    """
+
+    def __init__(self, preset, period: float) -> None:
+        self.preset = p = preset
+        self.h = float(period)
+        margin = math.radians(p.joint_margin_deg)
+        self.q_min, self.q_max = kin.Q_MIN + margin, kin.Q_MAX - margin
+        self.v_max = kin.V_MAX * p.velocity_fraction
+        self.decel = math.radians(p.hold_deceleration_deg)
+        self.box_lo = np.array(p.workspace_min, dtype=float)
+        self.box_hi = np.array(p.workspace_max, dtype=float)
+        self.vision_phases = {int(x) for x in p.vision_phases}
+
+    def _outside(self, pos: np.ndarray) -> float:
+        return float(np.max(np.r_[self.box_lo - pos, pos - self.box_hi, 0.0]))
+
+    def violations(self, t: float, x: SafetyInputs, state: SafetyState) -> dict[str, str]:
+        """Active causes at time ``t`` [s] → one-line detail each."""
+        p, h, found = self.preset, self.h, {}
+        named = {"q_command": x.q_command, "q_measured": x.q_measured,
+                 "v_estimated": x.v_estimated, "wrench_measured": x.wrench_measured,
+                 "force_W": x.force_W, "kinect_timestamp": x.kinect_timestamp,
+                 "ft_timestamp": x.ft_timestamp, "tracking_lost": x.tracking_lost,
+                 "task_phase": x.task_phase}
+        bad = [k for k, v in named.items() if v is not None and not np.all(np.isfinite(v))]
+        if x.q_command is None or x.q_measured is None:
+            bad += [k for k in ("q_command", "q_measured") if named[k] is None]
+        if bad:
+            found["nan"] = "not finite: " + ", ".join(bad)
+        ok = lambda k: k not in bad and named[k] is not None  # noqa: E731
+        if ok("q_command"):
+            qc = x.q_command
+            if np.any(qc < self.q_min) or np.any(qc > self.q_max):
+                j = int(np.argmax(np.maximum(self.q_min - qc, qc - self.q_max)))
+                found["joint_position"] = f"q_command[{j}] = {qc[j]:.4f} rad beyond its limit"
+        if ok("q_measured"):
+            qm = x.q_measured
+            if np.any(qm < kin.Q_MIN) or np.any(qm > kin.Q_MAX):
+                found.setdefault("joint_position", "q_measured beyond a joint limit")
+        if ok("v_estimated") and np.any(np.abs(x.v_estimated) > self.v_max):
+            j = int(np.argmax(np.abs(x.v_estimated) / self.v_max))
+            found["joint_velocity"] = f"v[{j}] = {x.v_estimated[j]:.3f} rad/s"
+        if ok("q_command") and state.status == STATUS_OK:
+            step = np.abs(x.q_command - state.q_out)
+            if np.any(step > self.v_max * h * (1.0 + 1e-6)):
+                j = int(np.argmax(step / self.v_max))
+                found["joint_step"] = f"step[{j}] = {step[j]:.4f} rad in one tick"
+        if ok("q_measured") and ok("v_estimated"):
+            _, _, J = grasp_kinematics(x.q_measured)
+            speed = float(np.linalg.norm(J[3:] @ x.v_estimated))
+            if speed > p.ee_speed_limit:
+                found["ee_speed"] = f"measured {speed:.3f} m/s"
+        if ok("q_command"):
+            _, pos_cmd, _ = grasp_kinematics(x.q_command)
+            _, pos_prev, _ = grasp_kinematics(state.q_out)
+            if state.status == STATUS_OK:
+                speed = float(np.linalg.norm(pos_cmd - pos_prev)) / h
+                if speed > p.ee_speed_limit:
+                    found.setdefault("ee_speed", f"commanded {speed:.3f} m/s")
+            out_cmd = self._outside(pos_cmd)
+            if out_cmd > 0.0 and out_cmd > self._outside(pos_prev) - 1e-9:
+                found["workspace"] = f"grasp point {np.round(pos_cmd, 3).tolist()} outside box"
+        if ok("force_W"):
+            f = float(np.linalg.norm(x.force_W))
+            if f > p.tension_limit:
+                found["tension"] = f"|force_W| = {f:.1f} N"
+        if ok("wrench_measured"):
+            w = x.wrench_measured
+            if np.any(np.abs(w[:3]) > p.force_overload) or np.any(np.abs(w[3:]) >
+                                                                    p.torque_overload):
+                found["ft_overload"] = f"wrench {np.round(w, 2).tolist()}"
+        vision = ok("task_phase") and int(round(float(x.task_phase))) in self.vision_phases
+        if t >= p.startup_grace:
+            if vision and ok("kinect_timestamp") and t - x.kinect_timestamp > p.kinect_timeout:
+                found["kinect_stale"] = f"last body frame {t - x.kinect_timestamp:.3f} s ago"
+            if ok("ft_timestamp") and t - x.ft_timestamp > p.ft_timeout:
+                found["ft_stale"] = f"last F/T sample {t - x.ft_timestamp:.3f} s ago"
+        if vision and ok("tracking_lost") and x.tracking_lost > 0.5:
+            found["operator_lost"] = "hand tracking lost during a vision phase"
+        return found
+
+    def start(self, q: np.ndarray) -> SafetyState:
+        """Initial state holding at joints ``q`` [rad] (status ok)."""
+        q = np.clip(np.asarray(q, dtype=float), kin.Q_MIN, kin.Q_MAX)
+        return SafetyState(True, q, np.zeros(7), STATUS_OK)
+
+    def _brake(self, state: SafetyState) -> tuple[np.ndarray, np.ndarray]:
+        a_h = self.decel * self.h
+        v = state.v_out - np.clip(state.v_out, -a_h, a_h)
+        q = np.clip(state.q_out + 0.5 * self.h * (state.v_out + v), kin.Q_MIN, kin.Q_MAX)
+        return q, v
+
+    def _rejoin(self, state: SafetyState, q_cmd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        err = q_cmd - state.q_out
+        v_res = kin.V_MAX * self.preset.resume_speed_fraction
+        v_des = np.clip(np.sign(err) * np.minimum(np.abs(err) / self.h,
+                                                  np.sqrt(2.0 * self.decel * np.abs(err))),
+                        -v_res, v_res)
+        a_h = self.decel * self.h
+        v = state.v_out + np.clip(v_des - state.v_out, -a_h, a_h)
+        return state.q_out + self.h * v, v
+
+    def step(self, state: SafetyState, t: float, x: SafetyInputs) -> SafetyState:
+        """One tick at time ``t`` [s]; returns the new state (``q_out`` is the command)."""
+        if not state.started:
+            q0 = x.q_measured if x.q_measured is not None and np.all(
+                np.isfinite(x.q_measured)) else None
+            if q0 is None:
+                return state
+            state = dataclasses.replace(self.start(q0), events=state.events)
+        found = self.violations(t, x, state)
+        events = list(state.events)
+        for cause in sorted(set(found) - state.active):
+            events.append((t, cause, found[cause]))
+        for cause in sorted(state.active - set(found)):
+            events.append((t, f"{cause}_cleared", ""))
+        status, hold_since, clear_since = state.status, state.hold_since, state.clear_since
+        if found:
+            clear_since = math.nan
+            if status == STATUS_OK:
+                status, hold_since = STATUS_HOLD, t
+            if status == STATUS_HOLD and (any(c in self.preset.abort_causes for c in found)
+                                          or t - hold_since > self.preset.abort_timeout):
+                status = STATUS_ABORT
+                events.append((t, "abort", ", ".join(sorted(found))))
+        elif status == STATUS_HOLD and math.isnan(clear_since):
+            clear_since = t
+        if status == STATUS_OK:
+            q, v = np.array(x.q_command, dtype=float), (x.q_command - state.q_out) / self.h
+        elif status == STATUS_HOLD and not found and t - clear_since >= self.preset.resume_delay:
+            q, v = self._rejoin(state, x.q_command)
+            if np.all(np.abs(x.q_command - q) <= self.v_max * self.h) and np.all(
+                    np.abs(v) <= self.v_max):
+                status, hold_since, clear_since = STATUS_OK, math.nan, math.nan
+                events.append((t, "resume", ""))
+        else:
+            q, v = self._brake(state)
+        return SafetyState(True, q, v, status, frozenset(found), hold_since, clear_since,
+                           tuple(events[-MAX_EVENTS:]))

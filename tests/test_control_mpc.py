@@ -1,0 +1,157 @@
+"""Collaborative MPC and followers: constraints hold, the edge is never over-stretched."""
+
+from __future__ import annotations
+
+import types
+
+import numpy as np
+import pytest
+
+from drake_fold.control.mpc import MpcFollowerCore
+from drake_fold.control.mpc_core import (
+    MPC_NO_PLAN,
+    MPC_OK,
+    CollaborativeMpcCore,
+    FollowerState,
+    fold_geometry,
+    yaw_quaternion,
+    yaw_track_step,
+)
+from drake_fold.control.presets import load_preset
+
+H = 0.002
+
+
+def plan_along_minus_y():
+    return types.SimpleNamespace(
+        human_corner=np.array([0.785, 0.25, 0.2]), robot_start=np.array([0.485, 0.25, 0.2]),
+        robot_end=np.array([0.485, -0.25, 0.2]), human_end=np.array([0.785, -0.25, 0.2]),
+        held_edge_length=0.3, fold_axis=np.array([0.0, -1.0, 0.0]))
+
+
+def run(core, hand_fn, steps, force=None, start=(0.485, 0.25, 0.22)):
+    force = np.zeros(3) if force is None else force
+    st, log = FollowerState(), []
+    plan = plan_along_minus_y()
+    for i in range(steps):
+        hp, hv = hand_fn(i * H)
+        ee = st.p if st.started else np.array(start)
+        st = core.step(st, hp, hv, plan, ee, force)
+        log.append((hp - st.hand_to_corner, st.p.copy(), st.v.copy(), st.status))
+    return st, log
+
+
+def test_fold_geometry_accepts_W_suffix_and_rejects_garbage():
+    p = plan_along_minus_y()
+    g = fold_geometry(p)
+    assert g.held_edge_length == 0.3
+    q = types.SimpleNamespace(**{f"{k}_W" if k not in ("held_edge_length",) else k: v
+                                 for k, v in vars(p).items()})
+    np.testing.assert_allclose(fold_geometry(q).robot_start, p.robot_start)
+    with pytest.raises(ValueError):
+        fold_geometry(types.SimpleNamespace(held_edge_length=0.3))
+    assert fold_geometry(None) is None
+
+
+def test_yaw_quaternion_points_the_gripper_down():
+    from drake_fold.control.diff_ik_core import quaternion_to_rotation
+    R = quaternion_to_rotation(yaw_quaternion(0.7))
+    np.testing.assert_allclose(R[:, 2], [0, 0, -1], atol=1e-12)
+    assert np.isclose(np.arctan2(R[1, 0], R[0, 0]), 0.7)
+
+
+def test_yaw_tracker_respects_rate_and_acceleration():
+    yaw, rate = 0.0, 0.0
+    for _ in range(3000):
+        new_yaw, new_rate = yaw_track_step(yaw, rate, 1.0, H, 0.6, 3.0)
+        assert abs(new_rate) <= 0.6 + 1e-12 and abs(new_rate - rate) <= 3.0 * H + 1e-12
+        yaw, rate = new_yaw, new_rate
+    assert abs(yaw - 1.0) < 1e-3
+
+
+@pytest.mark.parametrize("speed", [0.1, 0.4])
+def test_mpc_follows_within_speed_accel_box_and_edge_length(speed):
+    preset = load_preset("default")
+    core = MpcFollowerCore(preset, H)
+    hand0, hv = np.array([0.785, 0.25, 0.25]), np.array([0.0, -speed, 0.03])
+
+    def hand(t):
+        tt = min(t, 1.2)
+        return hand0 + hv * tt, (hv if t < 1.2 else np.zeros(3))
+
+    pretension = -preset.admittance.pretension * np.array([0.0, -1.0, 0.0])
+    st, log = run(core, hand, 1200, force=pretension)  # the cloth pulls as desired
+    m = preset.mpc
+    corner, p, v, status = (np.array([x[i] for x in log]) for i in range(4))
+    assert np.mean(status > 1) < 0.01  # solver failures (then: hold) are rare
+    assert np.max(np.linalg.norm(v, axis=1)) <= m.max_speed + 1e-6
+    assert np.max(np.abs(np.diff(v, axis=0))) <= m.max_acceleration * H + 1e-6
+    # to solver tolerance (osqp eps 1e-5): well under a millimetre
+    assert np.all(p >= core.mpc.box_lo - 5e-4) and np.all(p <= core.mpc.box_hi + 5e-4)
+    if speed < 0.2:  # followable: the edge is never over-stretched, L (+ slack)
+        assert np.max(np.linalg.norm(p - corner, axis=1)) <= 0.3 + 2e-3  # followable: ends one edge length from the corner, edge straight
+        np.testing.assert_allclose(p[-1][:2], corner[-1][:2] + [-0.3, 0.0], atol=3e-3)
+
+
+def test_mpc_core_edge_constraint_binds_against_a_far_reference():
+    preset = load_preset("default").mpc
+    core = CollaborativeMpcCore(preset)
+    N = core.N
+    corner = np.tile([0.7, 0.0, 0.25], (N, 1))
+    ref = corner + [-0.5, 0.0, 0.0]  # asks for 0.5 m, the edge is 0.3 m
+    p0 = np.array([0.45, 0.0, 0.25])
+    x = None
+    for _ in range(5):
+        v, p, status = core.solve(p0, np.zeros(3), ref, np.zeros((N, 3)), corner, 0.3,
+                                  warm=x)
+        x = core.last_solution()
+        assert status in (MPC_OK, 1)
+    assert np.max(np.linalg.norm(p - corner, axis=1)) <= 0.3 + 1e-3
+
+
+def test_no_plan_holds_and_reports():
+    core = MpcFollowerCore(load_preset("default"), H)
+    st = FollowerState()
+    for _ in range(5):
+        st = core.step(st, np.zeros(3), np.zeros(3), None, np.array([0.5, 0.0, 0.3]),
+                       np.zeros(3))
+    assert st.status == MPC_NO_PLAN
+    np.testing.assert_allclose(st.target[:3], [0.5, 0.0, 0.3])
+
+
+def test_nan_hand_holds_smoothly():
+    core = MpcFollowerCore(load_preset("default"), H)
+    hv = np.array([0.0, -0.15, 0.0])
+    st, _ = run(core, lambda t: (np.array([0.785, 0.25, 0.25]) + hv * t, hv), 400)
+    v_before = st.v.copy()
+    st2 = core.step(st, np.full(3, np.nan), hv, plan_along_minus_y(), st.p, np.zeros(3))
+    assert st2.status == 3
+    assert np.linalg.norm(st2.v) < np.linalg.norm(v_before)
+    assert np.max(np.abs(st2.v - v_before)) <= load_preset("default").mpc.max_acceleration * H + 1e-12
+
+
+def test_admittance_offset_moves_the_robot_with_the_pull():
+    preset = load_preset("default")
+    core = MpcFollowerCore(preset, H)
+    still = (np.array([0.785, 0.25, 0.25]), np.zeros(3))
+    st0, _ = run(core, lambda t: still, 800)
+    core2 = MpcFollowerCore(preset, H)
+    st1, _ = run(core2, lambda t: still, 800, force=np.array([0.0, -8.0, 0.0]))
+    # pulled along the fold (−y): the robot gives way, limited by the edge length
+    assert st1.p[1] < st0.p[1] - 0.01
+    corner = still[0] - st1.hand_to_corner
+    assert np.linalg.norm(st1.p - corner) <= 0.3 + 2e-3
+
+
+def test_follower_system_ports():
+    from drake_fold.control.mpc import AdmittanceFollower, CollaborativeMpc
+    from drake_fold.control.original import OriginalFollower
+    preset = load_preset("default")
+    for cls in (CollaborativeMpc, OriginalFollower, AdmittanceFollower):
+        s = cls(preset)
+        for name in ("hand_position_W", "hand_velocity_W", "fold_plan", "ee_position_W",
+                     "force_W"):
+            s.GetInputPort(name)
+        assert s.GetOutputPort("ee_target_W").size() == 7
+        assert s.GetOutputPort("ee_velocity_W").size() == 6
+        assert s.GetOutputPort("mpc_status").size() == 1
