@@ -93,6 +93,8 @@ class LoopParameters:
         max_speed: admittance velocity clip [m/s] (0 = none).
         max_offset: admittance offset clip [m] (0 = none).
         step_clamp: proportional law per-command step clip [m] (0 = none).
+        hand_feedforward: the follower's reference also carries the hand's motion (MPC and
+            original followers; affine, it moves the operating point, not the poles).
     """
 
     name: str
@@ -117,6 +119,7 @@ class LoopParameters:
     max_speed: float = 0.0
     max_offset: float = 0.0
     step_clamp: float = 0.0
+    hand_feedforward: bool = False
 
     def __post_init__(self) -> None:
         if self.law not in LAWS:
@@ -155,13 +158,13 @@ class LoopParameters:
 
 
 def force_filter_block(p: LoopParameters) -> Lti:
-    """First-order low-pass ``y ← y + α (u − y)`` with ``α = 1 − exp(−2π f_c T)``.
+    """First-order low-pass ``y ← y + α (u − y)`` with ``α = T / (T + 1/(2π f_c))``.
 
     The output is the updated value, used in the same tick; a unit gain if the cut-off is 0.
     """
     if p.filter_cutoff <= 0.0:
         return Lti.gain(1.0)
-    alpha = 1.0 - math.exp(-2.0 * math.pi * p.filter_cutoff * p.period)
+    alpha = p.period / (p.period + 1.0 / (2.0 * math.pi * p.filter_cutoff))
     return Lti.make([[1.0 - alpha]], [alpha], [1.0 - alpha], alpha)
 
 
