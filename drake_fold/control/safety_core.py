@@ -146,7 +146,7 @@ class SafetyCore:
                 if speed > p.ee_speed_limit:
                     found.setdefault("ee_speed", f"commanded {speed:.3f} m/s")
             out_cmd = self._outside(pos_cmd)
-            if out_cmd > 0.0 and out_cmd > self._outside(pos_prev) - 1e-9:
+            if out_cmd > 0.0 and out_cmd > self._outside(pos_prev) + 1e-9:
                 found["workspace"] = f"grasp point {np.round(pos_cmd, 3).tolist()} outside box"
         if ok("force_W"):
             f = float(np.linalg.norm(x.force_W))

@@ -1,0 +1,148 @@
+"""SafetySupervisor: each cause reacts within one period, smoothly; timeouts abort."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from drake_fold import kinematics as kin
+from drake_fold.control.presets import load_preset
+from drake_fold.control.safety_core import (
+    STATUS_ABORT,
+    STATUS_HOLD,
+    STATUS_OK,
+    SafetyCore,
+    SafetyInputs,
+)
+
+H = 0.002
+Q0 = np.deg2rad([0.0, -30.0, 0.0, 70.0, 0.0, -80.0, 0.0])  # grasp point (0.58, 0, 0.32)
+
+
+@pytest.fixture()
+def core():
+    return SafetyCore(load_preset("default").safety, H)
+
+
+def nominal(t, q=Q0, **over):
+    base = dict(q_command=q.copy(), q_measured=q.copy(), v_estimated=np.zeros(7),
+                wrench_measured=np.zeros(6), force_W=np.zeros(3), kinect_timestamp=t,
+                ft_timestamp=t, tracking_lost=0.0, task_phase=4.0)
+    base.update(over)
+    return SafetyInputs(**base)
+
+
+def moving_state(core, n=50, speed=0.2):
+    """Run n ticks passing a command that moves joint 0 at `speed` rad/s."""
+    st = core.start(Q0)
+    t = 0.0
+    for i in range(n):
+        t = 1.0 + i * H
+        q = Q0 + np.r_[speed * (i + 1) * H, np.zeros(6)]
+        st = core.step(st, t, nominal(t, q=q))
+        assert st.status == STATUS_OK
+    return st, t, q
+
+
+CASES = {
+    "nan": lambda t, q: dict(force_W=np.array([np.nan, 0, 0])),
+    "joint_position": lambda t, q: dict(q_command=np.r_[q[:1], kin.Q_MAX[1], q[2:]]),
+    "joint_velocity": lambda t, q: dict(v_estimated=np.r_[0.0, 3.0, np.zeros(5)]),
+    "joint_step": lambda t, q: dict(q_command=q + np.r_[0.05, np.zeros(6)]),
+    "tension": lambda t, q: dict(force_W=np.array([41.0, 0, 0])),
+    "ft_overload": lambda t, q: dict(wrench_measured=np.r_[0, 0, 66.0, 0, 0, 0]),
+    "kinect_stale": lambda t, q: dict(kinect_timestamp=t - 0.25),
+    "ft_stale": lambda t, q: dict(ft_timestamp=t - 0.03),
+    "operator_lost": lambda t, q: dict(tracking_lost=1.0),
+    "ee_speed": lambda t, q: dict(v_estimated=np.r_[1.5, np.zeros(6)]),
+}
+
+
+@pytest.mark.parametrize("cause", sorted(CASES))
+def test_each_cause_holds_within_one_period_and_never_jumps(core, cause):
+    st, t, q = moving_state(core)
+    t += H
+    over = CASES[cause](t, q + np.r_[0.2 * H, np.zeros(6)])
+    inputs = dataclasses.replace(nominal(t, q=q + np.r_[0.2 * H, np.zeros(6)]), **over)
+    new = core.step(st, t, inputs)
+    assert cause in new.active
+    assert new.status in (STATUS_HOLD, STATUS_ABORT)
+    assert new.events[-1][1] in (cause, "abort") or any(e[1] == cause for e in new.events)
+    # smooth: the output moves less than one full-speed step and decelerates
+    assert np.all(np.abs(new.q_out - st.q_out) <= kin.V_MAX * H)
+    assert abs(new.v_out[0]) < abs(st.v_out[0])
+    assert np.all(np.isfinite(new.q_out))
+
+
+def test_ft_overload_aborts_at_once(core):
+    st, t, q = moving_state(core)
+    new = core.step(st, t + H, nominal(t + H, q=q, wrench_measured=np.r_[0, 0, 0, 0, 6.0, 0]))
+    assert new.status == STATUS_ABORT
+
+
+def test_hold_brakes_to_rest_then_aborts_after_the_timeout(core):
+    st, t, q = moving_state(core)
+    for i in range(1, int(3.5 / H)):
+        tt = t + i * H
+        st = core.step(st, tt, nominal(tt, q=q, tracking_lost=1.0))
+    assert st.status == STATUS_ABORT
+    assert np.allclose(st.v_out, 0.0)
+    assert any(e[1] == "abort" for e in st.events)
+
+
+def test_hold_clears_and_rejoins_the_command_smoothly(core):
+    st, t, q = moving_state(core)
+    for i in range(1, 20):
+        st = core.step(st, t + i * H, nominal(t + i * H, q=q, tracking_lost=1.0))
+    q_target = q + np.r_[0.1, np.zeros(6)]  # the IK kept moving meanwhile
+    prev = st.q_out
+    for i in range(20, 1500):
+        tt = t + i * H
+        st = core.step(st, tt, nominal(tt, q=q_target))
+        assert np.all(np.abs(st.q_out - prev) <= kin.V_MAX * H + 1e-12)
+        prev = st.q_out
+        if st.status == STATUS_OK:
+            break
+    assert st.status == STATUS_OK
+    assert any(e[1] == "resume" for e in st.events)
+
+
+def test_nan_command_holds_at_the_last_safe_output(core):
+    st, t, q = moving_state(core, speed=0.0)
+    new = core.step(st, t + H, nominal(t + H, q=q, q_command=np.full(7, np.nan)))
+    assert new.status == STATUS_HOLD
+    np.testing.assert_allclose(new.q_out, st.q_out)
+
+
+def test_vision_checks_only_in_vision_phases(core):
+    st, t, q = moving_state(core, speed=0.0)
+    new = core.step(st, t + H, nominal(t + H, q=q, task_phase=1.0, tracking_lost=1.0,
+                                       kinect_timestamp=0.0))
+    assert new.status == STATUS_OK
+
+
+def test_system_outputs_and_initialises_from_measurement():
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from drake_fold.control.safety import SafetySupervisor
+
+    builder = DiagramBuilder()
+    sup = builder.AddSystem(SafetySupervisor(load_preset("default")))
+    for name, value in (("q_command", Q0), ("q_measured", Q0)):
+        src = builder.AddSystem(ConstantVectorSource(value))
+        builder.Connect(src.get_output_port(), sup.GetInputPort(name))
+    force = builder.AddSystem(ConstantVectorSource(np.array([0.0, 0.0, 45.0])))
+    builder.Connect(force.get_output_port(), sup.GetInputPort("force_W"))
+    sim = Simulator(builder.Build())
+    sim.Initialize()
+    ctx = sup.GetMyContextFromRoot(sim.get_context())
+    np.testing.assert_allclose(sup.GetOutputPort("lwr.position").Eval(ctx), Q0)
+    sim.AdvanceTo(0.01)
+    assert sup.GetOutputPort("safety_status").Eval(ctx)[0] == STATUS_HOLD
+    events = sup.GetOutputPort("events").Eval(ctx)
+    assert events[0][1] == "tension" and events[0][0] == pytest.approx(0.0)
+    np.testing.assert_allclose(sup.GetOutputPort("lwr.position").Eval(ctx), Q0)
