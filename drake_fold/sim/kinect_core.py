@@ -56,6 +56,10 @@ class ErrorModel:
 class PersonTrack:
     """Per-person memory of the error model between frames."""
 
+    def __deepcopy__(self, memo):  # immutable (replaced, never mutated): share
+        return self
+
+
     spike_left: tuple[int, int] = (0, 0)
     spike_offset: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((2, 3)))
     occluded_frames: np.ndarray = dataclasses.field(

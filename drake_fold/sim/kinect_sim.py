@@ -41,6 +41,10 @@ SECOND_PERSON_ID = 2
 class KinectSimState:
     """Abstract state: frame counter, per-person memory, and the latency queue."""
 
+    def __deepcopy__(self, memo):  # immutable (replaced, never mutated): share
+        return self
+
+
     frame: int = 0
     tracks: tuple = (PersonTrack(), PersonTrack())
     queue: tuple = ()

@@ -113,7 +113,7 @@ def synthesize_body(g_W: np.ndarray, u_W: np.ndarray, p_WF: np.ndarray, height: 
     reach = 0.95 * (a + b)
     lo, hi = 0.0, MAX_LEAN
     if np.linalg.norm(hj[J.WristRight] - shoulder_right(0.0)) > reach:
-        for _ in range(30):
+        for _ in range(18):  # 75° / 2^18: far below a millimetre at the hand
             mid = 0.5 * (lo + hi)
             if np.linalg.norm(hj[J.WristRight] - shoulder_right(mid)) > reach:
                 lo = mid

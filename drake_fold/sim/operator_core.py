@@ -67,6 +67,10 @@ class FoldPlan:
         hand_line: (3,) unit horizontal hand-line direction (A → B).
     """
 
+    def __deepcopy__(self, memo):  # immutable (replaced, never mutated): share
+        return self
+
+
     outline: np.ndarray
     human: int
     robot: int

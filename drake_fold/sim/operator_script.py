@@ -58,6 +58,10 @@ class ScriptParams:
 class ScriptState:
     """The operator's abstract state (replaced, never mutated)."""
 
+    def __deepcopy__(self, memo):  # immutable (replaced, never mutated): share
+        return self
+
+
     phase: int = int(Phase.WAIT_START)
     fold: int = 0
     t0: float = 0.0  # phase start [s]
@@ -77,7 +81,7 @@ class ScriptState:
 
 
 def initial_state(params: ScriptParams) -> ScriptState:
-    return ScriptState(p0=params.rest.copy(), p1=params.rest.copy())
+    return ScriptState(p0=params.rest.copy(), p1=params.rest.copy(), robot_released=True)
 
 
 def _vary(rng: np.random.Generator, mean: float, rel_std: float) -> float:
