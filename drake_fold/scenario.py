@@ -13,6 +13,7 @@ from drake_fold.config.cell import ArmConfig, CellConfig, GripperConfig
 from drake_fold.config.fabric import FabricConfig
 from drake_fold.config.operator import OperatorConfig
 from drake_fold.config.sensors import CameraConfig, FtSensorConfig, KinectConfig
+from drake_fold.config.task import TaskConfig
 from drake_fold.config.validation import ConfigError, load_typed, spec, validate
 from drake_fold.paths import scenarios_dir
 
@@ -37,6 +38,7 @@ class Scenario:
     kinect: KinectConfig = spec(factory=KinectConfig)
     camera: CameraConfig = spec(factory=CameraConfig)
     ft_sensor: FtSensorConfig = spec(factory=FtSensorConfig)
+    task: TaskConfig = spec(factory=TaskConfig)
 
 
 def shipped_scenarios() -> list[str]:

@@ -13,13 +13,16 @@ class CellConfig:
     table_top_height: float = spec(0.20, lo=-0.5, hi=1.5, doc="table top above the robot base plane [m]")
     table_size: list[float] = spec(factory=lambda: [0.8, 1.2], lo=0.1, hi=5.0,
                                    doc="table top extent along W x and y [m]")
-    table_center_xy: list[float] = spec(factory=lambda: [0.72, 0.0], lo=-5.0, hi=5.0,
+    table_center_xy: list[float] = spec(factory=lambda: [0.62, 0.0], lo=-5.0, hi=5.0,
                                         doc="table top centre in W [m]")
     table_thickness: float = spec(0.04, lo=0.005, hi=0.5, doc="table top thickness [m]")
-    fabric_center_xy: list[float] = spec(factory=lambda: [0.635, 0.0], lo=-5.0, hi=5.0,
+    # The original centred its sheet 0.635 m out; with the gripper vertical our arm reaches
+    # the far corners (x + 0.15 m, y ± 0.25 m) only up to about 0.70 m, so the default sits
+    # 0.52 m out (far corners 0.67 m, wrist–shoulder 0.73 m of the 0.79 m reach).
+    fabric_center_xy: list[float] = spec(factory=lambda: [0.52, 0.0], lo=-5.0, hi=5.0,
                                          doc="cloth centre on the table in W [m]")
     fabric_yaw_deg: float = spec(0.0, lo=-180.0, hi=180.0, doc="cloth yaw about W z [deg]")
-    kinect_position: list[float] = spec(factory=lambda: [0.635, 0.0, 1.5], lo=-10.0, hi=10.0,
+    kinect_position: list[float] = spec(factory=lambda: [0.52, 0.0, 1.5], lo=-10.0, hi=10.0,
                                         doc="Kinect camera-frame origin p_WC [m]")
     kinect_rpy_deg: list[float] = spec(factory=lambda: [180.0, 0.0, 90.0], lo=-360.0, hi=360.0,
                                        doc="Kinect camera-frame orientation R_WC as roll-pitch-yaw "

@@ -7,3 +7,6 @@ time_step: 0.001
 control_period: 0.002
 seed: 0
 controller: default
+operator:
+  # across the table (its far edge is at x = 1.02 m), facing the robot
+  standing_position: [1.22, 0.0, 0.0]
