@@ -19,7 +19,7 @@ def test_shipped_two_folds_loads_with_defaults():
     assert sc.station == "sim"
     assert sc.cell.table_top_height == pytest.approx(0.20)
     assert sc.cell.fabric_center_xy == [0.52, 0.0]
-    assert sc.operator.standing_position == [1.22, 0.0, 0.0]
+    assert sc.operator.standing_position == [1.22, 0.0, -0.70]
 
 
 @pytest.mark.parametrize(

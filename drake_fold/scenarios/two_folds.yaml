@@ -9,4 +9,4 @@ seed: 0
 controller: default
 operator:
   # across the table (its far edge is at x = 1.02 m), facing the robot
-  standing_position: [1.22, 0.0, 0.0]
+  standing_position: [1.22, 0.0, -0.70]  # the floor is 0.70 m below the robot base plane
