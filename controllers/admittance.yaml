@@ -70,7 +70,7 @@ safety:
   torque_overload: 5.0
   kinect_timeout: 0.2
   ft_timeout: 0.02
-  vision_phases: [4]
+  vision_phases: [5]
   startup_grace: 0.5
   abort_timeout: 3.0
   abort_causes: [ft_overload]

@@ -29,7 +29,7 @@ def core():
 def nominal(t, q=Q0, **over):
     base = dict(q_command=q.copy(), q_measured=q.copy(), v_estimated=np.zeros(7),
                 wrench_measured=np.zeros(6), force_W=np.zeros(3), kinect_timestamp=t,
-                ft_timestamp=t, tracking_lost=0.0, task_phase=4.0)
+                ft_timestamp=t, tracking_lost=0.0, task_phase=5.0)
     base.update(over)
     return SafetyInputs(**base)
 

@@ -186,8 +186,9 @@ class SafetyPreset:
                                  doc="body frames older than this are stale [s]")
     ft_timeout: float = spec(0.02, lo=0.0, lo_open=True,
                              doc="F/T samples older than this are stale [s]")
-    vision_phases: list[int] = spec(factory=lambda: [4], lo=0, hi=1000,
-                                    doc="task_phase codes that need the Kinect and the operator")
+    vision_phases: list[int] = spec(factory=lambda: [5], lo=0, hi=1000,
+                                    doc="task_phase codes that need the Kinect and the operator "
+                                        "(decision.phases.Phase.Collaborate = 5)")
     startup_grace: float = spec(0.5, lo=0.0, hi=10.0,
                                 doc="staleness is not checked before this time [s]")
     abort_timeout: float = spec(3.0, lo=0.0, lo_open=True,

@@ -1,0 +1,210 @@
+"""``drake-fold bench [--out DIR] [--preset NAME] [--ticks N]``: controller timing on this machine.
+
+Times, with the real cores and ``time.perf_counter``:
+
+* ``diff_ik_ms`` — one :meth:`DiffIkCore.step` (kinematics + QP) while tracking a moving target;
+* ``mpc_ms`` — one :meth:`MpcFollowerCore.step` (admittance + prediction + the osqp MPC) while
+  following a hand that carries a corner across the cloth;
+* ``controller_tick_ms`` — one full tick: HandTrackerCore (a Kinect body frame every 1/30 s, as
+  the sensor delivers them: ~6 % of 500 Hz ticks, so p99 includes frame ticks) → WrenchFilterCore → the decision's
+  ``task_step`` → MPC follower → diff-IK → SafetyCore. Parts whose modules are missing are
+  skipped and listed under ``tick_parts_missing``.
+
+Each as ``{"p50", "p99", "max"}`` in ms, written to ``DIR/bench.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import time
+import types
+from pathlib import Path
+
+import numpy as np
+
+from drake_fold.control.diff_ik_core import DiffIkCore, grasp_kinematics
+from drake_fold.control.mpc import MpcFollowerCore
+from drake_fold.control.mpc_core import FollowerState, yaw_quaternion
+from drake_fold.control.presets import load_preset
+from drake_fold.control.safety_core import SafetyCore, SafetyInputs
+
+Q_START = np.deg2rad([0.0, -30.0, 0.0, 70.0, 0.0, -80.0, 0.0])
+
+
+def stats_ms(samples: list[float]) -> dict[str, float]:
+    """p50 / p99 / max of durations in seconds, in milliseconds."""
+    a = np.asarray(samples) * 1e3
+    return {"p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)),
+            "max": float(np.max(a))}
+
+
+def demo_plan():
+    """A fold plan for the default cloth: the person holds (0.785, 0.25), the robot (0.485, 0.25)."""
+    return types.SimpleNamespace(
+        human_corner=np.array([0.785, 0.25, 0.2]), robot_start=np.array([0.485, 0.25, 0.2]),
+        robot_end=np.array([0.485, -0.25, 0.2]), human_end=np.array([0.785, -0.25, 0.2]),
+        held_edge_length=0.3, fold_axis=np.array([0.0, -1.0, 0.0]))
+
+
+def hand_motion(t: float) -> tuple[np.ndarray, np.ndarray]:
+    """The operator's hand: lifts and carries the corner along −y at 0.15 m/s, back and forth."""
+    phase = (t % 6.0) / 6.0
+    s = np.sin(2 * np.pi * phase)
+    p = np.array([0.785, 0.25 - 0.22 * (1 - np.cos(2 * np.pi * phase)), 0.25 + 0.05 * s])
+    v = np.array([0.0, -0.22 * 2 * np.pi / 6.0 * np.sin(2 * np.pi * phase),
+                  0.05 * 2 * np.pi / 6.0 * np.cos(2 * np.pi * phase)])
+    return p, v
+
+
+def bench_diff_ik(preset, ticks: int) -> list[float]:
+    core = DiffIkCore(preset.diff_ik, preset.period)
+    q, v = Q_START.copy(), np.zeros(7)
+    _, p0, _ = grasp_kinematics(q)
+    out = []
+    for i in range(ticks):
+        t = i * preset.period
+        target = np.r_[p0 + 0.05 * np.array([np.sin(t), np.sin(0.7 * t), 0.5 * np.sin(1.3 * t)]),
+                       yaw_quaternion(np.pi + 0.2 * np.sin(0.5 * t))]
+        t0 = time.perf_counter()
+        q, v, _ = core.step(q, v, target, np.zeros(6))
+        out.append(time.perf_counter() - t0)
+    return out
+
+
+def bench_mpc(preset, ticks: int) -> list[float]:
+    core = MpcFollowerCore(preset, preset.period)
+    st, plan, out = FollowerState(), demo_plan(), []
+    for i in range(ticks):
+        hp, hv = hand_motion(i * preset.period)
+        ee = st.p if st.started else np.array([0.485, 0.25, 0.22])
+        t0 = time.perf_counter()
+        st = core.step(st, hp, hv, plan, ee, np.array([0.0, 1.5, 0.0]))
+        out.append(time.perf_counter() - t0)
+    return out
+
+
+def _optional_parts(preset):
+    """Estimator and decision cores if their modules exist: (callables, missing names)."""
+    parts, missing = {}, []
+    try:
+        from drake_fold.body import Body, BodyFrame, JointType, TrackingState
+        from drake_fold.config.estimation import tracker_preset
+        from drake_fold.estimation.hand_tracker_core import HandTrackerCore
+
+        tracker = HandTrackerCore(tracker_preset(preset.tracker))
+        rng = np.random.default_rng(0)
+
+        def estimator(t, hand_W):
+            pos = np.tile([0.0, 0.0, 1.2], (25, 1)) + rng.normal(0, 0.003, (25, 3))
+            pos[JointType.HandRight] = [hand_W[1], -hand_W[0] + 1.5, 1.5 - hand_W[2]]
+            body = Body(1, pos, np.full(25, int(TrackingState.Tracked)))
+            tracker.process(BodyFrame(t, [body]))
+            return tracker.estimate()
+
+        parts["estimator"] = estimator
+    except (ImportError, AttributeError, TypeError) as e:
+        missing.append(f"estimator ({e})")
+    try:
+        from drake_fold.config.estimation import WrenchFilterConfig
+        from drake_fold.estimation.wrench_filter import WrenchFilterCore
+
+        wf = WrenchFilterCore(WrenchFilterConfig())
+        parts["wrench_filter"] = lambda t, q: wf.step(t, np.r_[0, 0, 10.0, 0, 0, 0], q)
+    except (ImportError, AttributeError, TypeError) as e:
+        missing.append(f"wrench_filter ({e})")
+    try:
+        from drake_fold.config.task import TaskConfig
+        from drake_fold.decision.corners import camera_pose_from_rpy
+        from drake_fold.decision.phases import TaskInputs
+        from drake_fold.decision.task_core import task_step
+        from drake_fold.decision.task_state import TaskState
+
+        cfg, X_WC = TaskConfig(), camera_pose_from_rpy([0.635, 0.0, 1.5], [180.0, 0.0, 90.0])
+        corners = np.array([[0.485, 0.25, 0.2], [0.785, 0.25, 0.2], [0.785, -0.25, 0.2],
+                            [0.485, -0.25, 0.2]])
+        box = {"s": TaskState()}
+
+        def decision(t, hand_W, ee):
+            u = TaskInputs.from_vectors(t, corners, hand_W, np.array([0.05, 0, 0]), 3, 0.0,
+                                        ee, np.zeros(3), 0.0, np.zeros(5), 0)
+            box["s"] = task_step(box["s"], u, preset.period, cfg, X_WC)
+
+        parts["decision"] = decision
+    except (ImportError, AttributeError, TypeError) as e:
+        missing.append(f"decision ({e})")
+    return parts, missing
+
+
+def bench_tick(preset, ticks: int) -> tuple[list[float], list[str], list[str]]:
+    h = preset.period
+    parts, missing = _optional_parts(preset)
+    mpc = MpcFollowerCore(preset, h)
+    ik = DiffIkCore(preset.diff_ik, h)
+    safety = SafetyCore(preset.safety, h)
+    fst, plan = FollowerState(), demo_plan()
+    q, v = Q_START.copy(), np.zeros(7)
+    sst = safety.start(q)
+    out = []
+    for i in range(ticks):
+        t = 1.0 + i * h
+        hand_true, hv_true = hand_motion(i * h)
+        t0 = time.perf_counter()
+        hp, hv = hand_true, hv_true
+        if "estimator" in parts and i % max(1, round(1.0 / (30.0 * h))) == 0:
+            est = parts["estimator"](t, hand_true)
+            hp = getattr(est, "position_W", hp) if est is not None else hp
+        if "wrench_filter" in parts:
+            parts["wrench_filter"](t, q)
+        R, ee, _ = grasp_kinematics(q)
+        if "decision" in parts:
+            parts["decision"](t, hp, ee)
+        fst = mpc.step(fst, hand_true, hv, plan, ee, np.array([0.0, 1.5, 0.0]))
+        q_cmd, v, _ = ik.step(q, v, fst.target, fst.twist)
+        sst = safety.step(sst, t, SafetyInputs(q_cmd, q, v, np.zeros(6), np.zeros(3), t, t,
+                                               0.0, 5.0))
+        q = sst.q_out
+        out.append(time.perf_counter() - t0)
+    return out, sorted(parts), missing
+
+
+def run_bench(out_dir: Path, preset_name: str = "default", ticks: int = 5000) -> dict:
+    """Run all three timings and write ``out_dir/bench.json``; returns the result."""
+    preset = load_preset(preset_name)
+    result = {
+        "diff_ik_ms": stats_ms(bench_diff_ik(preset, ticks)),
+        "mpc_ms": stats_ms(bench_mpc(preset, ticks)),
+    }
+    tick, parts, missing = bench_tick(preset, ticks)
+    result["controller_tick_ms"] = stats_ms(tick)
+    result["tick_parts"] = parts + ["mpc", "diff_ik", "safety"]
+    result["tick_parts_missing"] = missing
+    result["preset"] = preset_name
+    result["period_s"] = preset.period
+    result["ticks"] = ticks
+    result["machine"] = {"python": platform.python_version(), "processor": platform.processor(),
+                         "machine": platform.machine()}
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "bench.json").write_text(json.dumps(result, indent=2))
+    return result
+
+
+def _handler(args) -> int:
+    result = run_bench(Path(args.out), args.preset, args.ticks)
+    for key in ("diff_ik_ms", "mpc_ms", "controller_tick_ms"):
+        s = result[key]
+        print(f"{key:20s} p50 {s['p50']:.3f}  p99 {s['p99']:.3f}  max {s['max']:.3f}")
+    print("tick parts:", ", ".join(result["tick_parts"]))
+    if result["tick_parts_missing"]:
+        print("not in the tick:", "; ".join(result["tick_parts_missing"]))
+    print(f"wrote {Path(args.out) / 'bench.json'}")
+    return 0
+
+
+def register(subparsers) -> None:
+    """Add the ``bench`` sub-command."""
+    p = subparsers.add_parser("bench", help="time diff-IK, MPC and a full controller tick")
+    p.add_argument("--out", default="bench_out", help="output folder for bench.json")
+    p.add_argument("--preset", default="default", help="controller preset name or YAML path")
+    p.add_argument("--ticks", type=int, default=5000, help="ticks per timing")
+    p.set_defaults(handler=_handler)
