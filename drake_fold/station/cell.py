@@ -1,20 +1,133 @@
-"""The cell simulation around the station's physics: sensors models, cloth, operator.
+"""The cell simulation around the station's physics: cloth, operator, sensor models.
 
-:func:`add_cell_simulation` extends a sim station under construction; it is where the cloth,
-the scripted operator and the simulated Kinect / RGB-D / F/T models are wired in.
+:func:`add_cell_simulation` extends a sim station under construction (see
+:mod:`drake_fold.station.sim_station`):
+
+- ``ft.wrench_measured``: the weld reading through the ATI noise/bias/quantisation model;
+- the cloth (``drake_fold.sim.fabric``) with two grasps — 0: the robot's pinch point, closed
+  when the gripper's fingers are flexed; 1: the operator's hand — and its force on the palm;
+- the scripted operator (``drake_fold.sim.operator``), who waits for the robot to hold its corner;
+- ``kinect.body_frames``: the operator's body through the Kinect model (latency, jitter, spikes,
+  occlusion by the robot and the cloth);
+- with ``camera.enabled``: ``kinect.color_image`` / ``kinect.depth_image`` from the VTK renderer;
+- ground truth for metrics under ``truth.*`` (never read by the controller).
 """
 
 from __future__ import annotations
 
+import numpy as np
 from pydrake.geometry import Meshcat
+from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.primitives import Multiplexer
 
 from drake_fold.scenario import Scenario
+from drake_fold.station.cell_signals import FramePositions, GripperClosedFlag, OccluderSpheres
+from drake_fold.station.plant_setup import GRASP_FRAME, GRIPPER_BODY, kinect_pose
+
+#: Independent sub-seeds of the scenario seed, by consumer.
+SEED_STREAMS = ("operator", "kinect", "ft")
+
+
+def sub_seed(seed: int, stream: str) -> int:
+    """A reproducible seed for one random stream of the cell, derived from the scenario seed."""
+    ss = np.random.SeedSequence([int(seed), SEED_STREAMS.index(stream)])
+    return int(ss.generate_state(1)[0] % (2**31 - 1))
+
+
+class RobotHoldingFlag(LeafSystem):
+    """``holding`` (1: 1.0 while the cloth is attached to grasp 0) from ``grasp_held`` (K)."""
+
+    def __init__(self, num_grasps: int):
+        super().__init__()
+        self._held = self.DeclareVectorInputPort("grasp_held", num_grasps)
+        self.DeclareVectorOutputPort("holding", BasicVector(1), self._calc)
+
+    def _calc(self, context, output) -> None:
+        output.SetAtIndex(0, 1.0 if self._held.Eval(context)[0] >= 0 else 0.0)
 
 
 def add_cell_simulation(parts, scenario: Scenario, meshcat: Meshcat | None = None) -> None:
-    """Wire the simulated sensors (and, when present, cloth and operator) into the station.
+    """Wire cloth, operator and sensor models into a sim station under construction."""
+    from drake_fold.sim.fabric import add_fabric
+    from drake_fold.sim.ft_sim import SimulatedFtSensor
+    from drake_fold.sim.kinect_sim import SimulatedKinect
+    from drake_fold.sim.operator import Operator
 
-    Currently: ``ft.wrench_measured`` is the physical weld reading (no sensor noise yet).
-    """
-    ft = parts.builder.GetSubsystemByName("ft.physical")
-    parts.builder.ExportOutput(ft.get_output_port(), "ft.wrench_measured")
+    b, plant = parts.builder, parts.plant
+    cell = scenario.cell
+
+    # ---- F/T sensor model.
+    ft_phys = b.GetSubsystemByName("ft.physical")
+    ft = b.AddNamedSystem("ft.sensor_model",
+                          SimulatedFtSensor(scenario.ft_sensor, sub_seed(scenario.seed, "ft")))
+    b.Connect(ft_phys.get_output_port(), ft.get_input_port())
+    b.ExportOutput(ft.get_output_port(), "ft.wrench_measured")
+
+    # ---- robot grasp point and gripper state.
+    grasp_pos = b.AddNamedSystem("robot.grasp_point", FramePositions(plant, [GRASP_FRAME]))
+    b.Connect(plant.get_body_poses_output_port(), grasp_pos.get_input_port())
+    closed = b.AddNamedSystem("robot.gripper_closed", GripperClosedFlag())
+    b.Connect(b.GetSubsystemByName("gripper.state_map").get_output_port(), closed.get_input_port())
+
+    # ---- cloth.
+    fabric = add_fabric(b, plant, parts.scene_graph, scenario, GRIPPER_BODY)
+    operator = b.AddNamedSystem("operator", Operator(
+        scenario.operator, sub_seed(scenario.seed, "operator"), cell.table_top_height))
+    points = b.AddNamedSystem("cloth.grasp_points", Multiplexer([3, 3]))
+    flags = b.AddNamedSystem("cloth.grasp_closed", Multiplexer([1, 1]))
+    b.Connect(grasp_pos.get_output_port(), points.get_input_port(0))
+    b.Connect(operator.GetOutputPort("hand_grasp_point_W"), points.get_input_port(1))
+    b.Connect(closed.get_output_port(), flags.get_input_port(0))
+    b.Connect(operator.GetOutputPort("hand_closed"), flags.get_input_port(1))
+    b.Connect(points.get_output_port(), fabric.grasp_points_port)
+    b.Connect(flags.get_output_port(), fabric.grasp_closed_port)
+    holding = b.AddNamedSystem("cloth.robot_holding", RobotHoldingFlag(fabric.K))
+    b.Connect(fabric.grasp_held_port, holding.get_input_port())
+    b.Connect(fabric.corners_port, operator.GetInputPort("cloth_corners"))
+    b.Connect(holding.get_output_port(), operator.GetInputPort("robot_holding"))
+
+    # ---- Kinect body stream.
+    occluders = b.AddNamedSystem("kinect.occluders", OccluderSpheres(plant))
+    b.Connect(plant.get_body_poses_output_port(), occluders.get_input_port())
+    hx, hy = 0.5 * cell.table_size[0], 0.5 * cell.table_size[1]
+    cx, cy = cell.table_center_xy
+    kinect = b.AddNamedSystem("kinect.model", SimulatedKinect(
+        scenario.kinect, kinect_pose(scenario), sub_seed(scenario.seed, "kinect"),
+        num_occluders=occluders.num_spheres, num_cloth_particles=fabric.grid.num_particles,
+        table_box=(cx - hx, cx + hx, cy - hy, cy + hy, cell.table_top_height)))
+    b.Connect(operator.GetOutputPort("body_W"), kinect.GetInputPort("body_W"))
+    b.Connect(occluders.get_output_port(), kinect.GetInputPort("occluders_W"))
+    b.Connect(fabric.particles_port, kinect.GetInputPort("cloth_particles_W"))
+    b.ExportOutput(kinect.GetOutputPort("body_frames"), "kinect.body_frames")
+
+    # ---- RGB-D camera.
+    if scenario.camera.enabled:
+        from drake_fold.sim.rgbd import add_kinect_rgbd
+
+        camera = add_kinect_rgbd(b, parts.scene_graph, kinect_pose(scenario), scenario.camera)
+        b.ExportOutput(camera.color_image_output_port(), "kinect.color_image")
+        b.ExportOutput(camera.depth_image_32F_output_port(), "kinect.depth_image")
+
+    # ---- Meshcat: the live cloth and the operator's hand.
+    if meshcat is not None:
+        _add_meshcat_views(b, fabric, operator, meshcat)
+
+    # ---- ground truth (metrics only).
+    b.ExportOutput(grasp_pos.get_output_port(), "truth.ee_W")
+    b.ExportOutput(operator.GetOutputPort("hand_grasp_point_W"), "truth.hand_W")
+    b.ExportOutput(operator.GetOutputPort("hand_closed"), "truth.hand_closed")
+    b.ExportOutput(operator.GetOutputPort("truth"), "truth.operator")
+    b.ExportOutput(fabric.corners_port, "truth.cloth_corners")
+    b.ExportOutput(fabric.particles_port, "truth.cloth_particles")
+    b.ExportOutput(fabric.grasp_held_port, "truth.grasp_held")
+    b.ExportOutput(fabric.attachment_forces_port, "truth.attachment_forces")
+    b.ExportOutput(fabric.truth_summary_port, "truth.fabric_summary")
+
+
+def _add_meshcat_views(builder, fabric, operator, meshcat: Meshcat) -> None:
+    """Live cloth mesh and hand marker in Meshcat (also recorded for the HTML replay)."""
+    try:
+        from drake_fold.sim.cloth_meshcat import add_cloth_meshcat
+    except ImportError:  # the cloth visualiser is optional; the plant view still works
+        return
+    add_cloth_meshcat(builder, fabric, operator, meshcat)
