@@ -204,13 +204,20 @@ def tet_mesh_vtk_text(verts: np.ndarray, tets: np.ndarray) -> str:
 
 
 def vertex_normals(grid: ClothGrid, x: np.ndarray) -> np.ndarray:
-    """(N, 3) unit area-weighted vertex normals of the deformed cloth ``x`` (N, 3)."""
-    t = grid.triangles
-    fn = np.cross(x[t[:, 1]] - x[t[:, 0]], x[t[:, 2]] - x[t[:, 0]])
-    vn = np.zeros_like(x)
-    for k in range(3):
-        np.add.at(vn, t[:, k], fn)
-    norm = np.linalg.norm(vn, axis=1, keepdims=True)
+    """(N, 3) unit normals of the deformed cloth ``x`` (N, 3), along the cloth's +z side.
+
+    Cross product of the grid-line tangents (central differences, one-sided at the border);
+    (0, 0, 1) where that is degenerate.
+    """
+    X = x.reshape(grid.nx, grid.ny, 3)
+    tu = np.empty_like(X)
+    tv = np.empty_like(X)
+    tu[1:-1] = X[2:] - X[:-2]
+    tu[0], tu[-1] = X[1] - X[0], X[-1] - X[-2]
+    tv[:, 1:-1] = X[:, 2:] - X[:, :-2]
+    tv[:, 0], tv[:, -1] = X[:, 1] - X[:, 0], X[:, -1] - X[:, -2]
+    vn = np.cross(tu, tv).reshape(-1, 3)
+    norm = np.sqrt(np.einsum("ij,ij->i", vn, vn))[:, None]
     return np.where(norm > 1e-12, vn / np.maximum(norm, 1e-12), np.array([0.0, 0.0, 1.0]))
 
 

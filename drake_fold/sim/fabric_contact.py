@@ -11,7 +11,10 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from drake_fold.sim.cloth_geometry import ClothGrid
+from drake_fold.sim.cloth_geometry import ClothGrid, vertex_normals
+
+#: A pair whose separation normal has a z component above this counts as lying flat.
+FLAT_NZ = 0.7
 
 
 def _friction(dxy: np.ndarray, normal_correction: np.ndarray, mu: float) -> np.ndarray:
@@ -92,7 +95,7 @@ def _pair_normals(normals: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarr
 
 def separate_layers(grid: ClothGrid, x: np.ndarray, x_n: np.ndarray, v_free: np.ndarray,
                     thickness: float, mu: float, group: np.ndarray | None = None,
-                    passes: int = 4
+                    passes: int = 2, steep_pairs: bool = False
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Keep overlapping cloth layers ``thickness`` apart along their normal, with friction.
 
@@ -112,6 +115,9 @@ def separate_layers(grid: ClothGrid, x: np.ndarray, x_n: np.ndarray, v_free: np.
         thickness: layer gap [m]; mu: inter-layer friction [-].
         group: (N,) grasp holding each particle (−1 = none): layers held together by one
             grasp are not separated from each other. passes: projection sweeps.
+        steep_pairs: also separate pairs whose normal is far from vertical (off by default:
+            for hanging, near-vertical double layers the normal-side test is fragile and
+            tangles them; such layers separate again once they lie down).
 
     Returns:
         (N, 3) projected positions; (N, 3) velocities (v_free with the inelastic contact
@@ -126,13 +132,14 @@ def separate_layers(grid: ClothGrid, x: np.ndarray, x_n: np.ndarray, v_free: np.
     a, b = layer_pairs(grid, out, thickness, group)
     if len(a) == 0:
         return out, v, load, pushed
-    from drake_fold.sim.cloth_geometry import vertex_normals
-
     n = _pair_normals(vertex_normals(grid, out), a, b)
+    if not steep_pairs:
+        keep = n[:, 2] > FLAT_NZ
+        a, b, n = a[keep], b[keep], n[keep]
     a_up = np.einsum("ij,ij->i", x_n[a] - x_n[b], n) >= 0
     up, lo = np.where(a_up, a, b), np.where(a_up, b, a)
     radius = 0.5 * np.hypot(grid.dx, grid.dy) * 1.05
-    flat = n[:, 2] > 0.7
+    flat = n[:, 2] > FLAT_NZ
     share_up = np.where(flat, 1.0, 0.5)
     for _ in range(passes):
         d = out[up] - out[lo]
@@ -144,12 +151,10 @@ def separate_layers(grid: ClothGrid, x: np.ndarray, x_n: np.ndarray, v_free: np.
         u, lw, nv = up[viol], lo[viol], n[viol]
         push = (thickness - gap[viol])
         su = share_up[viol]
-        corr = np.zeros_like(out)
-        np.add.at(corr, u, (su * push)[:, None] * nv)
-        np.add.at(corr, lw, (-(1.0 - su) * push)[:, None] * nv)
-        cnt = np.zeros(len(out))
-        np.add.at(cnt, u, 1.0)
-        np.add.at(cnt, lw, 1.0 - su)
+        idx = np.concatenate([u, lw])
+        dp = np.concatenate([(su * push)[:, None] * nv, (-(1.0 - su) * push)[:, None] * nv])
+        corr = np.stack([np.bincount(idx, dp[:, c], len(out)) for c in range(3)], axis=1)
+        cnt = np.bincount(idx, np.concatenate([np.ones(len(u)), 1.0 - su]), len(out))
         out += corr / np.maximum(cnt, 1.0)[:, None]
         pushed[u[~flat[viol]]] = True
         pushed[lw[~flat[viol]]] = True
@@ -159,9 +164,12 @@ def separate_layers(grid: ClothGrid, x: np.ndarray, x_n: np.ndarray, v_free: np.
             rel = (out[uf, :2] - x_n[uf, :2]) - (out[lf, :2] - x_n[lf, :2])
             rel = _friction(rel, push[fl], mu)
             out[uf, :2] = x_n[uf, :2] + (out[lf, :2] - x_n[lf, :2]) + rel
-            np.add.at(load, lf, push[fl])
+            load += np.bincount(lf, push[fl], len(out))
+        # Assignments (not increments) from v_free: each pass may revisit the same pairs.
         vn_rel = np.einsum("ij,ij->i", v_free[u] - v_free[lw], nv)
         approach = np.minimum(vn_rel, 0.0)
-        v[u] -= (su * approach)[:, None] * nv
-        v[lw] += ((1.0 - su) * approach)[:, None] * nv
+        v[u] = v_free[u] - (su * approach)[:, None] * nv
+        steep = su < 1.0
+        v[lw[steep]] = v_free[lw[steep]] + ((1.0 - su[steep]) * approach[steep])[:, None] \
+            * nv[steep]
     return out, v, load, pushed
