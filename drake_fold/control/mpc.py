@@ -189,4 +189,16 @@ class AdmittanceFollower(FollowerSystem):
 
 
 __all__ = ["MPC_OK", "MPC_INACCURATE", "MPC_NO_PLAN", "MPC_BAD_INPUT", "MPC_SOLVER_FAILED",
-           "MpcFollowerCore", "FollowerSystem", "CollaborativeMpc", "AdmittanceFollower"]
+           "MpcFollowerCore", "FollowerSystem", "CollaborativeMpc", "AdmittanceFollower",
+           "make_follower"]
+
+
+def make_follower(preset, period: float | None = None, table_top_height: float = 0.20):
+    """The follower system the preset names (``preset.follower``): mpc, original or admittance."""
+    if preset.follower == "mpc":
+        return CollaborativeMpc(preset, period, table_top_height)
+    if preset.follower == "admittance":
+        return AdmittanceFollower(preset, period, table_top_height)
+    from drake_fold.control.original import OriginalFollower
+
+    return OriginalFollower(preset, None, table_top_height)

@@ -1,0 +1,102 @@
+"""Admittance laws, the original follower as intended, the admittance-only follower, bench."""
+
+from __future__ import annotations
+
+import json
+import types
+
+import numpy as np
+import pytest
+
+from drake_fold.control.admittance import (
+    AdmittanceCore,
+    AdmittanceFollowerCore,
+    AdmittanceState,
+    proportional_force_step,
+    vector_dead_zone,
+)
+from drake_fold.control.mpc_core import MPC_OK, FollowerState
+from drake_fold.control.original import OriginalFollowerCore, original_displacement_step
+from drake_fold.control.presets import load_preset
+
+H = 0.002
+AXIS = np.array([0.0, -1.0, 0.0])
+
+
+def plan():
+    return types.SimpleNamespace(
+        human_corner_W=np.array([0.785, 0.25, 0.2]), robot_start_W=np.array([0.485, 0.25, 0.2]),
+        robot_end_W=np.array([0.485, -0.25, 0.2]), human_end_W=np.array([0.785, -0.25, 0.2]),
+        held_edge_length=0.3, fold_axis_W=AXIS)
+
+
+def test_proportional_law_has_the_sign_the_paper_meant():
+    np.testing.assert_allclose(proportional_force_step([3.0, -5.0], 1.35e-3, 2.0),
+                               [4.05e-3, -6.75e-3])
+    np.testing.assert_allclose(proportional_force_step([1.9, -1.0], 1.35e-3, 2.0), [0, 0])
+
+
+def test_vector_dead_zone_keeps_direction():
+    np.testing.assert_allclose(vector_dead_zone(np.array([3.0, 4.0]), 1.0), [2.4, 3.2])
+    np.testing.assert_allclose(vector_dead_zone(np.array([0.3, 0.4]), 1.0), [0, 0])
+
+
+def test_mass_damper_reaches_force_over_damping_and_saturates():
+    pre = load_preset("admittance").admittance
+    core = AdmittanceCore(pre, H)
+    st = AdmittanceState()
+    f_des = -pre.pretension * AXIS
+    for _ in range(1000):  # 2 s ≫ M/D, offset still below max_offset
+        st = core.step(st, np.r_[f_des[:2] + [6.0, 0.0], 0.0], AXIS)
+    assert st.velocity[0] == pytest.approx((6.0 - pre.dead_zone) / pre.damping, rel=1e-3)
+    for _ in range(3000):
+        st = core.step(st, np.r_[f_des[:2] + [100.0, 0.0], 0.0], AXIS)
+    assert np.linalg.norm(st.velocity) <= pre.max_speed + 1e-12
+    st = core.step(st, np.array([np.nan, 0.0, 0.0]), AXIS)  # NaN force: zero, no crash
+    assert np.all(np.isfinite(st.offset))
+
+
+def test_original_step_rules():
+    pre = load_preset("original").original
+    d = original_displacement_step(np.array([0.0004, 0.1, -0.02]), pre)
+    np.testing.assert_allclose(d, [0.0, 0.047, -0.003])  # dead zone, clamp, clamp + mm trunc
+    d = original_displacement_step(np.array([-0.0129, 0.0, 0.02]), pre)
+    np.testing.assert_allclose(d, [-0.012, 0.0, 0.007])
+
+
+def test_original_follower_lags_a_steady_hand_by_its_clamp():
+    preset = load_preset("original")
+    core = OriginalFollowerCore(preset)
+    assert core.h == pytest.approx(1 / 1.125)
+    st, hand = FollowerState(), np.array([0.785, 0.25, 0.25])
+    v = np.array([0.0, -0.1, 0.0])  # 89 mm per tick, clamped to 47 mm
+    for k in range(6):
+        st = core.step(st, hand + v * k * core.h, v, plan(), np.array([0.485, 0.25, 0.22]),
+                       np.zeros(3))
+        assert st.status == MPC_OK
+    assert st.p[1] == pytest.approx(0.25 - 5 * 0.047)
+    st2 = core.step(st, hand + v * 5 * core.h, v, plan(), st.p, np.array([0.0, -5.0, 0.0]))
+    assert st2.p[1] == pytest.approx(st.p[1] - 5.0 * 1.35e-3)  # force correction reaches it
+
+
+def test_admittance_follower_moves_along_the_fold_when_pulled():
+    preset = load_preset("admittance")
+    core = AdmittanceFollowerCore(preset, H)
+    st = FollowerState()
+    pull = np.array([0.0, -6.0, 0.0])
+    for _ in range(600):
+        st = core.step(st, None, None, plan(), np.array([0.485, 0.25, 0.22]), pull)
+    assert st.status == MPC_OK
+    assert st.p[1] < 0.25 - 0.05 and abs(st.p[0] - 0.485) < 1e-9  # only along the fold
+    assert st.p[2] > 0.26  # lifted over the fold's progress
+    assert np.linalg.norm(st.v) <= preset.mpc.max_speed + 1e-9
+
+
+def test_bench_writes_the_three_timings(tmp_path):
+    from drake_fold.commands.bench import run_bench
+    result = run_bench(tmp_path, "default", ticks=200)
+    data = json.loads((tmp_path / "bench.json").read_text())
+    for key in ("diff_ik_ms", "mpc_ms", "controller_tick_ms"):
+        assert set(data[key]) == {"p50", "p99", "max"}
+        assert 0 < data[key]["p50"] <= data[key]["p99"] <= data[key]["max"]
+    assert "safety" in result["tick_parts"]
