@@ -123,8 +123,45 @@ def _edge_stiffness_cached(sx: float, sy: float, nx: int, ny: int, k_stretch: fl
     return 1.0 / compliance
 
 
+def sim_edge_tension_stiffness(fabric: FabricConfig, along: str) -> float:
+    """Held-edge stiffness of the simulated cloth (``drake_fold.sim.cloth_geometry``) [N/m].
+
+    Uses the simulation's own spring network (per-spring stiffness = weight × the membrane
+    stretch/shear stiffness, resolution independent; bending acts out of plane and carries no
+    in-plane load), then adds the two grasp attachment springs in series:
+    ``1/k = 1/k_cloth + 2/k_grasp``.
+    """
+    from drake_fold.sim.cloth_geometry import make_cloth_grid
+
+    grid = make_cloth_grid(tuple(fabric.size), tuple(fabric.resolution), fabric.areal_density)
+    n = grid.num_particles
+    K = np.zeros((2 * n, 2 * n))
+    xy = np.asarray(grid.rest_xy, dtype=float)[:, :2]
+    edges = [(grid.stretch_edges, grid.stretch_weight * fabric.stretch_stiffness),
+             (grid.shear_edges, grid.shear_weight * fabric.shear_stiffness)]
+    for pairs, ks in edges:
+        for (i, j), k in zip(np.asarray(pairs), np.asarray(ks), strict=True):
+            d = xy[j] - xy[i]
+            u = d / np.linalg.norm(d)
+            block = k * np.outer(u, u)
+            for a, b, sgn in ((i, i, 1.0), (j, j, 1.0), (i, j, -1.0), (j, i, -1.0)):
+                K[2 * a:2 * a + 2, 2 * b:2 * b + 2] += sgn * block
+    a = grid.index(0, 0)
+    b, axis = (grid.index(grid.nx - 1, 0), 0) if along == "x" else (grid.index(0, grid.ny - 1), 1)
+    g = np.zeros(2 * n)
+    g[2 * a + axis], g[2 * b + axis] = -1.0, 1.0
+    u, *_ = np.linalg.lstsq(K, g, rcond=1e-10)
+    k_cloth = 1.0 / float(g @ u)
+    grasp = getattr(fabric, "grasp_stiffness", 0.0)
+    return 1.0 / (1.0 / k_cloth + (2.0 / grasp if grasp > 0 else 0.0))
+
+
 def cloth_stiffness_range(fabric: FabricConfig | None = None) -> ClothStiffnessRange:
     """Held-edge stiffness range of a cloth over the two folds.
+
+    Uses the simulation's cloth network when it is available
+    (:func:`sim_edge_tension_stiffness`), else the classic structural/shear/bend spring grid
+    of :func:`edge_tension_stiffness` with the config's stiffnesses per spring.
 
     Args:
         fabric: the cloth model (default: the default :class:`FabricConfig`).
@@ -134,9 +171,13 @@ def cloth_stiffness_range(fabric: FabricConfig | None = None) -> ClothStiffnessR
         two (two layers in parallel), ``minimum`` the softer edge, single layer.
     """
     fabric = fabric or FabricConfig()
-    args = (tuple(fabric.size), tuple(fabric.resolution), fabric.stretch_stiffness,
-            fabric.shear_stiffness, fabric.bend_stiffness)
-    kx = edge_tension_stiffness(*args, along="x")
-    ky = edge_tension_stiffness(*args, along="y")
+    try:
+        kx = sim_edge_tension_stiffness(fabric, "x")
+        ky = sim_edge_tension_stiffness(fabric, "y")
+    except (ImportError, AttributeError):
+        args = (tuple(fabric.size), tuple(fabric.resolution), fabric.stretch_stiffness,
+                fabric.shear_stiffness, fabric.bend_stiffness)
+        kx = edge_tension_stiffness(*args, along="x")
+        ky = edge_tension_stiffness(*args, along="y")
     lo, hi = min(kx, ky), 2.0 * max(kx, ky)
     return ClothStiffnessRange(edge_x=kx, edge_y=ky, minimum=lo, maximum=hi, nominal=hi)
