@@ -68,7 +68,8 @@ class AtiDriver(DriverBase):
             except (serial.SerialException, OSError) as e:
                 self.fault("disconnect", f"{self.cfg.link}: {e}; retrying")
             except ati.AtiProtocolError as e:
-                kind = "error_status" if "status" in str(e) else "garbled"
+                kind = "garbled" if ("garbled" in str(e) or "status" not in str(e)) \
+                    else "error_status"
                 self.fault(kind, f"{self.cfg.link}: {e}; restarting the stream")
             stop.wait(self.cfg.reconnect_period)
 
@@ -143,6 +144,7 @@ class AtiDriver(DriverBase):
             sock.send(ati.encode_rdt_request(ati.RDT_CMD_START, 0))
             self.log(f"requested RDT streaming from {where}")
             bad = 0
+            last_seq = None
             while not stop.is_set():
                 try:
                     data = sock.recv(64)
@@ -150,7 +152,7 @@ class AtiDriver(DriverBase):
                     raise TimeoutError(f"{where}: no RDT record for {self.cfg.io_timeout:g} s")\
                         from None
                 try:
-                    _, _, counts = ati.decode_rdt_response(data)
+                    last_seq, _, counts = ati.decode_rdt_response(data, last_seq)
                     self._publish(counts)
                     bad = 0
                 except ati.AtiProtocolError as e:

@@ -133,11 +133,23 @@ def encode_rdt_response(rdt_seq: int, ft_seq: int, status: int, counts: np.ndarr
                              *[int(x) for x in np.asarray(counts).reshape(6)])
 
 
-def decode_rdt_response(data: bytes) -> tuple[int, int, np.ndarray]:
-    """(rdt_sequence, ft_sequence, counts) of an RDT record; non-zero status is an error."""
+def decode_rdt_response(data: bytes, previous_seq: int | None = None
+                        ) -> tuple[int, int, np.ndarray]:
+    """(rdt_sequence, ft_sequence, counts) of an RDT record.
+
+    Args:
+        data: the 36-byte datagram.
+        previous_seq: the last accepted rdt_sequence; a record that does not move it forward
+            by 1..100000 (lost datagrams skip a few) is garbled.
+
+    Raises:
+        AtiProtocolError: wrong size, implausible sequence ("garbled"), non-zero status.
+    """
     if len(data) != RDT_RESPONSE.size:
         raise AtiProtocolError(f"RDT record of {len(data)} bytes, expected 36")
     rdt_seq, ft_seq, status, *counts = RDT_RESPONSE.unpack(data)
+    if previous_seq is not None and not 0 < (rdt_seq - previous_seq) % 2**32 <= 100000:
+        raise AtiProtocolError(f"garbled RDT record: sequence {rdt_seq} after {previous_seq}")
     if status != 0:
         raise AtiProtocolError(f"Net F/T status word 0x{status:08x} reports an error")
     return rdt_seq, ft_seq, np.array(counts, dtype=int)

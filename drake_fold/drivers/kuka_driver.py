@@ -146,6 +146,10 @@ class KukaDriver(DriverBase):
                     t_cycle = time.monotonic()
                     dt = t_cycle - last_t
                     last_t = t_cycle
+                    # Read first: a failing read ends the cycle before anything is written.
+                    q_new = kvp.axes_to_joints(kvp.parse_axes(ex(kvp.MODE_READ, "$AXIS_ACT")))
+                    v = (q_new - q) / max(dt, 1e-3)
+                    q = q_new
                     new_target, holding, utime = self._target(target, dt, time.time())
                     if not holding:
                         target = new_target
@@ -158,9 +162,6 @@ class KukaDriver(DriverBase):
                     if t_cycle - last_ping > self.cfg.keepalive_period:
                         ex(kvp.MODE_READ, "PING")
                         last_ping = t_cycle
-                    q_new = kvp.axes_to_joints(kvp.parse_axes(ex(kvp.MODE_READ, "$AXIS_ACT")))
-                    v = (q_new - q) / max(dt, 1e-3)
-                    q = q_new
                     now = time.time()
                     self.lc.publish(self.channels.lwr_status,
                                     status_message(q, v, target, now).encode())
@@ -210,9 +211,10 @@ class KukaDriver(DriverBase):
                 q = m.msr_jnt_pos
                 dt = m.desired_cmd_sample_time if m.desired_cmd_sample_time > 0 else 1e-3
                 if m.state == fri.STATE_CMD and m.quality >= fri.QUALITY_OK:
-                    if target is None:
-                        target = m.cmd_jnt_pos.copy() if np.any(m.cmd_jnt_pos) else q.copy()
-                    target, _, utime = self._target(target, dt, time.time())
+                    # Step from what the KRC reports it applied (cmdJntPos), not from our
+                    # own last answer: a late answer it dropped must not add up to a jump.
+                    applied = m.cmd_jnt_pos if np.any(m.cmd_jnt_pos) else q
+                    target, _, utime = self._target(applied.copy(), dt, time.time())
                 else:
                     if m.quality < fri.QUALITY_OK:
                         self.fault("quality_drop", f"{where}: FRI quality {m.quality} < OK; "

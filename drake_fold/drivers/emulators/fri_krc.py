@@ -1,7 +1,8 @@
 """A FRI 1.x KRC on loopback: sends 916-byte measurements every cycle, applies commands.
 
 State machine as on the real KRC running ``friOpen``/``friStart``: it starts in monitor mode
-(MON), reports a quality from the fraction of measurements the PC answered, and switches to
+(MON), reports a quality from the fraction of measurements the PC answered over the
+last 0.2 s, and switches to
 command mode (CMD) after ``start_delay`` seconds of PERFECT quality (what the KRL program's
 ``friStart`` waits for). In CMD it follows the commanded joint positions; when quality falls
 below OK it drops back to MON and holds where the arm is. A commanded step above ``max_step``
@@ -60,7 +61,8 @@ class FriKrcEmulator:
         self.state = fri.STATE_MON
         self.faults = FaultSwitch(FAULTS)
         self.lock = threading.Lock()
-        self._answered: collections.deque[bool] = collections.deque(maxlen=500)
+        self._answered: collections.deque[bool] = collections.deque(
+            maxlen=max(50, int(round(0.2 / cycle))))  # quality over the last 0.2 s
         self._perfect_since: float | None = None
         self._stop = threading.Event()
         self._sock = self._open()
@@ -139,7 +141,7 @@ class FriKrcEmulator:
                     self.answered += ok
                     awaiting = None
                 frac = sum(self._answered) / max(len(self._answered), 1)
-                quality = quality_of(frac) if len(self._answered) >= 50 else fri.QUALITY_OK
+                quality = quality_of(frac) if len(self._answered) >= 25 else fri.QUALITY_OK
                 if self.faults.active("quality_drop"):
                     quality = fri.QUALITY_BAD
                 if quality == fri.QUALITY_PERFECT:

@@ -49,8 +49,10 @@ class SimulatedKrc:
         self.holding = False
         #: (monotonic time, seq) of every new DF_SEQ the loop picked up.
         self.seq_log: list[tuple[float, int]] = []
-        #: (monotonic time, target copy) of every target change.
+        #: (monotonic time, target copy) of every new target from the driver.
         self.target_log: list[tuple[float, np.ndarray]] = []
+        #: monotonic times at which the watchdog made the arm hold where it was.
+        self.hold_log: list[float] = []
 
     def read(self, name: str) -> str:
         with self.lock:
@@ -87,7 +89,7 @@ class SimulatedKrc:
                 self.holding = False
             elif now - self._last_seq_time > self.watchdog and not self.holding:
                 self.target = self.q.copy()
-                self.target_log.append((now, self.target.copy()))
+                self.hold_log.append(now)
                 self.holding = True
             self.q = track_first_order(self.q, self.target, self.period, self.tau,
                                        kinematics.V_MAX)
