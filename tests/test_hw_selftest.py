@@ -1,0 +1,123 @@
+"""A short selftest: emulators and driver processes, the hardware station and a joint-hold
+controller running in real time over LCM (udpm, ttl=0); and the safety/stats cores."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+import pytest
+from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.primitives import ConstantVectorSource
+
+from drake_fold.config.hardware import load_hardware_config
+from drake_fold.drivers.link_stats import STATE_FAULT, LinkStats
+from drake_fold.drivers.safety import MotionLimits, command_is_fresh, next_target
+from drake_fold.drivers.selftest import run_selftest
+from drake_fold.paths import scenarios_dir
+
+HW_DIR = scenarios_dir().parents[1] / "hw"
+
+
+class JointHold(LeafSystem):
+    """Commands the first measured joints for ever (state: [latched, q(7)])."""
+
+    def __init__(self, period: float):
+        super().__init__()
+        self.q_in = self.DeclareVectorInputPort("q", 7)
+        self._x = self.DeclareDiscreteState(8)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+        self.DeclareVectorOutputPort("q_cmd", BasicVector(7), self._out)
+
+    def _update(self, context, state):
+        if context.get_discrete_state(self._x).get_value()[0] < 0.5:
+            state.get_mutable_vector(self._x).SetFromVector(
+                np.concatenate([[1.0], self.q_in.Eval(context)]))
+
+    def _out(self, context, out):
+        x = context.get_discrete_state(self._x).get_value()
+        out.SetFromVector(x[1:] if x[0] > 0.5 else self.q_in.Eval(context))
+
+
+def add_hold(builder, station, scenario):
+    hold = builder.AddSystem(JointHold(scenario.control_period))
+    builder.Connect(station.GetOutputPort("lwr.position_measured"), hold.q_in)
+    builder.Connect(hold.get_output_port(), station.GetInputPort("lwr.position"))
+    grip = builder.AddSystem(ConstantVectorSource(np.zeros(5)))
+    builder.Connect(grip.get_output_port(), station.GetInputPort("gripper.command"))
+
+
+def test_selftest_short_run_meets_link_rates(tmp_path):
+    result = run_selftest(6.0, tmp_path, controller=add_hold)
+    saved = json.loads((tmp_path / "selftest.json").read_text())
+    assert saved["checks"] == result["checks"]
+    links = result["links"]
+    assert links["kuka/kvp"]["mean_rate_hz"] >= 20.0
+    assert links["kuka/fri"]["mean_rate_hz"] >= 500.0
+    for key in ("kuka/kvp", "kuka/fri"):
+        assert links[key]["run_latency_p50_ms"] is not None
+        assert 0.0 <= links[key]["run_latency_p50_ms"] <= links[key]["run_latency_p99_ms"]
+    assert any(k.startswith("ati/serial") for k in links)
+    assert any(k.startswith("ati/netft") for k in links)
+    assert any(k.startswith("reflex/rosbridge") for k in links)
+    # Each injected fault was seen by its driver ...
+    assert links["kuka/kvp"]["faults"].get("timeout", 0) >= 1
+    assert links["kuka/kvp"]["faults"].get("empty_value", 0) >= 1
+    assert links["kuka/fri"]["faults"].get("quality_drop", 0) >= 1
+    # ... and the arm held: after one control period into each fault it barely moved.
+    assert len(result["arm_faults"]) == 4  # kvp timeout + empty, fri quality drop + garbled
+    for f in result["arm_faults"]:
+        assert f["drift_rad"] < 0.01, f
+    assert result["passed"]
+
+
+def test_shipped_hardware_configs_load():
+    files = sorted(HW_DIR.glob("*.yaml"))
+    assert {p.name for p in files} >= {"cell_kvp.yaml", "cell_fri.yaml"}
+    for p in files:
+        cfg = load_hardware_config(p)
+        assert cfg.kuka.command_expiry <= 0.5
+
+
+def test_next_target_limits_steps_and_holds_on_stale_commands():
+    lim = MotionLimits.lwr(velocity_scale=0.5, max_step=0.05)
+    q = np.zeros(7)
+    far = np.full(7, 1.0)
+    t, holding = next_target(q, far, True, q, 0.01, lim)
+    assert not holding
+    np.testing.assert_allclose(t, lim.v_max * 0.01)
+    t, holding = next_target(q, far, False, q, 0.01, lim)
+    assert holding and np.all(t == q)
+    t, holding = next_target(q, np.full(7, np.nan), True, q, 0.01, lim)
+    assert holding and np.all(t == q)
+    t, _ = next_target(q, far, True, q, 10.0, lim)  # a long gap is still one max_step
+    np.testing.assert_allclose(t, np.full(7, 0.05))
+    t, _ = next_target(lim.q_max, lim.q_max + 1, True, q, 1.0, lim)
+    assert np.all(t <= lim.q_max)
+    assert command_is_fresh(1.0, 1.05, 0.1) and not command_is_fresh(1.0, 1.2, 0.1)
+    assert not command_is_fresh(None, 1.0, 0.1)
+
+
+def test_link_stats_rate_latency_and_fault_episodes():
+    s = LinkStats("kuka", "kvp", window=1.0)
+    for k in range(101):
+        s.exchange(k * 0.01)
+        s.latency(float(k % 10))
+    assert s.rate(1.0) == pytest.approx(100.0, rel=0.02)
+    p50, p99 = s.percentiles()
+    assert p50 == pytest.approx(4.5, abs=0.6) and p99 == pytest.approx(9.0, abs=0.1)
+    assert s.fault("timeout", "no reply") and not s.fault("timeout", "no reply again")
+    assert s.state == STATE_FAULT and s.faults == {"timeout": 1}
+    msg = s.to_lcm(1.0)
+    assert msg.fault_kind == ["timeout"] and msg.fault_count == [1]
+
+
+@pytest.mark.hardware
+def test_real_cell_check():
+    """``drake-fold hardware check`` against the lab (DRAKE_FOLD_HARDWARE=1, hw/cell_kvp.yaml
+    or DRAKE_FOLD_HW_CONFIG): every enabled device answers."""
+    from drake_fold.cli import main
+
+    config = os.environ.get("DRAKE_FOLD_HW_CONFIG", str(HW_DIR / "cell_kvp.yaml"))
+    assert main(["hardware", "check", "--config", config, "--seconds", "3"]) == 0
