@@ -21,31 +21,34 @@ def register(subparsers) -> None:
     r.add_argument("--config", required=True, help="hardware YAML (see hw/*.yaml)")
     r.add_argument("--scenario", default="two_folds", help="scenario name or YAML path")
     r.add_argument("--controller", default="full", choices=("full", "sway"),
-                   help="full = drake_fold.controller.build_controller; sway = link exercise")
+                   help="full = drake_fold.controller.add_controller; sway = link exercise")
     r.add_argument("--duration", type=float, default=None, help="[s] (default: the scenario's)")
     r.set_defaults(handler=run_run)
     s = sub.add_parser("selftest", help="start emulators and drivers, run the controller "
                        "against them over LCM, write DIR/selftest.json")
     s.add_argument("--duration", type=float, default=20.0, help="total over both phases [s]")
     s.add_argument("--out", type=Path, default=Path("selftest_out"), help="output folder")
-    s.add_argument("--controller", default="sway", choices=("full", "sway"),
-                   help="full = drake_fold.controller.build_controller (the task controller)")
+    s.add_argument("--controller", default="full", choices=("full", "sway"),
+                   help="full = the task controller (add_controller); sway = link exercise")
     s.add_argument("--recording", type=Path, default=None, help="Kinect playback file")
     s.set_defaults(handler=run_selftest)
 
 
 def controller_fn(name: str, scenario):
-    """The ControllerFn for ``name`` ('sway', or 'full' = the lead's task controller)."""
+    """The ControllerFn for ``name``: 'sway' (link exercise) or 'full' (the task controller,
+    :func:`drake_fold.controller.add_controller` with the scenario's preset)."""
     from drake_fold.drivers.selftest import add_sway_controller
 
     if name == "sway":
         return add_sway_controller
     try:
-        from drake_fold.controller import build_controller
+        from drake_fold.control.presets import load_preset
+        from drake_fold.controller import add_controller
     except ImportError as e:
         raise SystemExit(
             f"the task controller is not available ({e}); use --controller sway") from None
-    return lambda builder, station, sc: build_controller(builder, station, sc, sc.controller)
+    preset = load_preset(scenario.controller)
+    return lambda builder, station, sc: add_controller(builder, station, sc, preset)
 
 
 def run_check(args: argparse.Namespace) -> int:
