@@ -95,7 +95,8 @@ def _pair_normals(normals: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarr
 
 def separate_layers(grid: ClothGrid, x: np.ndarray, x_n: np.ndarray, v_free: np.ndarray,
                     thickness: float, mu: float, group: np.ndarray | None = None,
-                    passes: int = 2, steep_pairs: bool = False
+                    passes: int = 3, steep_pairs: bool = False,
+                    v_support: np.ndarray | None = None
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Keep overlapping cloth layers ``thickness`` apart along their normal, with friction.
 
@@ -115,6 +116,8 @@ def separate_layers(grid: ClothGrid, x: np.ndarray, x_n: np.ndarray, v_free: np.
         thickness: layer gap [m]; mu: inter-layer friction [-].
         group: (N,) grasp holding each particle (−1 = none): layers held together by one
             grasp are not separated from each other. passes: projection sweeps.
+        v_support: (N, 3) velocities after the table contact (table-supported particles at
+            rest vertically), the reference for a lower particle; default v_free.
         steep_pairs: also separate pairs whose normal is far from vertical (off by default:
             for hanging, near-vertical double layers the normal-side test is fragile and
             tangles them; such layers separate again once they lie down).
@@ -126,7 +129,7 @@ def separate_layers(grid: ClothGrid, x: np.ndarray, x_n: np.ndarray, v_free: np.
         taken from the returned velocities as a whole.
     """
     out = x.copy()
-    v = v_free.copy()
+    v = (v_free if v_support is None else v_support).copy()
     load = np.zeros(len(x))
     pushed = np.zeros(len(x), bool)
     a, b = layer_pairs(grid, out, thickness, group)
@@ -165,8 +168,9 @@ def separate_layers(grid: ClothGrid, x: np.ndarray, x_n: np.ndarray, v_free: np.
             rel = _friction(rel, push[fl], mu)
             out[uf, :2] = x_n[uf, :2] + (out[lf, :2] - x_n[lf, :2]) + rel
             load += np.bincount(lf, push[fl], len(out))
-        # Assignments (not increments) from v_free: each pass may revisit the same pairs.
-        vn_rel = np.einsum("ij,ij->i", v_free[u] - v_free[lw], nv)
+        # Assignments (not increments) from v_free: each pass may revisit the same pairs; the
+        # lower particle's reference is its current (already corrected) velocity.
+        vn_rel = np.einsum("ij,ij->i", v_free[u] - v[lw], nv)
         approach = np.minimum(vn_rel, 0.0)
         v[u] = v_free[u] - (su * approach)[:, None] * nv
         steep = su < 1.0

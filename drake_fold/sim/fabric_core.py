@@ -168,8 +168,11 @@ class ClothSolver:
                                      p.table_hi_xy, p.friction)
         group = np.full(self.grid.num_particles, -1)
         group[att.index] = att.grasp
+        v_support = (x - x_n) / h
+        v_support[hit_first, 2] = 0.0
         x, v_layers, load, pushed = separate_layers(self.grid, x, x_n, v_free, p.thickness,
-                                                    p.self_friction, group)
+                                                    p.self_friction, group,
+                                                    v_support=v_support)
         # Friction with the table of particles under other layers also carries their weight.
         x, on_table = table_contact(x, x_n, p.table_height, p.thickness, p.table_lo_xy,
                                     p.table_hi_xy, p.friction, extra_normal=load)
