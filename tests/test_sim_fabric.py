@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from pydrake.math import RigidTransform
+from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
@@ -200,3 +200,47 @@ def test_two_scripted_folds_land_on_their_targets():
     # Four layers are stacked at the end: the top corner sits about 3 thicknesses higher.
     top = corners[CORNER_NAMES.index("TL")][2] - sc.cell.table_top_height
     assert 2.0 * t_cloth < top < 5.0 * t_cloth
+
+
+# ----------------------------------------------------------------------------- plant coupling
+def test_add_fabric_applies_the_grasp_force_to_the_gripper_body():
+    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+    from pydrake.multibody.tree import SpatialInertia, UnitInertia
+
+    from drake_fold.sim.fabric import add_fabric
+
+    sc = Scenario()
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.001)
+    body = plant.AddRigidBody("gripper", SpatialInertia(1.0, np.zeros(3),
+                                                        UnitInertia.SolidSphere(0.05)))
+    plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
+    plant.Finalize()
+    fabric = add_fabric(builder, plant, scene_graph, sc, "gripper")
+    cx, cy = sc.cell.fabric_center_xy
+    p0 = np.array([cx + 0.15, cy + 0.25, sc.cell.table_top_height + 0.001])
+    p1 = p0 + [0.0, 0.0, 0.3]
+    plans = [GraspPlan([(0.0, 0.1, hold(p0)), (0.1, 0.6, line(p0, p1)), (0.6, 5.0, hold(p1))],
+                       [(0.05, 5.0)]),
+             GraspPlan([(0.0, 1.0, hold([0.0, 0.0, 2.0]))], [])]
+    grasps = builder.AddSystem(ScriptedGrasps(plans))
+    builder.Connect(grasps.points_port, fabric.grasp_points_port)
+    builder.Connect(grasps.closed_port, fabric.grasp_closed_port)
+    sim = Simulator(builder.Build())
+    root = sim.get_context()
+    X_WB = RigidTransform(RollPitchYaw(0.3, -0.2, 1.0), [0.5, 0.1, 0.6])
+    plant.SetFreeBodyPose(plant.GetMyMutableContextFromRoot(root), body, X_WB)
+    sim.AdvanceTo(1.0)
+    fctx = fabric.GetMyContextFromRoot(root)
+    forces = fabric.gripper_spatial_forces_port.Eval(fctx)
+    assert len(forces) == 1
+    efs = forces[0]
+    assert efs.body_index == body.index()
+    f = np.array(fabric.attachment_forces_port.Eval(fctx))[:3]
+    np.testing.assert_allclose(efs.F_Bq_W.translational(), f)
+    assert f[2] < -0.1  # the lifted cloth pulls the gripper down
+    X_WB_now = plant.EvalBodyPoseInWorld(plant.GetMyContextFromRoot(root), body)
+    np.testing.assert_allclose(X_WB_now @ efs.p_BoBq_B, p1, atol=1e-9)
+    # The plant feels it: the free body (no gravity) accelerates along the cloth's pull.
+    v = plant.EvalBodySpatialVelocityInWorld(plant.GetMyContextFromRoot(root), body)
+    assert v.translational()[2] < 0.0

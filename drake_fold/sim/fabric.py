@@ -25,13 +25,24 @@ from __future__ import annotations
 import logging
 
 import numpy as np
+from pydrake.common import MemoryFile
 from pydrake.common.value import AbstractValue
-from pydrake.geometry import GeometryConfigurationVector
-from pydrake.math import RigidTransform
+from pydrake.geometry import (
+    GeometryConfigurationVector,
+    GeometryInstance,
+    IllustrationProperties,
+    InMemoryMesh,
+    Mesh,
+    PerceptionProperties,
+    RenderLabel,
+    Rgba,
+)
+from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce_
 from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
+from scipy.spatial import cKDTree
 
 from drake_fold.config.fabric import FabricConfig
 from drake_fold.sim.cloth_geometry import (
@@ -39,7 +50,9 @@ from drake_fold.sim.cloth_geometry import (
     label_corners,
     make_cloth_grid,
     rest_positions_world,
+    slab_tet_mesh,
     slab_vertices,
+    tet_mesh_vtk_text,
 )
 from drake_fold.sim.fabric_core import Attachments, ClothParams, ClothSolver, cloth_summary
 from drake_fold.sim.fabric_grasp import GraspMemory, attachments_for_step, update_held
@@ -271,20 +284,6 @@ def register_cloth_geometry(fabric: Fabric, scene_graph, illustration: bool = Fa
     Returns:
         The SourceId of the cloth's geometry source.
     """
-    from pydrake.common import MemoryFile
-    from pydrake.geometry import (
-        GeometryInstance,
-        IllustrationProperties,
-        InMemoryMesh,
-        Mesh,
-        PerceptionProperties,
-        Rgba,
-    )
-    from pydrake.geometry import RenderLabel
-    from scipy.spatial import cKDTree
-
-    from drake_fold.sim.cloth_geometry import slab_tet_mesh, tet_mesh_vtk_text
-
     verts, tets = slab_tet_mesh(fabric.grid, fabric.config.thickness)
     verts_W = slab_vertices(fabric.grid, fabric.x0, fabric.config.thickness)
     text = tet_mesh_vtk_text(verts_W, tets)
@@ -312,8 +311,6 @@ def register_cloth_geometry(fabric: Fabric, scene_graph, illustration: bool = Fa
 
 def fabric_from_scenario(scenario, gripper_body_index: BodyIndex | None = None) -> Fabric:
     """A Fabric placed as the Scenario's cell says (table, cloth pose, Kinect pose)."""
-    from pydrake.math import RollPitchYaw
-
     cell = scenario.cell
     X_W_cloth = RigidTransform(RollPitchYaw(0.0, 0.0, np.deg2rad(cell.fabric_yaw_deg)),
                                [cell.fabric_center_xy[0], cell.fabric_center_xy[1],
