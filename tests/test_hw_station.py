@@ -106,3 +106,48 @@ def test_status_before_first_message_or_malformed_gives_the_start_pose():
     q, v, qc = arm_status_vectors(msg, q0)
     np.testing.assert_array_equal(q, q0)
     np.testing.assert_array_equal(v, np.zeros(7))
+
+
+def test_make_station_builds_the_hardware_kind():
+    from drake_fold.station import make_station
+
+    scenario = load_scenario()
+    scenario.station, scenario.lcm_url = "hardware", "memq://"
+    station = make_station(scenario)
+    assert _ports(station)[1] == {**ports.STATION_OUTPUTS, **ports.KINECT_OUTPUTS}
+
+
+def test_kinect_playback_of_a_jsonl_recording_keeps_its_rate(tmp_path):
+    import threading
+
+    import lcm as lcm_py
+
+    from drake_fold.config.hardware import hardware_config_from_text
+    from drake_fold.datasets.recording import RecordingWriter
+    from drake_fold.drivers.kinect_driver import KinectDriver
+    from drake_fold.drivers.lcmtypes import lcmt_df_kinect_bodies
+
+    path = tmp_path / "session.jsonl"
+    writer = RecordingWriter(path)
+    for k in range(12):
+        writer.body_frame(BodyFrame(k / 30.0, [Body(3, np.full((25, 3), 0.01 * k),
+                                                    np.full(25, 2))]))
+    writer.close()
+    cfg = hardware_config_from_text(f"kinect: {{source: playback, recording: {path}, "
+                                    "loop: false}")
+    lc = lcm_py.LCM("memq://")
+    got = []
+    lc.subscribe("KINECT_BODIES", lambda _c, d: got.append(
+        (time.monotonic(), kp.lcm_to_body_frame(lcmt_df_kinect_bodies.decode(d)))))
+    driver = KinectDriver(cfg, lc, log=lambda line: None)
+    stop = threading.Event()
+    thread = threading.Thread(target=driver.run, args=(stop,))
+    thread.start()
+    deadline = time.monotonic() + 3.0
+    while len(got) < 12 and time.monotonic() < deadline:
+        lc.handle_timeout(20)
+    thread.join(2.0)
+    assert len(got) == 12
+    span = got[-1][0] - got[0][0]
+    assert span == pytest.approx(11 / 30.0, abs=0.05)
+    assert got[5][1].bodies[0].positions[0, 0] == pytest.approx(0.05)

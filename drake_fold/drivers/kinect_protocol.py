@@ -7,6 +7,8 @@ Recordings the playback driver understands:
   ..., trackingState last). No timestamps: frames are 30 Hz.
 * KERAAL Kinect ``.txt`` rows (25 joints × 7 values, ≈30 Hz, no tracking state): via
   :mod:`drake_fold.datasets.keraal`.
+* drake_fold session recordings ``.jsonl`` (:mod:`drake_fold.datasets.recording`): their
+  ``body_frame`` lines with their own timestamps.
 """
 
 from __future__ import annotations
@@ -143,15 +145,19 @@ def keraal_frames(path: str | Path, rate: float = KINECT_RATE) -> list[BodyFrame
 
 
 def load_recording(path: str | Path) -> list[BodyFrame]:
-    """BodyFrames of a recorded session (``.skeleton`` NTU or KERAAL ``.txt``)."""
+    """BodyFrames of a recorded session (``.skeleton`` NTU, KERAAL ``.txt``, or ``.jsonl``)."""
     p = Path(path)
     if not p.is_file():
         raise FileNotFoundError(f"recording not found: {p}")
+    if p.suffix == ".jsonl":
+        from drake_fold.datasets.recording import read_recording
+
+        return read_recording(p).body_frames
     if p.suffix == ".skeleton":
         return parse_ntu_skeleton(p.read_text())
     if p.suffix == ".txt":
         return keraal_frames(p)
-    raise KinectFormatError(f"{p}: unknown recording format (use .skeleton or KERAAL .txt)")
+    raise KinectFormatError(f"{p}: unknown recording format (.skeleton, KERAAL .txt, .jsonl)")
 
 
 def playback_schedule(frames: Iterable[BodyFrame], rate_scale: float = 1.0) -> list[float]:

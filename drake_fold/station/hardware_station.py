@@ -238,3 +238,9 @@ def make_hardware_station(scenario: Scenario, hardware_config: HardwareConfig | 
     diagram = builder.Build()
     diagram.set_name("hardware_station")
     return diagram
+
+
+def make_hardware_station_from_scenario(scenario: Scenario) -> Diagram:
+    """The hardware station with the default channels on ``scenario.lcm_url``
+    (what ``drake_fold.station.make_station`` builds for ``station: hardware``)."""
+    return make_hardware_station(scenario, HardwareConfig(lcm_url=scenario.lcm_url))
