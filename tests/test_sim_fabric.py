@@ -244,3 +244,19 @@ def test_add_fabric_applies_the_grasp_force_to_the_gripper_body():
     # The plant feels it: the free body (no gravity) accelerates along the cloth's pull.
     v = plant.EvalBodySpatialVelocityInWorld(plant.GetMyContextFromRoot(root), body)
     assert v.translational()[2] < 0.0
+
+
+def test_resting_cloth_sleeps_exactly_and_wakes_on_a_grasp():
+    sc = Scenario()
+    cx, cy = sc.cell.fabric_center_xy
+    p0 = np.array([cx - 0.15, cy - 0.25, sc.cell.table_top_height + 0.001])
+    plan = GraspPlan([(0.0, 0.5, hold(p0)), (0.5, 1.0, line(p0, p0 + [0, 0, 0.1])),
+                      (1.0, 2.0, hold(p0 + [0, 0, 0.1]))], closed=[(0.45, 2.0)])
+    sim, fabric, ctx = _diagram([plan, GraspPlan([(0.0, 1.0, hold([0, 0, 2.0]))], [])], sc)
+    x0 = fabric.positions(ctx).copy()
+    sim.AdvanceTo(0.4)
+    assert ctx.get_discrete_state(fabric._asleep).get_value()[0] == 1.0
+    np.testing.assert_array_equal(fabric.positions(ctx), x0)
+    sim.AdvanceTo(1.0)
+    assert ctx.get_discrete_state(fabric._asleep).get_value()[0] == 0.0
+    assert fabric.positions(ctx)[:, 2].max() > sc.cell.table_top_height + 0.09

@@ -59,6 +59,9 @@ from drake_fold.sim.fabric_grasp import GraspMemory, attachments_for_step, updat
 
 _log = logging.getLogger(__name__)
 
+#: A free update that moves no particle more than this [m] puts the cloth to sleep.
+SLEEP_TOLERANCE = 1e-9
+
 #: Names of the truth_summary entries, in order.
 TRUTH_SUMMARY_NAMES = ("max_penetration", "max_strain", "kinetic_energy", "max_speed",
                        "max_height")
@@ -116,6 +119,7 @@ class Fabric(LeafSystem):
         self._held = self.DeclareDiscreteState(np.full(self.K * self.L, -1.0))
         self._offsets = self.DeclareDiscreteState(3 * self.K * self.L)
         self._forces = self.DeclareDiscreteState(6 * self.K)  # forces (3K), points (3K)
+        self._asleep = self.DeclareDiscreteState(1)
         self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._update)
 
         self.grasp_points_port = self.DeclareVectorInputPort("grasp_points", 3 * self.K)
@@ -158,6 +162,7 @@ class Fabric(LeafSystem):
         context.SetDiscreteState(self._x, np.asarray(x, float).ravel())
         vv = np.zeros_like(x) if v is None else v
         context.SetDiscreteState(self._v, np.asarray(vv, float).ravel())
+        context.SetDiscreteState(self._asleep, [0.0])
 
     def _read_grasps(self, context) -> tuple[np.ndarray, np.ndarray]:
         if self.grasp_points_port.HasValue(context):
@@ -185,12 +190,20 @@ class Fabric(LeafSystem):
         S = self.config.substeps
         f_sum = np.zeros((self.K, 3))
         x_start, v_start = x.copy(), v.copy()
+        nothing_held = not np.any(held >= 0)
+        # Sleeping (exact): a free step that moved nothing repeats itself until a grasp holds.
+        asleep = nothing_held and context.get_discrete_state(self._asleep).get_value()[0] > 0.5
         for s in range(1, S + 1):
+            if asleep:
+                break
             g_s = g_prev + (s / S) * (g - g_prev)
             att = attachments_for_step(held, offs, g_s, g_vel)
             x, v, f = self.solver.step(x, v, att if len(att.index) else Attachments.empty())
             if len(att.index):
                 np.add.at(f_sum, att.grasp, f)
+        still = nothing_held and (asleep or (np.max(np.abs(x - x_start)) < SLEEP_TOLERANCE
+                                             and np.max(np.abs(v)) < SLEEP_TOLERANCE / self.period))
+        discrete_state.set_value(self._asleep, [1.0 if still else 0.0])
         if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
             _log.warning("cloth state became non-finite at t=%.3f s: kept the previous "
                          "positions and stopped the cloth", context.get_time())
