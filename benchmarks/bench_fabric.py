@@ -3,7 +3,7 @@
 The scripted two-fold grasps (``drake_fold.sim.fabric_script``) drive both grasps for the
 first 12.5 s (both folds); the rest is the folded cloth at rest. "camera on" adds a SceneGraph
 with the table, the cloth's deformable render geometry and the Kinect RGB-D camera rendering
-colour + depth at ``--rate`` Hz (RgbdSensorDiscrete, VTK, headless).
+colour + depth at ``--rate`` Hz (RgbdSensor + ZeroOrderHolds, VTK, headless).
 
 Run: ``python benchmarks/bench_fabric.py [--duration 20] [--scale 0.25] [--rate 30]``.
 """
@@ -66,7 +66,8 @@ def run(camera: bool, duration: float, scale: float, rate: float) -> dict:
     out = {"camera": camera, "sim_s": duration, "wall_s": wall, "realtime_x": duration / wall,
            "finite": bool(np.all(np.isfinite(fabric.particles_port.Eval(ctx))))}
     if cam is not None:
-        img = cam.color_image_output_port().Eval(cam.GetMyContextFromRoot(sim.get_context()))
+        zoh = cam.color_image.get_system()
+        img = cam.color_image.Eval(zoh.GetMyContextFromRoot(sim.get_context()))
         out["image"] = f"{img.width()}x{img.height()} @ {rate:g} Hz"
     return out
 

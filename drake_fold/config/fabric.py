@@ -40,8 +40,11 @@ class FabricConfig:
                                 doc="damping of a held particle's attachment [N·s/m]")
     grasp_layers: int = spec(4, lo=1, hi=8,
                              doc="at most this many stacked layers are held by one grasp [-]")
-    update_period: float = spec(0.005, lo=1e-4, hi=0.05, doc="period of the cloth update [s]")
-    substeps: int = spec(1, lo=1, hi=100, doc="implicit solver steps per update [-]")
+    update_period: float = spec(0.01, lo=1e-4, hi=0.05,
+                                doc="period of the cloth update (Drake event) [s]")
+    substeps: int = spec(2, lo=1, hi=100,
+                         doc="implicit solver steps per update; keep the step update_period / "
+                             "substeps <= 5 ms (the layer contact needs it) [-]")
     iterations: int = spec(6, lo=1, hi=100,
                            doc="projective-dynamics local/global iterations per step [-]")
 

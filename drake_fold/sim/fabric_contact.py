@@ -8,6 +8,8 @@ correction is the normal impulse divided by m/h). All pure numpy.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -63,6 +65,13 @@ def table_contact(x: np.ndarray, x_n: np.ndarray, table_height: float, thickness
     return out, hit
 
 
+@lru_cache(maxsize=8)
+def _far_in_grid(nx: int, ny: int) -> np.ndarray:
+    """(N, N) bool: particles at least 2 cells apart along some grid axis."""
+    i, j = np.divmod(np.arange(nx * ny), ny)
+    return (np.abs(i[:, None] - i[None, :]) >= 2) | (np.abs(j[:, None] - j[None, :]) >= 2)
+
+
 def layer_pairs(grid: ClothGrid, x: np.ndarray, thickness: float,
                 group: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Candidate pairs (a, b) of particles from non-adjacent parts of the cloth that are close.
@@ -76,7 +85,7 @@ def layer_pairs(grid: ClothGrid, x: np.ndarray, thickness: float,
     if len(pairs) == 0:
         return np.zeros(0, int), np.zeros(0, int)
     a, b = pairs[:, 0], pairs[:, 1]
-    far = np.max(np.abs(grid.grid_ij[a] - grid.grid_ij[b]), axis=1) >= 2
+    far = _far_in_grid(grid.nx, grid.ny)[a, b]
     if group is not None:
         far &= ~((group[a] >= 0) & (group[a] == group[b]))
     return a[far], b[far]
@@ -95,85 +104,65 @@ def _pair_normals(normals: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarr
 
 def separate_layers(grid: ClothGrid, x: np.ndarray, x_n: np.ndarray, v_free: np.ndarray,
                     thickness: float, mu: float, group: np.ndarray | None = None,
-                    passes: int = 3, steep_pairs: bool = False,
-                    v_support: np.ndarray | None = None
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Keep overlapping cloth layers ``thickness`` apart along their normal, with friction.
+                    passes: int = 3, v_support: np.ndarray | None = None
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Keep cloth layers lying on each other ``thickness`` apart along their normal.
 
     For every candidate pair (see :func:`layer_pairs`) the separation direction n is the
-    pair's mean surface normal; the particle that was on the +n side at the start of the step
-    is "upper". When the two overlap sideways (distance across n below half the cell
-    diagonal, so a layer lying on another always has a partner under each particle) and their
-    gap along n is below ``thickness``, they are pushed apart: all of the push goes to the
-    upper one for near-horizontal layers (the lower one rests on what is under it), half to
-    each otherwise. Friction (horizontal layers) limits the upper particle's sliding relative
-    to the lower by μ × push. Velocities: the push adds none; an upper particle approaching
-    its lower partner takes the partner's normal velocity (inelastic).
+    pair's mean surface normal (oriented up). Only pairs lying roughly flat (n_z > FLAT_NZ)
+    are handled: for hanging, near-vertical double layers the which-side test is fragile and
+    tangles them, and such layers separate again once they lie down. The particle that was on
+    the +n side at the start of the step is "upper". When the two overlap sideways (distance
+    across n below half the cell diagonal, so a layer lying on another always has a partner
+    under each particle) and their gap along n is below ``thickness``, the upper one is pushed
+    out along n (the lower rests on what is under it). Friction limits the upper particle's
+    sliding relative to the lower by μ × push. The push adds no velocity; an upper particle
+    approaching its lower partner takes the partner's normal velocity (inelastic).
 
     Args:
         x: (N, 3) positions after the solve and table contact [m]; x_n: start of step [m].
         v_free: (N, 3) velocities before any contact projection [m/s].
         thickness: layer gap [m]; mu: inter-layer friction [-].
         group: (N,) grasp holding each particle (−1 = none): layers held together by one
-            grasp are not separated from each other. passes: projection sweeps.
+            grasp are not separated from each other.
+        passes: projection sweeps (a stack of k layers settles in k − 1).
         v_support: (N, 3) velocities after the table contact (table-supported particles at
             rest vertically), the reference for a lower particle; default v_free.
-        steep_pairs: also separate pairs whose normal is far from vertical (off by default:
-            for hanging, near-vertical double layers the normal-side test is fragile and
-            tangles them; such layers separate again once they lie down).
 
     Returns:
-        (N, 3) projected positions; (N, 3) velocities (v_free with the inelastic contact
-        corrections); (N,) normal correction [m] pressed onto each lower particle; (N,) mask
-        of particles pushed along a steep (non-vertical) normal, whose velocity should be
-        taken from the returned velocities as a whole.
+        (N, 3) projected positions; (N, 3) velocities (v_support with the inelastic contact
+        corrections; only their z is meant to be used); (N,) normal correction [m] pressed
+        onto each lower particle (it adds to that particle's friction with the table).
     """
     out = x.copy()
     v = (v_free if v_support is None else v_support).copy()
     load = np.zeros(len(x))
-    pushed = np.zeros(len(x), bool)
     a, b = layer_pairs(grid, out, thickness, group)
     if len(a) == 0:
-        return out, v, load, pushed
+        return out, v, load
     n = _pair_normals(vertex_normals(grid, out), a, b)
-    if not steep_pairs:
-        keep = n[:, 2] > FLAT_NZ
-        a, b, n = a[keep], b[keep], n[keep]
+    keep = n[:, 2] > FLAT_NZ
+    a, b, n = a[keep], b[keep], n[keep]
     a_up = np.einsum("ij,ij->i", x_n[a] - x_n[b], n) >= 0
     up, lo = np.where(a_up, a, b), np.where(a_up, b, a)
-    radius = 0.5 * np.hypot(grid.dx, grid.dy) * 1.05
-    flat = n[:, 2] > FLAT_NZ
-    share_up = np.where(flat, 1.0, 0.5)
+    r2 = (0.5 * np.hypot(grid.dx, grid.dy) * 1.05) ** 2
+    m = len(out)
     for _ in range(passes):
         d = out[up] - out[lo]
         gap = np.einsum("ij,ij->i", d, n)
-        side = d - gap[:, None] * n
-        viol = (gap < thickness) & (np.einsum("ij,ij->i", side, side) < radius * radius)
+        viol = (gap < thickness) & (np.einsum("ij,ij->i", d, d) - gap * gap < r2)
         if not np.any(viol):
             break
         u, lw, nv = up[viol], lo[viol], n[viol]
-        push = (thickness - gap[viol])
-        su = share_up[viol]
-        idx = np.concatenate([u, lw])
-        dp = np.concatenate([(su * push)[:, None] * nv, (-(1.0 - su) * push)[:, None] * nv])
-        corr = np.stack([np.bincount(idx, dp[:, c], len(out)) for c in range(3)], axis=1)
-        cnt = np.bincount(idx, np.concatenate([np.ones(len(u)), 1.0 - su]), len(out))
-        out += corr / np.maximum(cnt, 1.0)[:, None]
-        pushed[u[~flat[viol]]] = True
-        pushed[lw[~flat[viol]]] = True
-        fl = flat[viol]
-        if np.any(fl):
-            uf, lf = u[fl], lw[fl]
-            rel = (out[uf, :2] - x_n[uf, :2]) - (out[lf, :2] - x_n[lf, :2])
-            rel = _friction(rel, push[fl], mu)
-            out[uf, :2] = x_n[uf, :2] + (out[lf, :2] - x_n[lf, :2]) + rel
-            load += np.bincount(lf, push[fl], len(out))
+        push = thickness - gap[viol]
+        dp = push[:, None] * nv
+        cnt = np.maximum(np.bincount(u, minlength=m), 1)[:, None]
+        out += np.stack([np.bincount(u, dp[:, c], m) for c in range(3)], axis=1) / cnt
+        rel = (out[u, :2] - x_n[u, :2]) - (out[lw, :2] - x_n[lw, :2])
+        out[u, :2] = x_n[u, :2] + (out[lw, :2] - x_n[lw, :2]) + _friction(rel, push, mu)
+        load += np.bincount(lw, push, m)
         # Assignments (not increments) from v_free: each pass may revisit the same pairs; the
         # lower particle's reference is its current (already corrected) velocity.
-        vn_rel = np.einsum("ij,ij->i", v_free[u] - v[lw], nv)
-        approach = np.minimum(vn_rel, 0.0)
-        v[u] = v_free[u] - (su * approach)[:, None] * nv
-        steep = su < 1.0
-        v[lw[steep]] = v_free[lw[steep]] + ((1.0 - su[steep]) * approach[steep])[:, None] \
-            * nv[steep]
-    return out, v, load, pushed
+        approach = np.minimum(np.einsum("ij,ij->i", v_free[u] - v[lw], nv), 0.0)
+        v[u] = v_free[u] - approach[:, None] * nv
+    return out, v, load

@@ -170,9 +170,8 @@ class ClothSolver:
         group[att.index] = att.grasp
         v_support = (x - x_n) / h
         v_support[hit_first, 2] = 0.0
-        x, v_layers, load, pushed = separate_layers(self.grid, x, x_n, v_free, p.thickness,
-                                                    p.self_friction, group,
-                                                    v_support=v_support)
+        x, v_layers, load = separate_layers(self.grid, x, x_n, v_free, p.thickness,
+                                            p.self_friction, group, v_support=v_support)
         # Friction with the table of particles under other layers also carries their weight.
         x, on_table = table_contact(x, x_n, p.table_height, p.thickness, p.table_lo_xy,
                                     p.table_hi_xy, p.friction, extra_normal=load)
@@ -180,7 +179,6 @@ class ClothSolver:
         # inelastic layer contact; contacts with the table stop the particle vertically.
         v = (x - x_n) / h
         v[:, 2] = v_layers[:, 2]
-        v[pushed] = v_layers[pushed]
         v[on_table | hit_first, 2] = 0.0
         speed = np.sqrt(np.einsum("ij,ij->i", v, v))
         v *= np.minimum(1.0, MAX_SPEED / np.maximum(speed, 1e-12))[:, None]

@@ -14,10 +14,12 @@ Intrinsics: the Kinect v2 colour camera calibration shipped in
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from importlib import resources
 
 import numpy as np
+from pydrake.common.value import AbstractValue
 from pydrake.geometry import (
     ClippingRange,
     ColorRenderCamera,
@@ -28,7 +30,8 @@ from pydrake.geometry import (
     RenderEngineVtkParams,
 )
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.systems.sensors import CameraInfo, RgbdSensor, RgbdSensorDiscrete
+from pydrake.systems.primitives import ZeroOrderHold
+from pydrake.systems.sensors import CameraInfo, ImageDepth32F, ImageRgba8U, RgbdSensor
 
 from drake_fold.config.sensors import CameraConfig
 
@@ -114,15 +117,39 @@ def add_kinect_rgbd(builder, scene_graph, X_WC: RigidTransform,
     return sensor
 
 
+@dataclasses.dataclass
+class SampledRgbd:
+    """An RGB-D camera whose colour and depth are rendered and held every period.
+
+    Attributes:
+        sensor: the on-demand RgbdSensor.
+        color_image: output port of the held colour image (ImageRgba8U).
+        depth_image: output port of the held depth image (ImageDepth32F, m).
+        period: sampling period [s].
+    """
+
+    sensor: RgbdSensor
+    color_image: object
+    depth_image: object
+    period: float
+
+
 def add_kinect_rgbd_discrete(builder, scene_graph, X_WC: RigidTransform,
-                             camera: CameraConfig) -> RgbdSensorDiscrete:
-    """Like :func:`add_kinect_rgbd` but images are rendered and held every 1/camera.rate s
-    (Drake's RgbdSensorDiscrete; its ports: ``color_image``, ``depth_image_32f``, ...)."""
-    sensor = make_kinect_rgbd(scene_graph, X_WC, camera)
-    discrete = builder.AddSystem(RgbdSensorDiscrete(sensor, 1.0 / camera.rate, False))
-    discrete.set_name("kinect_rgbd")
-    builder.Connect(scene_graph.get_query_output_port(), discrete.query_object_input_port())
-    return discrete
+                             camera: CameraConfig) -> SampledRgbd:
+    """Like :func:`add_kinect_rgbd`, but colour and depth are rendered every 1/camera.rate s
+    and held in between (two ZeroOrderHolds; only these two images are rendered)."""
+    sensor = add_kinect_rgbd(builder, scene_graph, X_WC, camera)
+    info = camera_info(camera)
+    period = 1.0 / camera.rate
+    holds = []
+    for port, model in ((sensor.color_image_output_port(), ImageRgba8U(info.width(),
+                                                                       info.height())),
+                        (sensor.depth_image_32F_output_port(), ImageDepth32F(info.width(),
+                                                                             info.height()))):
+        zoh = builder.AddSystem(ZeroOrderHold(period, AbstractValue.Make(model)))
+        builder.Connect(port, zoh.get_input_port())
+        holds.append(zoh.get_output_port())
+    return SampledRgbd(sensor, holds[0], holds[1], period)
 
 
 def project_points(p_W: np.ndarray, X_WC: RigidTransform, camera: CameraConfig) -> np.ndarray:
