@@ -38,6 +38,8 @@ class FabricConfig:
                                   doc="stiffness of a held particle's attachment spring [N/m]")
     grasp_damping: float = spec(1.0, lo=0.0, hi=1e3,
                                 doc="damping of a held particle's attachment [N·s/m]")
+    grasp_max_force: float = spec(10.0, lo=0.01, hi=1e4,
+                                  doc="a held particle slips in the pinch above this pull [N]")
     grasp_layers: int = spec(4, lo=1, hi=8,
                              doc="at most this many stacked layers are held by one grasp [-]")
     update_period: float = spec(0.01, lo=1e-4, hi=0.05,

@@ -55,7 +55,12 @@ from drake_fold.sim.cloth_geometry import (
     tet_mesh_vtk_text,
 )
 from drake_fold.sim.fabric_core import Attachments, ClothParams, ClothSolver, cloth_summary
-from drake_fold.sim.fabric_grasp import GraspMemory, attachments_for_step, update_held
+from drake_fold.sim.fabric_grasp import (
+    GraspMemory,
+    attachments_for_step,
+    slip_offsets,
+    update_held,
+)
 
 _log = logging.getLogger(__name__)
 
@@ -201,6 +206,8 @@ class Fabric(LeafSystem):
             x, v, f = self.solver.step(x, v, att if len(att.index) else Attachments.empty())
             if len(att.index):
                 np.add.at(f_sum, att.grasp, f)
+                offs = slip_offsets(held, offs, x, g_s, self.config.grasp_stiffness,
+                                    self.config.grasp_max_force)
         still = nothing_held and (asleep or (np.max(np.abs(x - x_start)) < SLEEP_TOLERANCE
                                              and np.max(np.abs(v)) < SLEEP_TOLERANCE / self.period))
         discrete_state.set_value(self._asleep, [1.0 if still else 0.0])

@@ -17,6 +17,8 @@ from drake_fold.sim.cloth_geometry import ClothGrid, vertex_normals
 
 #: A pair whose separation normal has a z component above this counts as lying flat.
 FLAT_NZ = 0.7
+#: Fraction of an overlap already present at the start of a step resolved in that step.
+OLD_OVERLAP_RATE = 0.2
 
 
 def _friction(dxy: np.ndarray, normal_correction: np.ndarray, mu: float) -> np.ndarray:
@@ -147,14 +149,28 @@ def separate_layers(grid: ClothGrid, x: np.ndarray, x_n: np.ndarray, v_free: np.
     up, lo = np.where(a_up, a, b), np.where(a_up, b, a)
     r2 = (0.5 * np.hypot(grid.dx, grid.dy) * 1.05) ** 2
     m = len(out)
+    # Gap each pair must have at the end of the step: the thickness, except for an overlap that
+    # already existed at the start of the step, which closes only by a fraction per step. The
+    # push of a pair in one step is also capped by what the pair approached in the step plus
+    # how far its lower particle was itself pushed: a tangle that the springs keep
+    # re-creating must not be pumped with energy every step.
+    gap_n = np.einsum("ij,ij->i", x_n[up] - x_n[lo], n)
+    gap_0 = np.einsum("ij,ij->i", out[up] - out[lo], n)
+    target = np.where(gap_n >= thickness, thickness,
+                      gap_n + OLD_OVERLAP_RATE * (thickness - gap_n))
+    budget = np.maximum(gap_n - gap_0, 0.0) + np.maximum(target - gap_n, 0.0)
+    entry = out.copy()
     for _ in range(passes):
         d = out[up] - out[lo]
         gap = np.einsum("ij,ij->i", d, n)
-        viol = (gap < thickness) & (np.einsum("ij,ij->i", d, d) - gap * gap < r2)
+        lower_lift = np.maximum(np.einsum("ij,ij->i", out[lo] - entry[lo], n), 0.0)
+        room = budget + lower_lift
+        viol = (gap < target) & (room > 0) & (np.einsum("ij,ij->i", d, d) - gap * gap < r2)
         if not np.any(viol):
             break
+        push = np.minimum(target[viol] - gap[viol], room[viol])
+        budget[viol] -= np.maximum(push - lower_lift[viol], 0.0)
         u, lw, nv = up[viol], lo[viol], n[viol]
-        push = thickness - gap[viol]
         dp = push[:, None] * nv
         cnt = np.maximum(np.bincount(u, minlength=m), 1)[:, None]
         out += np.stack([np.bincount(u, dp[:, c], m) for c in range(3)], axis=1) / cnt

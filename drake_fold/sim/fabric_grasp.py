@@ -83,3 +83,26 @@ def attachments_for_step(held: np.ndarray, offsets: np.ndarray, g: np.ndarray,
         return Attachments.empty()
     return Attachments(held[k_idx, slot], g[k_idx] + offsets[k_idx, slot], g_vel[k_idx],
                        k_idx)
+
+
+def slip_offsets(held: np.ndarray, offsets: np.ndarray, x: np.ndarray, g: np.ndarray,
+                 stiffness: float, max_force: float) -> np.ndarray:
+    """Offsets after the pinch slips where a held particle pulls harder than ``max_force``.
+
+    A held particle whose attachment spring force ``stiffness × |x_i − (g + offset)|``
+    exceeds ``max_force`` [N] slides in the pinch: its offset moves towards it until the force
+    is ``max_force`` (like a pinch's friction limit). Returns new (K, L, 3) offsets.
+    """
+    out = np.array(offsets, float, copy=True)
+    k_idx, slot = np.nonzero(held >= 0)
+    if len(k_idx) == 0:
+        return out
+    target = g[k_idx] + out[k_idx, slot]
+    d = x[held[k_idx, slot]] - target
+    dist = np.linalg.norm(d, axis=1)
+    limit = max_force / stiffness
+    over = dist > limit
+    if np.any(over):
+        move = d[over] * (1.0 - limit / dist[over])[:, None]
+        out[k_idx[over], slot[over]] += move
+    return out
