@@ -260,3 +260,43 @@ def test_resting_cloth_sleeps_exactly_and_wakes_on_a_grasp():
     sim.AdvanceTo(1.0)
     assert ctx.get_discrete_state(fabric._asleep).get_value()[0] == 0.0
     assert fabric.positions(ctx)[:, 2].max() > sc.cell.table_top_height + 0.09
+
+
+def test_pinch_slips_above_the_max_force():
+    from drake_fold.sim.fabric_grasp import slip_offsets
+
+    held = np.array([[5, -1]])
+    offsets = np.zeros((1, 2, 3))
+    x = np.zeros((10, 3))
+    x[5] = [0.0, 0.0, -0.02]  # 2 cm below the grasp point: 40 N at 2000 N/m
+    out = slip_offsets(held, offsets, x, np.zeros((1, 3)), 2000.0, 10.0)
+    np.testing.assert_allclose(out[0, 0], [0.0, 0.0, -0.015])  # 5 mm left = 10 N
+    np.testing.assert_array_equal(out[0, 1], 0.0)
+    same = slip_offsets(held, offsets, x * 0.1, np.zeros((1, 3)), 2000.0, 10.0)
+    np.testing.assert_array_equal(same, offsets)  # 4 N: holds
+
+
+@pytest.mark.parametrize("scales,delays,offsets", [
+    ((1.0187, 0.8950), (-0.027, 0.068), ((0.0036, -0.0008, 0.0013), (-0.0049, 0.0010, 0.0021))),
+    ((1.08, 0.93), (-0.01, 0.19), ((0.006, 0.004, 0.001), (-0.004, -0.007, 0.002))),
+], ids=["operator_faster", "operator_late"])
+def test_unsynchronised_grasps_stay_bounded(scales, delays, offsets):
+    """Grasps out of step (cases that once tangled and blew up): the cloth stays bounded."""
+    from drake_fold.sim.fabric_script import WarpedPlan
+
+    sc = Scenario()
+    plans, _ = two_fold_plans(tuple(sc.cell.fabric_center_xy), tuple(sc.fabric.size),
+                              sc.cell.table_top_height, sc.fabric.thickness)
+    warped = [WarpedPlan(p, s, d + 0.3, o) for p, s, d, o in zip(plans, scales, delays, offsets,
+                                                                strict=True)]
+    sim, fabric, ctx = _diagram(warped, sc)
+    t, max_speed = 0.0, 0.0
+    while t < 13.5:
+        t += 0.25
+        sim.AdvanceTo(t)
+        max_speed = max(max_speed, fabric.truth_summary_port.Eval(ctx)[3])
+    x = fabric.positions(ctx)
+    assert np.all(np.isfinite(x))
+    assert max_speed < 4.0
+    assert x[:, 2].max() < sc.cell.table_top_height + 0.05  # lying on the table, not flying
+    assert fabric.truth_summary_port.Eval(ctx)[0] <= sc.fabric.thickness

@@ -5,8 +5,14 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
-from pydrake.geometry import Box, GeometryInstance, PerceptionProperties, Rgba
-from pydrake.geometry import SceneGraph
+from pydrake.geometry import (
+    Box,
+    GeometryInstance,
+    PerceptionProperties,
+    RenderLabel,
+    Rgba,
+    SceneGraph,
+)
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import DiagramBuilder
 
@@ -61,8 +67,7 @@ def _render_setup(shape_fn=None):
         Box(2 * hx, 2 * hy, 0.04), "table")
     props = PerceptionProperties()
     props.AddProperty("phong", "diffuse", Rgba(*TABLE_RGBA))
-    props.AddProperty("label", "id", __import__("pydrake.geometry", fromlist=["RenderLabel"])
-                      .RenderLabel(3))
+    props.AddProperty("label", "id", RenderLabel(3))
     table.set_perception_properties(props)
     sg.RegisterAnchoredGeometry(src, table)
     fabric = add_fabric(builder, None, sg, sc, None)

@@ -17,8 +17,10 @@ from drake_fold.sim.cloth_geometry import ClothGrid, vertex_normals
 
 #: A pair whose separation normal has a z component above this counts as lying flat.
 FLAT_NZ = 0.7
-#: Fraction of an overlap already present at the start of a step resolved in that step.
-OLD_OVERLAP_RATE = 0.2
+#: A pair at least this fraction of the thickness apart at the start of a step is a stack.
+PROPER_GAP = 0.9
+#: Fraction of an overlap already present at the start of a step opened in that step.
+OLD_OVERLAP_RATE = 0.05
 
 
 def _friction(dxy: np.ndarray, normal_correction: np.ndarray, mu: float) -> np.ndarray:
@@ -149,27 +151,25 @@ def separate_layers(grid: ClothGrid, x: np.ndarray, x_n: np.ndarray, v_free: np.
     up, lo = np.where(a_up, a, b), np.where(a_up, b, a)
     r2 = (0.5 * np.hypot(grid.dx, grid.dy) * 1.05) ** 2
     m = len(out)
-    # Gap each pair must have at the end of the step: the thickness, except for an overlap that
-    # already existed at the start of the step, which closes only by a fraction per step. The
-    # push of a pair in one step is also capped by what the pair approached in the step plus
-    # how far its lower particle was itself pushed: a tangle that the springs keep
-    # re-creating must not be pumped with energy every step.
+    # Pairs that were properly apart at the start of the step (a stack) must end it a
+    # thickness apart, following their lower particle if it is pushed up itself. Pairs that
+    # already overlapped (a tangle) only stop approaching and open up by a small fraction per
+    # step, without following: a tangle has no consistent "above", and pushing it apart every
+    # step would pump energy into it.
     gap_n = np.einsum("ij,ij->i", x_n[up] - x_n[lo], n)
     gap_0 = np.einsum("ij,ij->i", out[up] - out[lo], n)
-    target = np.where(gap_n >= thickness, thickness,
-                      gap_n + OLD_OVERLAP_RATE * (thickness - gap_n))
-    budget = np.maximum(gap_n - gap_0, 0.0) + np.maximum(target - gap_n, 0.0)
-    entry = out.copy()
+    proper = gap_n >= PROPER_GAP * thickness
+    target = np.where(proper, thickness, gap_n + OLD_OVERLAP_RATE * (thickness - gap_n))
+    budget = np.where(proper, np.inf, np.maximum(gap_n - gap_0, 0.0)
+                      + OLD_OVERLAP_RATE * np.maximum(thickness - gap_n, 0.0))
     for _ in range(passes):
         d = out[up] - out[lo]
         gap = np.einsum("ij,ij->i", d, n)
-        lower_lift = np.maximum(np.einsum("ij,ij->i", out[lo] - entry[lo], n), 0.0)
-        room = budget + lower_lift
-        viol = (gap < target) & (room > 0) & (np.einsum("ij,ij->i", d, d) - gap * gap < r2)
+        viol = (gap < target) & (budget > 0) & (np.einsum("ij,ij->i", d, d) - gap * gap < r2)
         if not np.any(viol):
             break
-        push = np.minimum(target[viol] - gap[viol], room[viol])
-        budget[viol] -= np.maximum(push - lower_lift[viol], 0.0)
+        push = np.minimum(target[viol] - gap[viol], budget[viol])
+        budget[viol] -= push
         u, lw, nv = up[viol], lo[viol], n[viol]
         dp = push[:, None] * nv
         cnt = np.maximum(np.bincount(u, minlength=m), 1)[:, None]
@@ -181,4 +181,7 @@ def separate_layers(grid: ClothGrid, x: np.ndarray, x_n: np.ndarray, v_free: np.
         # lower particle's reference is its current (already corrected) velocity.
         approach = np.minimum(np.einsum("ij,ij->i", v_free[u] - v[lw], nv), 0.0)
         v[u] = v_free[u] - approach[:, None] * nv
+    # Safety: no particle is lifted more than a thickness above both its start-of-step and its
+    # solved height in one step.
+    np.minimum(out[:, 2], np.maximum(x_n[:, 2], x[:, 2]) + thickness, out=out[:, 2])
     return out, v, load

@@ -33,6 +33,10 @@ GRAVITY = np.array([0.0, 0.0, -9.81])
 #: Safety clamp of particle speeds [m/s] (far above anything a fold produces).
 MAX_SPEED = 5.0
 
+#: A particle whose layer push raises its springs' energy by more than this [J] is not pushed
+#: (a push of a layer lying on another changes it by < 1e-5 J; a tangle's by ~1e-2 J).
+PUSH_ENERGY_LIMIT = 1e-4
+
 #: Above this many particles the global system is factorised sparsely.
 _DENSE_LIMIT = 900
 
@@ -105,6 +109,7 @@ class ClothSolver:
                             grid.shear_weight * params.shear_stiffness])
         keep = w > 0
         edges, self.rest, w = edges[keep], self.rest[keep], w[keep]
+        self.edges, self.w = edges, w
         self.L = _edge_matrix(edges, n)
         self.LtW = (self.L.T @ sp.diags(w)).tocsr()
         K = self.L.T @ sp.diags(w) @ self.L
@@ -134,6 +139,16 @@ class ClothSolver:
             return A_inv.__matmul__
         lu = scipy.sparse.linalg.splu(A.tocsc())
         return lu.solve
+
+    def _push_energy(self, x_before: np.ndarray, x_after: np.ndarray) -> np.ndarray:
+        """(N,) spring energy [J] each particle's share of its springs gained from x_before to
+        x_after (half of every incident spring's change)."""
+        def spring_energy(x):
+            d = self.L @ x
+            return 0.5 * self.w * (np.sqrt(np.einsum("ij,ij->i", d, d)) - self.rest) ** 2
+        de = 0.5 * (spring_energy(x_after) - spring_energy(x_before))
+        n = self.grid.num_particles
+        return np.bincount(self.edges[:, 0], de, n) + np.bincount(self.edges[:, 1], de, n)
 
     def step(self, x_n: np.ndarray, v_n: np.ndarray, att: Attachments
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -170,8 +185,14 @@ class ClothSolver:
         group[att.index] = att.grasp
         v_support = (x - x_n) / h
         v_support[hit_first, 2] = 0.0
-        x, v_layers, load = separate_layers(self.grid, x, x_n, v_free, p.thickness,
-                                            p.self_friction, group, v_support=v_support)
+        x_sep, v_layers, load = separate_layers(self.grid, x, x_n, v_free, p.thickness,
+                                                p.self_friction, group, v_support=v_support)
+        # Layer pushes that stretch the cloth (a tangle fighting its springs) are undone: they
+        # would pump energy into the cloth step after step.
+        keep = self._push_energy(x, x_sep) <= PUSH_ENERGY_LIMIT
+        x = np.where(keep[:, None], x_sep, x)
+        v_layers[~keep, 2] = v_support[~keep, 2]
+        load = np.where(keep, load, 0.0)
         # Friction with the table of particles under other layers also carries their weight.
         x, on_table = table_contact(x, x_n, p.table_height, p.thickness, p.table_lo_xy,
                                     p.table_hi_xy, p.friction, extra_normal=load)

@@ -60,6 +60,25 @@ class GraspPlan:
         return any(a <= t < b for a, b in self.closed)
 
 
+class WarpedPlan(GraspPlan):
+    """A GraspPlan run ``scale`` times slower, ``delay`` s later and shifted by ``offset`` [m]
+    (for timing and placement variability between the two grasps)."""
+
+    def __init__(self, base: GraspPlan, scale: float = 1.0, delay: float = 0.0,
+                 offset: tuple[float, float, float] = (0.0, 0.0, 0.0)):
+        if not scale > 0:
+            raise ValueError(f"scale must be > 0, got {scale}")
+        super().__init__(base.segments, base.closed)
+        self.base, self.scale, self.delay = base, float(scale), float(delay)
+        self.offset = np.asarray(offset, float)
+
+    def point(self, t: float) -> np.ndarray:
+        return self.base.point((t - self.delay) / self.scale) + self.offset
+
+    def is_closed(self, t: float) -> bool:
+        return self.base.is_closed((t - self.delay) / self.scale)
+
+
 def line(p0, p1):
     """Minimum-jerk straight segment from p0 to p1 as a function of phase."""
     p0, p1 = np.asarray(p0, float), np.asarray(p1, float)
