@@ -76,9 +76,10 @@ def geometric_jacobian(q: np.ndarray) -> np.ndarray:
 #: Frame ``ft_sensor`` (measurement origin of the ATI Gamma) in the flange frame [m]: the
 #: sensor is 33.3 mm tall and mounted coaxially, same orientation as the flange.
 P_F_SENSOR = np.array([0.0, 0.0, 0.0333])
-#: Frame ``gripper_grasp_point`` (pinch point between the Reflex fingertips) in the flange
-#: frame [m]; same orientation as the flange (z out of the palm).
-P_F_GRASP = np.array([0.0, 0.0, 0.1933])
+#: Frame ``gripper_grasp_point`` (the pinch point, 1 cm inside the tip of the fixed finger 3,
+#: which slides under the cloth corner) in the flange frame [m]; same orientation as the
+#: flange (z out of the palm).
+P_F_GRASP = np.array([0.0, 0.0, 0.2263])
 
 
 def grasp_point_pose(q: np.ndarray) -> np.ndarray:

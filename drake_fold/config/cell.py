@@ -62,6 +62,7 @@ class GripperConfig:
 
     position_gain: float = spec(5.0, lo=0.0, lo_open=True, doc="finger joint stiffness [N·m/rad]")
     damping: float = spec(0.05, lo=0.0, doc="finger joint damping [N·m·s/rad]")
+    motor_speed: float = spec(2.0, lo=0.01, hi=20.0, doc="motor speed limit of the Reflex servos [rad/s]")
     initial_command: list[float] = spec(
         factory=lambda: [0.0, 0.0, 0.0, 0.0, 0.0], lo=0.0, hi=3.75,
         doc="initial motor command [f1, f2, f3, preshape1, preshape2] [rad]")

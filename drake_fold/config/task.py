@@ -48,16 +48,18 @@ class GraspConfig:
     travel_clearance: float = spec(0.10, lo=0.0, hi=0.6, doc="grasp point above the cloth while travelling [m]")
     corner_inset: float = spec(0.025, lo=0.0, hi=0.2,
                                doc="grasp point inside the corner along the corner bisector [m]")
-    touch_height: float = spec(0.0, lo=-0.2, hi=0.3,
+    touch_height: float = spec(0.005, lo=-0.2, hi=0.3,
                                doc="grasp point above the cloth when the lowered fingers touch it [m]")
-    max_overtravel: float = spec(0.02, lo=0.0, hi=0.2,
+    max_overtravel: float = spec(0.012, lo=0.0, hi=0.2,
                                  doc="descent below touch_height before 'no contact' [m]")
-    descend_speed: float = spec(0.01, lo=0.0005, hi=0.2, doc="descent speed while feeling for contact [m/s]")
+    descend_speed: float = spec(0.005, lo=0.0005, hi=0.2, doc="descent speed while feeling for contact [m/s]")
     travel_speed: float = spec(0.10, lo=0.005, hi=1.0, doc="target speed of approach/raise/release moves [m/s]")
     reach_tolerance: float = spec(0.01, lo=0.0005, hi=0.1, doc="a waypoint counts as reached within this [m]")
     contact_force_step: float = spec(0.6, lo=0.01, hi=20.0,
                                      doc="force change that means contact (the original's 0.6 N) [N]")
-    press_depth: float = spec(0.002, lo=0.0, hi=0.02, doc="press below the contact height [m]")
+    press_depth: float = spec(0.0, lo=0.0, hi=0.02,
+                              doc="press below the contact height [m] (a stiff position-controlled "
+                                  "arm turns each mm into tens of newtons, so 0 holds at contact)")
     settle_time: float = spec(1.0, lo=0.0, hi=10.0, doc="fingers lowered, force baseline averaged [s]")
     press_time: float = spec(0.5, lo=0.0, hi=10.0, doc="rotating fingers pin the cloth [s]")
     lift_time: float = spec(1.0, lo=0.0, hi=10.0, doc="fixed finger slides under and lifts [s]")

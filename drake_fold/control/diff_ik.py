@@ -20,7 +20,10 @@ from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from drake_fold.control.diff_ik_core import STATUS_BAD_INPUT, DiffIkCore
 
-_N_STATE = 16
+# State: [started, q_cmd (7), v_cmd (7), status, q_cmd of the previous tick (7)].
+_N_STATE = 23
+#: The sent command differs from ours (the safety supervisor changed it) beyond this [rad].
+_REBASE_TOLERANCE = 1e-7
 
 
 class DifferentialIK(LeafSystem):
@@ -30,6 +33,11 @@ class DifferentialIK(LeafSystem):
         preset: a :class:`~drake_fold.control.presets.ControllerPreset` (uses ``.diff_ik``) or a
             :class:`~drake_fold.control.presets.DiffIkPreset`.
         period: tick [s]; default the preset's ``period``.
+
+    Optional input ``q_sent`` (7 [rad]): the joint command actually sent to the robot (the
+    SafetySupervisor's ``lwr.position``). When it differs from this system's previous command
+    — the supervisor is holding or braking — the integration restarts from it at rest, so the
+    IK never runs ahead of the robot while it is held and resumes without a jump.
     """
 
     def __init__(self, preset, period: float | None = None) -> None:
@@ -42,6 +50,7 @@ class DifferentialIK(LeafSystem):
         self._target = self.DeclareVectorInputPort("ee_target_W", 7)
         self._velocity = self.DeclareVectorInputPort("ee_velocity_W", 6)
         self._q_measured = self.DeclareVectorInputPort("q_measured", 7)
+        self._q_sent = self.DeclareVectorInputPort("q_sent", 7)
         initial = np.zeros(_N_STATE)
         initial[15] = -1.0
         self._state = self.DeclareDiscreteState(initial)
@@ -76,6 +85,15 @@ class DifferentialIK(LeafSystem):
                 return EventStatus.DidNothing()  # nothing to integrate from yet
             x[:] = 0.0
             x[0], x[1:8] = 1.0, q
+        if self._q_sent.HasValue(context):
+            q_sent = np.asarray(self._q_sent.Eval(context))
+            # Depending on event ordering the supervisor has passed on this tick's or the
+            # previous tick's command; anything else means it held or braked the robot.
+            if np.all(np.isfinite(q_sent)) and min(
+                    np.max(np.abs(q_sent - x[1:8])), np.max(np.abs(q_sent - x[16:23]))
+            ) > _REBASE_TOLERANCE:
+                x[1:8], x[8:15] = q_sent, 0.0
+        x[16:23] = x[1:8]
         target = self._target.Eval(context) if self._target.HasValue(context) else None
         twist = (self._velocity.Eval(context) if self._velocity.HasValue(context)
                  else np.zeros(6))

@@ -137,7 +137,8 @@ class FollowerState:
         p, v: commanded grasp-point position [m] and velocity [m/s] (3 each).
         yaw, yaw_rate: commanded gripper yaw [rad] and rate [rad/s].
         plan: the latched fold geometry (None: no plan yet).
-        plan_key: identity of the latched plan object (a new object re-latches).
+        plan_key: content key of the latched plan (a plan with other corners re-latches; the
+            same plan copied through the Context — a new object each tick — does not).
         hand_to_corner: hand position minus the operator's corner at the latch [m].
         edge: operator's corner → robot corner at the latch, at most L long [m].
         edge_angle0, yaw0: held-edge heading and gripper yaw at the latch [rad].
@@ -200,7 +201,7 @@ def latch_plan(state: FollowerState, plan, hand: np.ndarray, yaw_offset: float,
         yaw0 = wrap_angle(angle0 + yaw_offset)
     offset = hand - geom.human_corner if finite(hand) else np.zeros(3)
     yaw = state.yaw if state.started and state.plan is not None else yaw0
-    return dataclasses.replace(state, plan=geom, plan_key=id(plan), hand_to_corner=offset,
+    return dataclasses.replace(state, plan=geom, plan_key=plan_key(geom), hand_to_corner=offset,
                                edge=e, edge_angle0=angle0, yaw0=yaw0, yaw=yaw, warm=None)
 
 
@@ -220,6 +221,13 @@ def with_outputs(state: FollowerState, status: int) -> FollowerState:
     return dataclasses.replace(state, target=target, twist=twist, status=int(status))
 
 
+def plan_key(geom: FoldGeometry) -> int:
+    """A content key of a fold geometry (corners rounded to 0.1 mm)."""
+    parts = np.concatenate([geom.human_corner, geom.robot_start, geom.robot_end, geom.human_end,
+                            [geom.held_edge_length]])
+    return hash(tuple(np.round(parts, 4).tolist()))
+
+
 def step_plan_and_start(state: FollowerState, plan, hand, ee_position, ee_yaw,
                         yaw_offset: float) -> FollowerState:
     """Start from the measurement and (re-)latch the plan when a new plan object arrives."""
@@ -228,7 +236,8 @@ def step_plan_and_start(state: FollowerState, plan, hand, ee_position, ee_yaw,
         if state.plan is not None:
             state = dataclasses.replace(state, plan=None, plan_key=0)
         return state
-    if state.plan is None or state.plan_key != id(plan):
+    geom = fold_geometry(plan)
+    if state.plan is None or geom is None or state.plan_key != plan_key(geom):
         state = latch_plan(state, plan, hand, yaw_offset, ee_yaw)
     return state
 

@@ -24,6 +24,8 @@ Outputs:
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, Context, EventStatus, LeafSystem, State
@@ -32,6 +34,7 @@ from drake_fold.config.task import TaskConfig
 from drake_fold.decision.corners import as_pose_matrix
 from drake_fold.decision.phases import TaskInputs
 from drake_fold.decision.task_core import task_step
+from drake_fold.control.grasp_core import down_quaternion_wxyz
 from drake_fold.decision.task_state import TaskState
 
 #: Vector inputs: name → size.
@@ -54,10 +57,13 @@ class TaskManager(LeafSystem):
         X_WC: Kinect pose in W (4×4 array or RigidTransform), used to label corners.
         config: thresholds and timeouts (default :class:`TaskConfig`).
         initial_ee_position_W: optional hold position [m] output before the first tick.
+        initial_ee_yaw: yaw [rad] of the held gripper before the first grasp (default 0: the
+            grasp x axis along W x); pass the robot's start yaw so that holding never turns it.
     """
 
     def __init__(self, period: float, X_WC: object, config: TaskConfig | None = None,
-                 initial_ee_position_W: np.ndarray | None = None) -> None:
+                 initial_ee_position_W: np.ndarray | None = None,
+                 initial_ee_yaw: float | None = None) -> None:
         super().__init__()
         if not period > 0.0:
             raise ValueError(f"period must be > 0, got {period}")
@@ -68,6 +74,9 @@ class TaskManager(LeafSystem):
         if initial_ee_position_W is not None:
             p = np.asarray(initial_ee_position_W, dtype=float).reshape(3)
             init = TaskState(target_W=tuple(float(x) for x in p))
+        if initial_ee_yaw is not None:
+            init = dataclasses.replace(
+                init, quat_wxyz=tuple(float(v) for v in down_quaternion_wxyz(initial_ee_yaw)))
         self._inputs = {name: self.DeclareVectorInputPort(name, n)
                         for name, n in TASK_INPUTS.items()}
         self._state_index = self.DeclareAbstractState(AbstractValue.Make(init))

@@ -34,16 +34,37 @@ def sub_seed(seed: int, stream: str) -> int:
     return int(ss.generate_state(1)[0] % (2**31 - 1))
 
 
-class RobotHoldingFlag(LeafSystem):
-    """``holding`` (1: 1.0 while the cloth is attached to grasp 0) from ``grasp_held`` (K)."""
+#: The person starts folding once the robot's corner is this high above the table [m].
+ROBOT_LIFT_SEEN = 0.03
 
-    def __init__(self, num_grasps: int):
+
+def robot_holding(grasp_held: np.ndarray, grasp_point_W: np.ndarray, table_height: float,
+                  lift: float = ROBOT_LIFT_SEEN) -> bool:
+    """What the person sees: the robot holds its corner (grasp 0 attached) lifted off the table.
+
+    Args:
+        grasp_held: held particle per grasp (−1 = none).
+        grasp_point_W: the robot's grasp point [m].
+        table_height: table top z [m].
+        lift: height above the table that counts as lifted [m].
+    """
+    return bool(grasp_held[0] >= 0 and grasp_point_W[2] > table_height + lift)
+
+
+class RobotHoldingFlag(LeafSystem):
+    """``holding`` (1: 1.0 while :func:`robot_holding`) from ``grasp_held`` (K) and the robot's
+    ``grasp_point_W`` (3)."""
+
+    def __init__(self, num_grasps: int, table_height: float):
         super().__init__()
+        self._table = float(table_height)
         self._held = self.DeclareVectorInputPort("grasp_held", num_grasps)
+        self._point = self.DeclareVectorInputPort("grasp_point_W", 3)
         self.DeclareVectorOutputPort("holding", BasicVector(1), self._calc)
 
     def _calc(self, context, output) -> None:
-        output.SetAtIndex(0, 1.0 if self._held.Eval(context)[0] >= 0 else 0.0)
+        held = robot_holding(self._held.Eval(context), self._point.Eval(context), self._table)
+        output.SetAtIndex(0, 1.0 if held else 0.0)
 
 
 def add_cell_simulation(parts, scenario: Scenario, meshcat: Meshcat | None = None) -> None:
@@ -81,8 +102,10 @@ def add_cell_simulation(parts, scenario: Scenario, meshcat: Meshcat | None = Non
     b.Connect(operator.GetOutputPort("hand_closed"), flags.get_input_port(1))
     b.Connect(points.get_output_port(), fabric.grasp_points_port)
     b.Connect(flags.get_output_port(), fabric.grasp_closed_port)
-    holding = b.AddNamedSystem("cloth.robot_holding", RobotHoldingFlag(fabric.K))
-    b.Connect(fabric.grasp_held_port, holding.get_input_port())
+    holding = b.AddNamedSystem("cloth.robot_holding",
+                               RobotHoldingFlag(fabric.K, cell.table_top_height))
+    b.Connect(fabric.grasp_held_port, holding.GetInputPort("grasp_held"))
+    b.Connect(grasp_pos.get_output_port(), holding.GetInputPort("grasp_point_W"))
     b.Connect(fabric.corners_port, operator.GetInputPort("cloth_corners"))
     b.Connect(holding.get_output_port(), operator.GetInputPort("robot_holding"))
 

@@ -33,6 +33,7 @@ from pydrake.systems.primitives import (
 from drake_fold.scenario import Scenario, check_scenario
 from drake_fold.station.ft_reading import WeldWrenchSensor
 from drake_fold.station.gravity import GravityFeedForward
+from drake_fold.station.rate_limiter import RateLimiter
 from drake_fold.station.plant_setup import (
     FT_WELD,
     CellModels,
@@ -110,9 +111,13 @@ def build_sim_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Sim
             "lwr.command_latency", DiscreteTimeDelay(scenario.time_step, steps, 7))
         builder.Connect(cmd, delay.get_input_port())
         cmd = delay.get_output_port()
+    # The desired velocity is the command's difference over the controller tick (the KRC's
+    # interpolation period): differencing a staircase at the plant step would make the servo
+    # chatter at 1/time_step.
+    interp_period = max(scenario.time_step, scenario.control_period)
     interp = builder.AddNamedSystem(
         "lwr.desired_state", StateInterpolatorWithDiscreteDerivative(
-            7, scenario.time_step, suppress_initial_transient=True))
+            7, interp_period, suppress_initial_transient=True))
     builder.Connect(cmd, interp.get_input_port())
     builder.Connect(interp.get_output_port(), plant.get_desired_state_input_port(models.arm))
     if scenario.arm.gravity_compensation:
@@ -139,7 +144,10 @@ def build_sim_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Sim
     # ---- gripper.
     gcmd = builder.AddNamedSystem("gripper.command_map", MatrixGain(D))
     builder.Connect(gcmd.get_output_port(), plant.get_desired_state_input_port(models.gripper))
-    builder.ExportInput(gcmd.get_input_port(), "gripper.command")
+    slew = builder.AddNamedSystem("gripper.motor_speed", RateLimiter(
+        5, scenario.gripper.motor_speed, scenario.time_step, g0))
+    builder.Connect(slew.get_output_port(), gcmd.get_input_port())
+    builder.ExportInput(slew.get_input_port(), "gripper.command")
     nq_g = plant.num_positions(models.gripper)
     S = gripper_state_matrix(plant, models.gripper)
     gstate = builder.AddNamedSystem(

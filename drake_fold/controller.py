@@ -1,0 +1,161 @@
+"""The controller Diagram: estimation → decision → follower → differential IK → safety.
+
+:func:`add_controller` adds every controller system to a builder that already holds a station
+(sim or hardware: the same port names) and wires them to it. The same function serves the
+simulated cell, the hardware station and the benchmarks.
+
+Signal flow (ARCHITECTURE.md): ``kinect.body_frames`` → :class:`HandTracker`;
+``ft.wrench_measured`` → :class:`WrenchFilter`; both with the cloth corners →
+:class:`TaskManager` (phases, fold plan, grasp targets, gripper command); the preset's follower
+(:class:`CollaborativeMpc`, :class:`OriginalFollower` or :class:`AdmittanceFollower`) follows the
+hand in the Collaborate phase; :class:`TargetSelector` picks the task's or the follower's target;
+:class:`DifferentialIK` turns it into joint positions; :class:`SafetySupervisor` — the only
+place limits are enforced — sends ``lwr.position``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from pydrake.systems.framework import DiagramBuilder, System
+from pydrake.systems.primitives import ConstantVectorSource
+
+from drake_fold.control.diff_ik import DifferentialIK
+from drake_fold.control.mpc import AdmittanceFollower, CollaborativeMpc
+from drake_fold.control.original import OriginalFollower
+from drake_fold.control.presets import ControllerPreset
+from drake_fold.control.safety import SafetySupervisor
+from drake_fold.controller_signals import (
+    EePose,
+    FrameTimestamp,
+    SampleClock,
+    TargetSelector,
+    layout_corners_W,
+)
+from drake_fold.config.estimation import tracker_preset, wrench_preset
+from drake_fold.decision.task_manager import TaskManager
+from drake_fold.estimation.hand_tracker import HandTracker
+from drake_fold.estimation.wrench_filter import WrenchFilter
+from drake_fold.scenario import Scenario
+from drake_fold.station.plant_setup import kinect_pose
+
+
+@dataclasses.dataclass
+class ControllerParts:
+    """Handles to the controller's systems (for logging and tests)."""
+
+    tracker: HandTracker
+    wrench: WrenchFilter
+    task: TaskManager
+    follower: System
+    selector: TargetSelector
+    diff_ik: DifferentialIK
+    safety: SafetySupervisor
+    ee: EePose
+
+
+def make_follower(preset: ControllerPreset, table_top_height: float) -> System:
+    """The follower system the preset names (``mpc``, ``original`` or ``admittance``)."""
+    if preset.follower == "mpc":
+        return CollaborativeMpc(preset, preset.period, table_top_height=table_top_height)
+    if preset.follower == "original":
+        return OriginalFollower(preset, preset.period, table_top_height=table_top_height)
+    return AdmittanceFollower(preset, preset.period, table_top_height=table_top_height)
+
+
+def add_controller(builder: DiagramBuilder, station: System, scenario: Scenario,
+                   preset: ControllerPreset) -> ControllerParts:
+    """Add the controller to ``builder`` and connect it to ``station`` (already added).
+
+    Args:
+        builder: the builder holding ``station``.
+        station: a sim or hardware station (ports of :mod:`drake_fold.ports`).
+        scenario: cell geometry (Kinect pose, table height, initial arm pose, task config).
+        preset: the controller variant.
+    """
+    period = preset.period
+    X_WC = kinect_pose(scenario)
+    q0 = np.deg2rad(scenario.arm.initial_q_deg)
+    add = builder.AddNamedSystem
+
+    tracker = add("hand_tracker", HandTracker(tracker_preset(preset.tracker), X_WC, period))
+    no_classifier = add("hand_classifier_absent", ConstantVectorSource(np.zeros(2)))
+    builder.Connect(no_classifier.get_output_port(), tracker.get_hand_state_classified_input_port())
+    builder.Connect(station.GetOutputPort("kinect.body_frames"), tracker.get_body_frames_input_port())
+
+    wconf = wrench_preset("original" if preset.tracker == "original" else "tuned")
+    from drake_fold.station.plant_setup import tool_mass_properties
+
+    wconf.tool_mass, com = tool_mass_properties(scenario)
+    wconf.tool_com_S = [float(v) for v in com]
+    wrench = add("wrench_filter", WrenchFilter(wconf, period))
+    builder.Connect(station.GetOutputPort("ft.wrench_measured"), wrench.GetInputPort("wrench_measured"))
+    builder.Connect(station.GetOutputPort("lwr.position_measured"), wrench.GetInputPort("lwr_position"))
+    zero1 = add("constant_zero", ConstantVectorSource(np.zeros(1)))
+    builder.Connect(zero1.get_output_port(), wrench.GetInputPort("held_mass"))
+    builder.Connect(zero1.get_output_port(), wrench.GetInputPort("tare_request"))
+
+    ee = add("ee_pose", EePose())
+    builder.Connect(station.GetOutputPort("lwr.position_measured"), ee.get_input_port())
+
+    corners = add("cloth_corners_layout", ConstantVectorSource(layout_corners_W(scenario)))
+    from drake_fold.controller_signals import ee_pose_from_q
+
+    p0, yaw0 = ee_pose_from_q(q0)
+    task = add("task_manager", TaskManager(period, X_WC, scenario.task, initial_ee_position_W=p0,
+                                           initial_ee_yaw=yaw0))
+    tin = task.GetInputPort
+    builder.Connect(corners.get_output_port(), tin("cloth_corners_W"))
+    builder.Connect(tracker.get_output("hand_tip_W"), tin("hand_tip_W"))
+    builder.Connect(tracker.get_output("hand_line_W"), tin("hand_line_W"))
+    builder.Connect(tracker.get_output("hand_state"), tin("hand_state"))
+    builder.Connect(tracker.get_output("tracking_lost"), tin("tracking_lost"))
+    builder.Connect(ee.GetOutputPort("ee_position_W"), tin("ee_position_W"))
+    builder.Connect(wrench.GetOutputPort("force_W"), tin("force_W"))
+    builder.Connect(wrench.GetOutputPort("contact_force_step"), tin("contact_force_step"))
+    builder.Connect(station.GetOutputPort("gripper.state"), tin("gripper_state"))
+
+    follower = add("follower", make_follower(preset, scenario.cell.table_top_height))
+    fin = follower.GetInputPort
+    builder.Connect(tracker.get_output("hand_position_W"), fin("hand_position_W"))
+    builder.Connect(tracker.get_output("hand_velocity_W"), fin("hand_velocity_W"))
+    builder.Connect(task.GetOutputPort("fold_plan"), fin("fold_plan"))
+    builder.Connect(ee.GetOutputPort("ee_position_W"), fin("ee_position_W"))
+    builder.Connect(wrench.GetOutputPort("force_W"), fin("force_W"))
+    builder.Connect(ee.GetOutputPort("ee_yaw_W"), fin("ee_yaw_W"))
+
+    selector = add("target_selector", TargetSelector())
+    sin = selector.GetInputPort
+    builder.Connect(task.GetOutputPort("control_mode"), sin("control_mode"))
+    builder.Connect(task.GetOutputPort("ee_target_W"), sin("task_target_W"))
+    builder.Connect(follower.GetOutputPort("ee_target_W"), sin("follower_target_W"))
+    builder.Connect(follower.GetOutputPort("ee_velocity_W"), sin("follower_velocity_W"))
+
+    diff_ik = add("diff_ik", DifferentialIK(preset, period))
+    builder.Connect(selector.GetOutputPort("ee_target_W"), diff_ik.GetInputPort("ee_target_W"))
+    builder.Connect(selector.GetOutputPort("ee_velocity_W"), diff_ik.GetInputPort("ee_velocity_W"))
+    builder.Connect(station.GetOutputPort("lwr.position_measured"), diff_ik.GetInputPort("q_measured"))
+
+    safety = add("safety", SafetySupervisor(preset, period, q_initial=q0))
+    kin_t = add("kinect_clock", FrameTimestamp())
+    builder.Connect(station.GetOutputPort("kinect.body_frames"), kin_t.get_input_port())
+    ft_t = add("ft_clock", SampleClock(6, period))
+    builder.Connect(station.GetOutputPort("ft.wrench_measured"), ft_t.get_input_port())
+    sfi = safety.GetInputPort
+    builder.Connect(diff_ik.GetOutputPort("q_command"), sfi("q_command"))
+    builder.Connect(station.GetOutputPort("lwr.position_measured"), sfi("q_measured"))
+    builder.Connect(station.GetOutputPort("lwr.velocity_estimated"), sfi("v_estimated"))
+    builder.Connect(station.GetOutputPort("ft.wrench_measured"), sfi("wrench_measured"))
+    builder.Connect(wrench.GetOutputPort("force_W"), sfi("force_W"))
+    builder.Connect(kin_t.get_output_port(), sfi("kinect_timestamp"))
+    builder.Connect(ft_t.get_output_port(), sfi("ft_timestamp"))
+    builder.Connect(tracker.get_output("tracking_lost"), sfi("tracking_lost"))
+    builder.Connect(task.GetOutputPort("phase"), sfi("task_phase"))
+    builder.Connect(safety.GetOutputPort("safety_status"), tin("safety_status"))
+    builder.Connect(safety.GetOutputPort("lwr.position"), diff_ik.GetInputPort("q_sent"))
+
+    builder.Connect(safety.GetOutputPort("lwr.position"), station.GetInputPort("lwr.position"))
+    builder.Connect(task.GetOutputPort("gripper_command"), station.GetInputPort("gripper.command"))
+    return ControllerParts(tracker=tracker, wrench=wrench, task=task, follower=follower,
+                           selector=selector, diff_ik=diff_ik, safety=safety, ee=ee)

@@ -1,0 +1,159 @@
+"""Small controller-side systems: end-effector pose, sensor clocks, target selection.
+
+Each is a thin shell over a pure function in this module.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
+
+from drake_fold.body import empty_body_frame
+from drake_fold.kinematics import grasp_point_pose
+from drake_fold.scenario import Scenario
+
+#: ``control_mode`` codes of the TaskManager.
+MODE_HOLD, MODE_POSE, MODE_COLLABORATE, MODE_DONE = 0, 1, 2, 3
+
+
+def layout_corners_W(scenario: Scenario) -> np.ndarray:
+    """The cloth's corners as laid out in the Scenario, in label order [BR, BL, TL, TR] (12,).
+
+    This is the prior the original cell used (its RoboDK reset layout); labels follow the
+    decision model's rule as seen from the Kinect.
+    """
+    from drake_fold.decision.corners import label_corners_world
+    from drake_fold.station.plant_setup import kinect_pose
+
+    c = scenario.cell
+    sx, sy = scenario.fabric.size
+    yaw = np.deg2rad(c.fabric_yaw_deg)
+    R = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
+    local = np.array([[-sx, -sy], [sx, -sy], [sx, sy], [-sx, sy]]) * 0.5
+    xy = local @ R.T + np.asarray(c.fabric_center_xy)
+    z = c.table_top_height + 0.5 * scenario.fabric.thickness
+    p = np.column_stack([xy, np.full(4, z)])
+    order = label_corners_world(p, kinect_pose(scenario).GetAsMatrix4())
+    return p[np.asarray(order)].ravel()
+
+
+def ee_pose_from_q(q: np.ndarray) -> tuple[np.ndarray, float]:
+    """Grasp-point position [m] and yaw [rad] (of the grasp x axis about W z) for joints q."""
+    X = grasp_point_pose(q)
+    x_axis = X[:3, 0]
+    return X[:3, 3].copy(), float(np.arctan2(x_axis[1], x_axis[0]))
+
+
+class EePose(LeafSystem):
+    """``ee_position_W`` (3 [m]) and ``ee_yaw_W`` (1 [rad]) of the grasp point from ``q`` (7)."""
+
+    def __init__(self):
+        super().__init__()
+        self._q = self.DeclareVectorInputPort("q", 7)
+        self.DeclareVectorOutputPort("ee_position_W", BasicVector(3), self._calc_p)
+        self.DeclareVectorOutputPort("ee_yaw_W", BasicVector(1), self._calc_yaw)
+
+    def _pose(self, context):
+        q = np.asarray(self._q.Eval(context))
+        if not np.all(np.isfinite(q)):
+            return np.full(3, np.nan), float("nan")
+        return ee_pose_from_q(q)
+
+    def _calc_p(self, context, output) -> None:
+        output.SetFromVector(self._pose(context)[0])
+
+    def _calc_yaw(self, context, output) -> None:
+        output.SetAtIndex(0, self._pose(context)[1])
+
+
+class FrameTimestamp(LeafSystem):
+    """``timestamp`` (1 [s]) of the latest Kinect body frame (0 before the first frame, so
+    staleness counts from the start of the run)."""
+
+    def __init__(self):
+        super().__init__()
+        self._frames = self.DeclareAbstractInputPort("body_frames",
+                                                     AbstractValue.Make(empty_body_frame()))
+        self.DeclareVectorOutputPort("timestamp", BasicVector(1), self._calc)
+
+    def _calc(self, context, output) -> None:
+        f = self._frames.Eval(context)
+        t = float(f.timestamp) if f is not None and np.isfinite(f.timestamp) else 0.0
+        output.SetAtIndex(0, t)
+
+
+def sample_changed(previous: np.ndarray, current: np.ndarray) -> bool:
+    """True when a sampled sensor vector differs from the previous one (a new sample)."""
+    cur = np.asarray(current, float)
+    prev = np.asarray(previous, float)
+    if not np.all(np.isfinite(cur)):
+        return False
+    return bool(np.any(cur != prev))
+
+
+class SampleClock(LeafSystem):
+    """``timestamp`` (1 [s]): the last time a sampled vector input changed value.
+
+    A live ATI stream always changes (its noise spans several counts on some axis every
+    sample), so a reading frozen for longer than the staleness limit means a stale sensor.
+    State: [last value (n), last change time] in discrete state, polled every ``period``.
+    """
+
+    def __init__(self, size: int, period: float):
+        super().__init__()
+        self._n = int(size)
+        self._in = self.DeclareVectorInputPort("value", self._n)
+        self._state = self.DeclareDiscreteState(np.concatenate([np.full(self._n, np.nan), [0.0]]))
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+        self.DeclareVectorOutputPort("timestamp", BasicVector(1), self._calc,
+                                     {self.xd_ticket()})
+
+    def _update(self, context, discrete_state) -> EventStatus:
+        x = context.get_discrete_state(self._state).get_value()
+        v = np.asarray(self._in.Eval(context))
+        if sample_changed(x[: self._n], v):
+            discrete_state.get_mutable_vector(self._state).SetFromVector(
+                np.concatenate([v, [context.get_time()]]))
+        return EventStatus.Succeeded()
+
+    def _calc(self, context, output) -> None:
+        output.SetAtIndex(0, context.get_discrete_state(self._state).get_value()[-1])
+
+
+def select_target(mode: int, task_target: np.ndarray, follower_target: np.ndarray,
+                  follower_velocity: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The IK's pose target (7) and feed-forward twist (6) for a TaskManager control mode.
+
+    Collaborate → the follower's target and twist; pose and hold → the task's target (frozen
+    by the TaskManager in hold) with no feed-forward. A non-finite target stays non-finite,
+    which makes the IK brake to a stop.
+    """
+    if mode == MODE_COLLABORATE:
+        return np.asarray(follower_target, float), np.asarray(follower_velocity, float)
+    return np.asarray(task_target, float), np.zeros(6)
+
+
+class TargetSelector(LeafSystem):
+    """Chooses the IK target by ``control_mode`` (see :func:`select_target`)."""
+
+    def __init__(self):
+        super().__init__()
+        self._mode = self.DeclareVectorInputPort("control_mode", 1)
+        self._task = self.DeclareVectorInputPort("task_target_W", 7)
+        self._ft = self.DeclareVectorInputPort("follower_target_W", 7)
+        self._fv = self.DeclareVectorInputPort("follower_velocity_W", 6)
+        self.DeclareVectorOutputPort("ee_target_W", BasicVector(7), self._calc_target)
+        self.DeclareVectorOutputPort("ee_velocity_W", BasicVector(6), self._calc_velocity)
+
+    def _select(self, context):
+        mode = self._mode.Eval(context)[0]
+        mode = int(mode) if np.isfinite(mode) else MODE_HOLD
+        return select_target(mode, self._task.Eval(context), self._ft.Eval(context),
+                             self._fv.Eval(context))
+
+    def _calc_target(self, context, output) -> None:
+        output.SetFromVector(self._select(context)[0])
+
+    def _calc_velocity(self, context, output) -> None:
+        output.SetFromVector(self._select(context)[1])
