@@ -5,7 +5,7 @@
 name: admittance
 description: admittance only - the cloth tension pulls the robot along the fold; no vision
 follower: admittance
-period: 0.002
+period: 0.004
 tracker: tuned
 diff_ik:
   position_weight: 1.0

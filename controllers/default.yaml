@@ -2,9 +2,9 @@
 # through the fold geometry, corrected by a mass-damper admittance on the cloth tension; QP
 # differential IK at 500 Hz; the safety supervisor enforces every limit. Units: see README.md.
 name: default
-description: collaborative MPC + admittance + QP diff-IK at 500 Hz
+description: collaborative MPC + admittance + QP diff-IK at 250 Hz
 follower: mpc
-period: 0.002
+period: 0.004
 tracker: tuned
 diff_ik:
   position_weight: 1.0

@@ -8,7 +8,7 @@
 name: original
 description: the seed cell's follower (hand displacement per 1.125 Hz tick, clamps, kp 1.35 mm/N) for comparison
 follower: original
-period: 0.002
+period: 0.004
 tracker: original
 diff_ik:
   position_weight: 1.0

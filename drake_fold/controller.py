@@ -41,6 +41,13 @@ from drake_fold.scenario import Scenario
 from drake_fold.station.plant_setup import kinect_pose
 
 
+#: Polling period of the hand tracker [s] (frames arrive at 30 Hz).
+TRACKER_PERIOD = 1.0 / 60.0
+#: Tick of the task manager [s]: phases, grasp steps and timeouts (the follower, IK and
+#: safety run at the preset's period).
+TASK_PERIOD = 0.01
+
+
 @dataclasses.dataclass
 class ControllerParts:
     """Handles to the controller's systems (for logging and tests)."""
@@ -79,7 +86,10 @@ def add_controller(builder: DiagramBuilder, station: System, scenario: Scenario,
     q0 = np.deg2rad(scenario.arm.initial_q_deg)
     add = builder.AddNamedSystem
 
-    tracker = add("hand_tracker", HandTracker(tracker_preset(preset.tracker), X_WC, period))
+    # Kinect frames come at 30 Hz: the tracker polls at 60 Hz (its state is a filterpy object
+    # copied with the Context, so polling at the controller tick would cost more than it gives).
+    tracker = add("hand_tracker", HandTracker(tracker_preset(preset.tracker), X_WC,
+                                              max(period, TRACKER_PERIOD)))
     no_classifier = add("hand_classifier_absent", ConstantVectorSource(np.zeros(2)))
     builder.Connect(no_classifier.get_output_port(), tracker.get_hand_state_classified_input_port())
     builder.Connect(station.GetOutputPort("kinect.body_frames"), tracker.get_body_frames_input_port())
@@ -103,8 +113,8 @@ def add_controller(builder: DiagramBuilder, station: System, scenario: Scenario,
     from drake_fold.controller_signals import ee_pose_from_q
 
     p0, yaw0 = ee_pose_from_q(q0)
-    task = add("task_manager", TaskManager(period, X_WC, scenario.task, initial_ee_position_W=p0,
-                                           initial_ee_yaw=yaw0))
+    task = add("task_manager", TaskManager(max(period, TASK_PERIOD), X_WC, scenario.task,
+                                           initial_ee_position_W=p0, initial_ee_yaw=yaw0))
     tin = task.GetInputPort
     builder.Connect(corners.get_output_port(), tin("cloth_corners_W"))
     builder.Connect(tracker.get_output("hand_tip_W"), tin("hand_tip_W"))

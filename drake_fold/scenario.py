@@ -24,8 +24,10 @@ class Scenario:
 
     name: str = spec("two_folds", doc="scenario name (for reports)")
     station: str = spec("sim", choices=("sim", "hardware"), doc="which station to build")
-    time_step: float = spec(0.001, lo=1e-5, hi=0.01, doc="MultibodyPlant discrete step [s]")
-    control_period: float = spec(0.002, lo=0.0005, hi=1.0, doc="controller tick [s]")
+    time_step: float = spec(0.002, lo=1e-5, hi=0.01, doc="MultibodyPlant discrete step [s]")
+    control_period: float = spec(0.004, lo=0.0005, hi=1.0,
+                                doc="controller tick [s] (the station differences commands over it; "
+                                    "the simulation sets it from the controller preset)")
     seed: int = spec(0, lo=0, doc="random seed of the simulated operator and sensors")
     duration_limit: float = spec(120.0, lo=0.1, hi=3600.0, doc="stop the run after this [s]")
     controller: str = spec("default", doc="preset name in controllers/ or a YAML path")

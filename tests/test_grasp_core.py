@@ -60,7 +60,7 @@ def test_approach_waypoints_rise_travel_lower():
     w = approach_waypoints(np.array([0.4, 0.0, 0.25]), np.array([0.7, 0.2, 0.2]), cfg)
     np.testing.assert_allclose(w[0, :2], [0.4, 0.0])
     assert w[0, 2] == w[1, 2] == pytest.approx(0.2 + cfg.travel_clearance)
-    np.testing.assert_allclose(w[2], [0.7, 0.2, 0.2 + cfg.approach_height])
+    np.testing.assert_allclose(w[2], [0.7, 0.2, 0.2 + cfg.touch_height + cfg.approach_height])
     assert np.linalg.norm(ramp_toward(np.zeros(3), np.ones(3), 0.1)) == pytest.approx(0.1)
     np.testing.assert_allclose(ramp_toward(np.zeros(3), [0.01, 0, 0], 0.1), [0.01, 0, 0])
 
@@ -98,7 +98,7 @@ def test_full_sequence_steps_and_finger_commands():
     np.testing.assert_allclose(cmd[GraspStep.CENTRE], [np.pi / 2, np.pi / 2, 1.85, 0.9, 0.9],
                                atol=1e-4)
     np.testing.assert_allclose(cmd[GraspStep.PINCH], [2.25, 2.25, 2.0, 0.9, 0.9])
-    assert s.contact_z == pytest.approx(CLOTH_Z, abs=cfg.descend_speed * DT + 1e-9)
+    assert s.contact_z == pytest.approx(CLOTH_Z + cfg.touch_height, abs=cfg.descend_speed * DT + 1e-9)
     z_press = [z for _, k, z, _ in trace if k == GraspStep.LIFT_CORNER]
     assert z_press[0] == pytest.approx(s.contact_z - cfg.press_depth)
     descent = [z for _, k, z, _ in trace if k == GraspStep.DESCEND]

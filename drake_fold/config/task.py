@@ -44,7 +44,7 @@ class GraspConfig:
     (finger 3, the thumb) towards the rotating fingers 1 and 2; the thumb points at the corner.
     """
 
-    approach_height: float = spec(0.06, lo=0.005, hi=0.5, doc="grasp point above the corner before descent [m]")
+    approach_height: float = spec(0.03, lo=0.005, hi=0.5, doc="grasp point above the corner before descent [m]")
     travel_clearance: float = spec(0.10, lo=0.0, hi=0.6, doc="grasp point above the cloth while travelling [m]")
     corner_inset: float = spec(0.025, lo=0.0, hi=0.2,
                                doc="grasp point inside the corner along the corner bisector [m]")
@@ -52,7 +52,7 @@ class GraspConfig:
                                doc="grasp point above the cloth when the lowered fingers touch it [m]")
     max_overtravel: float = spec(0.012, lo=0.0, hi=0.2,
                                  doc="descent below touch_height before 'no contact' [m]")
-    descend_speed: float = spec(0.005, lo=0.0005, hi=0.2, doc="descent speed while feeling for contact [m/s]")
+    descend_speed: float = spec(0.01, lo=0.0005, hi=0.2, doc="descent speed while feeling for contact [m/s]")
     travel_speed: float = spec(0.10, lo=0.005, hi=1.0, doc="target speed of approach/raise/release moves [m/s]")
     reach_tolerance: float = spec(0.01, lo=0.0005, hi=0.1, doc="a waypoint counts as reached within this [m]")
     contact_force_step: float = spec(0.6, lo=0.01, hi=20.0,

@@ -224,7 +224,7 @@ class SlipMonitor:
     """Non-overlapping windows of the vertical force while the held corner is in the air."""
 
     since: float = math.nan
-    load_sum: float = 0.0  # sum of f_z samples [N]
+    load_sum: tuple = (0.0, 0.0, 0.0)  # sum of (f − baseline) samples [N]
     n: int = 0
 
 
@@ -233,15 +233,19 @@ def update_slip(m: SlipMonitor, t: float, force_W: np.ndarray, baseline_W: np.nd
     """One sample of the slip test; returns (monitor, slipped, window mean load [N] or nan).
 
     Only samples taken ``slip_min_height`` above the cloth count; a window of ``slip_time`` whose
-    mean vertical load change is below ``slip_force`` means the corner slipped out.
+    mean load change — the magnitude of the window mean of ``force_W − baseline_W``: the held
+    cloth's weight and its tension together, since a corner dragged low across the table pulls
+    sideways more than down; averaging the vector first keeps the noise out — is below
+    ``slip_force`` means the corner slipped out.
     """
     f = np.asarray(force_W, dtype=float)
     if cfg.slip_force <= 0.0 or height_above_cloth < cfg.slip_min_height or not np.all(
             np.isfinite(f)):
         return SlipMonitor(), False, math.nan
     since = m.since if math.isfinite(m.since) else t
-    m = SlipMonitor(since, m.load_sum + float(f[2]), m.n + 1)
+    total = np.add(m.load_sum, f - np.asarray(baseline_W, dtype=float))
+    m = SlipMonitor(since, tuple(float(v) for v in total), m.n + 1)
     if t - since < cfg.slip_time:
         return m, False, math.nan
-    mean = abs(m.load_sum / m.n - float(baseline_W[2]))
+    mean = float(np.linalg.norm(total)) / m.n
     return SlipMonitor(), mean < cfg.slip_force, mean

@@ -75,6 +75,12 @@ class SafetyState:
     clear_since: float = math.nan
     events: tuple = ()
 
+    def __deepcopy__(self, memo) -> "SafetyState":
+        # Immutable by contract (every update makes a new state with dataclasses.replace and
+        # no array in it is written in place), so Drake's copy of the Context's abstract
+        # state need not duplicate it: a deep copy at every tick cost most of the run time.
+        return self
+
 
 def _vec(x) -> np.ndarray | None:
     return None if x is None else np.asarray(x, dtype=float).reshape(-1)

@@ -3,8 +3,8 @@
 # drake_fold/config/*.py (units in each field's doc).
 name: two_folds
 station: sim
-time_step: 0.001
-control_period: 0.002
+time_step: 0.002
+control_period: 0.004
 seed: 0
 controller: default
 operator:
