@@ -18,9 +18,12 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from pydrake.systems.framework import DiagramBuilder, System
-from pydrake.systems.primitives import ConstantVectorSource
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import Diagram, DiagramBuilder, System
+from pydrake.systems.primitives import ConstantVectorSource, PassThrough
 
+from drake_fold.body import empty_body_frame
+from drake_fold.config.estimation import tracker_preset, wrench_preset
 from drake_fold.control.diff_ik import DifferentialIK
 from drake_fold.control.mpc import AdmittanceFollower, CollaborativeMpc
 from drake_fold.control.original import OriginalFollower
@@ -33,13 +36,12 @@ from drake_fold.controller_signals import (
     TargetSelector,
     layout_corners_W,
 )
-from drake_fold.config.estimation import tracker_preset, wrench_preset
 from drake_fold.decision.task_manager import TaskManager
 from drake_fold.estimation.hand_tracker import HandTracker
 from drake_fold.estimation.wrench_filter import WrenchFilter
+from drake_fold.ports import STATION_OUTPUTS as PORT_SIZES
 from drake_fold.scenario import Scenario
 from drake_fold.station.plant_setup import kinect_pose
-
 
 #: Polling period of the hand tracker [s] (frames arrive at 30 Hz).
 TRACKER_PERIOD = 1.0 / 60.0
@@ -60,6 +62,7 @@ class ControllerParts:
     diff_ik: DifferentialIK
     safety: SafetySupervisor
     ee: EePose
+    diagram: Diagram | None = None
 
 
 def make_follower(preset: ControllerPreset, table_top_height: float) -> System:
@@ -71,16 +74,75 @@ def make_follower(preset: ControllerPreset, table_top_height: float) -> System:
     return AdmittanceFollower(preset, preset.period, table_top_height=table_top_height)
 
 
+#: Station outputs the controller reads, and station inputs it drives.
+CONTROLLER_INPUTS = ("kinect.body_frames", "ft.wrench_measured", "lwr.position_measured",
+                     "lwr.velocity_estimated", "gripper.state")
+CONTROLLER_OUTPUTS = ("lwr.position", "gripper.command")
+
+
+class _StationPorts:
+    """The station's port names as seen from inside the controller Diagram."""
+
+    def __init__(self, outputs: dict, builder: DiagramBuilder):
+        self._outputs = outputs
+        self._builder = builder
+
+    def GetOutputPort(self, name: str):
+        return self._outputs[name]
+
+    def connect_input(self, name: str, port) -> None:
+        self._builder.ExportOutput(port, name)
+
+
+def make_controller(scenario: Scenario, preset: ControllerPreset) -> tuple[Diagram, ControllerParts]:
+    """The controller as one Diagram whose ports carry the station's port names.
+
+    Inputs: :data:`CONTROLLER_INPUTS` (the station outputs it reads); outputs:
+    :data:`CONTROLLER_OUTPUTS` (the station inputs it drives). The same Diagram runs against
+    the simulated and the hardware station.
+    """
+    builder = DiagramBuilder()
+    outputs = {}
+    for name in CONTROLLER_INPUTS:
+        if name == "kinect.body_frames":
+            relay = builder.AddNamedSystem(f"in:{name}",
+                                           PassThrough(AbstractValue.Make(empty_body_frame())))
+        else:
+            relay = builder.AddNamedSystem(f"in:{name}", PassThrough(PORT_SIZES[name]))
+        builder.ExportInput(relay.get_input_port(), name)
+        outputs[name] = relay.get_output_port()
+    parts = _wire(builder, _StationPorts(outputs, builder), scenario, preset)
+    diagram = builder.Build()
+    diagram.set_name("controller")
+    parts.diagram = diagram
+    return diagram, parts
+
+
 def add_controller(builder: DiagramBuilder, station: System, scenario: Scenario,
                    preset: ControllerPreset) -> ControllerParts:
-    """Add the controller to ``builder`` and connect it to ``station`` (already added).
+    """Add the controller Diagram to ``builder`` and connect it to ``station`` by port name.
 
     Args:
         builder: the builder holding ``station``.
         station: a sim or hardware station (ports of :mod:`drake_fold.ports`).
         scenario: cell geometry (Kinect pose, table height, initial arm pose, task config).
         preset: the controller variant.
+
+    Returns:
+        Handles to the controller's systems; ``parts.diagram`` is the controller Diagram.
     """
+    diagram, parts = make_controller(scenario, preset)
+    builder.AddNamedSystem("controller", diagram)
+    for name in CONTROLLER_INPUTS:
+        builder.Connect(station.GetOutputPort(name), diagram.GetInputPort(name))
+    for name in CONTROLLER_OUTPUTS:
+        builder.Connect(diagram.GetOutputPort(name), station.GetInputPort(name))
+    return parts
+
+
+def _wire(builder: DiagramBuilder, station: _StationPorts, scenario: Scenario,
+          preset: ControllerPreset) -> ControllerParts:
+    """Add and connect every controller system (``station`` gives the station's outputs)."""
     period = preset.period
     X_WC = kinect_pose(scenario)
     q0 = np.deg2rad(scenario.arm.initial_q_deg)
@@ -165,7 +227,7 @@ def add_controller(builder: DiagramBuilder, station: System, scenario: Scenario,
     builder.Connect(safety.GetOutputPort("safety_status"), tin("safety_status"))
     builder.Connect(safety.GetOutputPort("lwr.position"), diff_ik.GetInputPort("q_sent"))
 
-    builder.Connect(safety.GetOutputPort("lwr.position"), station.GetInputPort("lwr.position"))
-    builder.Connect(task.GetOutputPort("gripper_command"), station.GetInputPort("gripper.command"))
+    station.connect_input("lwr.position", safety.GetOutputPort("lwr.position"))
+    station.connect_input("gripper.command", task.GetOutputPort("gripper_command"))
     return ControllerParts(tracker=tracker, wrench=wrench, task=task, follower=follower,
                            selector=selector, diff_ik=diff_ik, safety=safety, ee=ee)

@@ -191,6 +191,11 @@ def test_robot_sphere_and_cloth_occlude_the_hand():
     p_hand = true_body_W()[J.HandRight]
     p_WC = default_X_WC().translation()
     c = p_hand + 0.25 * (p_WC - p_hand) / np.linalg.norm(p_WC - p_hand)
+    diagram, kin = _diagram(cfg)
+    sim = Simulator(diagram)
+    sim.AdvanceTo(0.001)
+    clear = kin.get_output_port().Eval(kin.GetMyContextFromRoot(sim.get_context())).bodies[0]
+    assert clear.tracking[J.HandRight] == TrackingState.Tracked
     for occluders, cloth in (([[*c, 0.06]], None), (None, [c, c + [0.01, 0, 0]])):
         diagram, kin = _diagram(cfg, occluders=occluders, cloth=cloth)
         sim = Simulator(diagram)
@@ -199,7 +204,9 @@ def test_robot_sphere_and_cloth_occlude_the_hand():
         body = kin.get_output_port().Eval(ctx).bodies[0]
         assert body.tracking[J.HandRight] == TrackingState.Inferred
         assert body.hand_right == HandState.Unknown
-        assert body.tracking[J.SpineBase] == TrackingState.Tracked
+        # Joints off the blocked ray keep the state they have with nothing in the way.
+        assert body.tracking[J.SpineBase] == clear.tracking[J.SpineBase]
+        assert body.tracking[J.KneeRight] == clear.tracking[J.KneeRight]
 
 
 def test_second_person_and_determinism():

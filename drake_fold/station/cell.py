@@ -131,26 +131,25 @@ def add_cell_simulation(parts, scenario: Scenario, meshcat: Meshcat | None = Non
         b.ExportOutput(camera.color_image_output_port(), "kinect.color_image")
         b.ExportOutput(camera.depth_image_32F_output_port(), "kinect.depth_image")
 
-    # ---- Meshcat: the live cloth and the operator's hand.
+    # ---- Meshcat: the cloth (as moving patches, so that recordings replay it) and the hand.
     if meshcat is not None:
-        _add_meshcat_views(b, fabric, operator, meshcat)
+        from drake_fold.sim.cloth_meshcat import add_cloth_meshcat
+        from drake_fold.viz import HandStateMarker
+
+        add_cloth_meshcat(b, fabric, meshcat, for_recording=True)
+        marker = b.AddNamedSystem("viz.operator_hand", HandStateMarker(meshcat))
+        b.Connect(operator.GetOutputPort("hand_grasp_point_W"), marker.GetInputPort("hand_W"))
+        b.Connect(kinect.GetOutputPort("body_frames"), marker.GetInputPort("body_frames"))
 
     # ---- ground truth (metrics only).
     b.ExportOutput(grasp_pos.get_output_port(), "truth.ee_W")
     b.ExportOutput(operator.GetOutputPort("hand_grasp_point_W"), "truth.hand_W")
     b.ExportOutput(operator.GetOutputPort("hand_closed"), "truth.hand_closed")
     b.ExportOutput(operator.GetOutputPort("truth"), "truth.operator")
+    b.ExportOutput(operator.GetOutputPort("body_W"), "truth.operator_body")
     b.ExportOutput(fabric.corners_port, "truth.cloth_corners")
     b.ExportOutput(fabric.particles_port, "truth.cloth_particles")
     b.ExportOutput(fabric.grasp_held_port, "truth.grasp_held")
     b.ExportOutput(fabric.attachment_forces_port, "truth.attachment_forces")
     b.ExportOutput(fabric.truth_summary_port, "truth.fabric_summary")
 
-
-def _add_meshcat_views(builder, fabric, operator, meshcat: Meshcat) -> None:
-    """Live cloth mesh and hand marker in Meshcat (also recorded for the HTML replay)."""
-    try:
-        from drake_fold.sim.cloth_meshcat import add_cloth_meshcat
-    except ImportError:  # the cloth visualiser is optional; the plant view still works
-        return
-    add_cloth_meshcat(builder, fabric, operator, meshcat)

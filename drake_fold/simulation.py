@@ -1,0 +1,256 @@
+"""The main job: the simulated cell with the controller, two folds, logged for the report.
+
+:func:`run_simulation` builds the sim station and the controller Diagram from a Scenario and a
+preset, runs until the task is Done or Aborted (or the time limit), and returns the logs and
+events; :mod:`drake_fold.report` turns them into ``metrics.json`` and the plots.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import Meshcat
+from pydrake.systems.analysis import InitializeParams, Simulator
+from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import LogVectorOutput
+
+from drake_fold.body import JointType, empty_body_frame
+from drake_fold.control.presets import ControllerPreset, load_preset
+from drake_fold.controller import CONTROLLER_INPUTS, ControllerParts, add_controller
+from drake_fold.decision.phases import Phase
+from drake_fold.scenario import Scenario
+from drake_fold.station.plant_setup import kinect_pose
+
+#: Logging period of the time series [s] (particles are logged slower).
+LOG_PERIOD = 0.02
+PARTICLE_LOG_PERIOD = 0.5
+#: Controller states sampled during the run to time one controller tick each.
+TICK_SAMPLES = 120
+
+
+def fold_plan_vector(plan) -> np.ndarray:
+    """[fold axis 3, human corner 3, robot start 3, robot end 3, human end 3, edge length, valid]."""
+    if plan is None:
+        return np.concatenate([np.full(16, np.nan), [0.0]])
+    return np.concatenate([plan.fold_axis_W, plan.human_corner_W, plan.robot_start_W,
+                           plan.robot_end_W, plan.human_end_W, [plan.held_edge_length], [1.0]])
+
+
+class FoldPlanVector(LeafSystem):
+    """The TaskManager's abstract ``fold_plan`` as a 17-vector (see :func:`fold_plan_vector`)."""
+
+    def __init__(self):
+        super().__init__()
+        self._plan = self.DeclareAbstractInputPort("fold_plan", AbstractValue.Make(None))
+        self.DeclareVectorOutputPort("plan", BasicVector(17), self._calc)
+
+    def _calc(self, context, output) -> None:
+        output.SetFromVector(fold_plan_vector(self._plan.Eval(context)))
+
+
+class RawHandProbe(LeafSystem):
+    """The raw Kinect HandRight of the first body, in W (NaN when absent or not tracked)."""
+
+    def __init__(self, X_WC):
+        super().__init__()
+        self._X = X_WC.GetAsMatrix4()
+        self._frames = self.DeclareAbstractInputPort("body_frames",
+                                                     AbstractValue.Make(empty_body_frame()))
+        self.DeclareVectorOutputPort("hand_raw_W", BasicVector(3), self._calc)
+
+    def _calc(self, context, output) -> None:
+        f = self._frames.Eval(context)
+        j = int(JointType.HandRight)
+        if not f.bodies or f.bodies[0].tracking[j] == 0:
+            output.SetFromVector(np.full(3, np.nan))
+            return
+        p_C = f.bodies[0].positions[j]
+        output.SetFromVector(self._X[:3, :3] @ p_C + self._X[:3, 3])
+
+
+@dataclasses.dataclass
+class RunResult:
+    """What a run produced (arrays by log name; events; timing)."""
+
+    scenario: Scenario
+    preset: ControllerPreset
+    logs: dict[str, np.ndarray]
+    task_events: list[dict]
+    safety_events: list[dict]
+    final_phase: int
+    sim_time: float
+    wall_time: float
+    tick_s: np.ndarray
+    replay_html: str | None
+
+
+def _progress_line(t: float, limit: float, phase: int, fold: int, wall: float) -> str:
+    width = 28
+    done = int(width * min(1.0, t / limit))
+    name = Phase(phase).name if phase in Phase._value2member_map_ else str(phase)
+    return (f"\r[{'#' * done}{'.' * (width - done)}] t={t:5.1f}s  fold {fold + 1}  "
+            f"{name:<15s} wall {wall:5.1f}s")
+
+
+def _time_controller_ticks(parts: ControllerParts, samples: list) -> np.ndarray:
+    """Wall time [s] of one controller tick from each sampled (time, context, inputs)."""
+    diagram = parts.diagram
+    out = []
+    for t, ctx, inputs in samples:
+        for name, value in inputs.items():
+            port = diagram.GetInputPort(name)
+            if name == "kinect.body_frames":
+                port.FixValue(ctx, AbstractValue.Make(value))
+            else:
+                port.FixValue(ctx, value)
+        sim = Simulator(diagram, ctx)
+        sim.Initialize(InitializeParams(suppress_initialization_events=True))
+        w0 = time.perf_counter()
+        sim.AdvanceTo(t + 0.5 * parts.diff_ik.period)
+        out.append(time.perf_counter() - w0)
+    return np.asarray(out)
+
+
+def run_simulation(scenario: Scenario, preset: ControllerPreset | None = None, *,
+                   meshcat: Meshcat | None = None, realtime: bool = False,
+                   progress: bool = True, record: bool = True,
+                   interpose: Callable | None = None,
+                   extend: Callable | None = None) -> RunResult:
+    """Run the simulated cell until the task is Done/Aborted or ``scenario.duration_limit``.
+
+    Args:
+        scenario: the cell and its operator.
+        preset: controller variant (default: the Scenario's ``controller``).
+        meshcat: a Meshcat to show the live scene in (one is made when ``record`` is set).
+        realtime: pace the simulation at wall-clock speed.
+        progress: print a progress bar on stderr.
+        record: record the Meshcat scene for ``replay.html``.
+        interpose: optional ``fn(builder, station) -> ports``: systems put between the station
+            and the controller (fault injection). ``ports`` offers ``GetOutputPort(name)`` and
+            ``GetInputPort(name)`` with the station's names; the controller connects to it.
+        extend: optional ``fn(builder, station, parts)`` called before Build (extra loggers).
+    """
+    preset = preset or load_preset(scenario.controller)
+    scenario = dataclasses.replace(scenario, control_period=preset.period)
+    if record and meshcat is None:
+        meshcat = Meshcat()
+    from drake_fold.station.sim_station import make_sim_station
+
+    builder = DiagramBuilder()
+    station = builder.AddNamedSystem("station", make_sim_station(scenario, meshcat))
+    ports = interpose(builder, station) if interpose is not None else station
+    parts = add_controller(builder, ports, scenario, preset)
+    plan_vec = builder.AddNamedSystem("log.fold_plan", FoldPlanVector())
+    builder.Connect(parts.task.GetOutputPort("fold_plan"), plan_vec.get_input_port())
+    raw = builder.AddNamedSystem("log.raw_hand", RawHandProbe(kinect_pose(scenario)))
+    builder.Connect(station.GetOutputPort("kinect.body_frames"), raw.get_input_port())
+    if meshcat is not None:
+        from drake_fold.viz import FoldPlanMarker
+
+        marker = builder.AddNamedSystem("viz.fold_plan", FoldPlanMarker(meshcat))
+        builder.Connect(plan_vec.get_output_port(), marker.get_input_port())
+    if extend is not None:
+        extend(builder, station, parts)
+
+    sources = {
+        "ee_W": station.GetOutputPort("truth.ee_W"),
+        "hand_true_W": station.GetOutputPort("truth.hand_W"),
+        "hand_closed_true": station.GetOutputPort("truth.hand_closed"),
+        "operator": station.GetOutputPort("truth.operator"),
+        "corners_true_W": station.GetOutputPort("truth.cloth_corners"),
+        "grasp_held": station.GetOutputPort("truth.grasp_held"),
+        "attachment_forces": station.GetOutputPort("truth.attachment_forces"),
+        "fabric_summary": station.GetOutputPort("truth.fabric_summary"),
+        "q": station.GetOutputPort("lwr.position_measured"),
+        "v": station.GetOutputPort("lwr.velocity_estimated"),
+        "wrench_S": station.GetOutputPort("ft.wrench_measured"),
+        "gripper": station.GetOutputPort("gripper.state"),
+        "hand_raw_W": raw.get_output_port(),
+        "hand_est_W": parts.tracker.get_output("hand_position_W"),
+        "hand_tracking_lost": parts.tracker.get_output("tracking_lost"),
+        "hand_state": parts.tracker.get_output("hand_state"),
+        "force_W": parts.wrench.GetOutputPort("force_W"),
+        "phase": parts.task.GetOutputPort("phase"),
+        "fold_index": parts.task.GetOutputPort("fold_index"),
+        "control_mode": parts.task.GetOutputPort("control_mode"),
+        "ee_target_W": parts.selector.GetOutputPort("ee_target_W"),
+        "q_cmd": parts.safety.GetOutputPort("lwr.position"),
+        "safety_status": parts.safety.GetOutputPort("safety_status"),
+        "mpc_status": parts.follower.GetOutputPort("mpc_status"),
+        "plan": plan_vec.get_output_port(),
+    }
+    loggers = {name: LogVectorOutput(port, builder, LOG_PERIOD) for name, port in sources.items()}
+    loggers["particles"] = LogVectorOutput(station.GetOutputPort("truth.cloth_particles"), builder,
+                                           PARTICLE_LOG_PERIOD)
+    diagram = builder.Build()
+    diagram.set_name("drake_fold_cell")
+
+    sim = Simulator(diagram)
+    sim.set_target_realtime_rate(1.0 if realtime else 0.0)
+    root = sim.get_mutable_context()
+    task_ctx = parts.task.GetMyContextFromRoot(root)
+    ctrl_ctx = parts.diagram.GetMyContextFromRoot(root)
+    sim.Initialize()
+    if meshcat is not None and record:
+        meshcat.StartRecording(set_visualizations_while_recording=True)
+    limit = scenario.duration_limit
+    chunk = 0.5
+    wall0 = time.perf_counter()
+    samples, next_sample = [], 1.0
+    sample_every = max(limit / TICK_SAMPLES, 0.25)
+    phase = int(Phase.Setup)
+    done_at = None
+    while root.get_time() < limit - 1e-9:
+        sim.AdvanceTo(min(limit, root.get_time() + chunk))
+        phase = int(parts.task.GetOutputPort("phase").Eval(task_ctx)[0])
+        fold = int(parts.task.GetOutputPort("fold_index").Eval(task_ctx)[0])
+        t = root.get_time()
+        if t >= next_sample and len(samples) < TICK_SAMPLES:
+            inputs = {n: parts.diagram.GetInputPort(n).Eval(ctrl_ctx) for n in CONTROLLER_INPUTS}
+            samples.append((t, ctrl_ctx.Clone(), inputs))
+            next_sample = t + sample_every
+        if progress:
+            print(_progress_line(t, limit, phase, fold, time.perf_counter() - wall0), end="",
+                  file=sys.stderr, flush=True)
+        if phase in (int(Phase.Done), int(Phase.Abort)) and done_at is None:
+            done_at = t
+        if done_at is not None and t >= done_at + 1.0:
+            break
+    wall = time.perf_counter() - wall0
+    if progress:
+        print(file=sys.stderr)
+    replay = None
+    if meshcat is not None and record:
+        meshcat.StopRecording()
+        meshcat.PublishRecording()
+        replay = meshcat.StaticHtml()
+
+    logs = {}
+    for name, logger in loggers.items():
+        log = logger.FindLog(root)
+        logs[name] = log.data().T.copy()
+        if name == "ee_W":
+            logs["t"] = log.sample_times().copy()
+        if name == "particles":
+            logs["particles_t"] = log.sample_times().copy()
+    task_events = [{"t": float(e.t), "from": Phase(e.phase_from).name, "to": Phase(e.phase_to).name,
+                    "reason": e.reason}
+                   for e in parts.task.GetOutputPort("events").Eval(task_ctx)]
+    safety_ctx = parts.safety.GetMyContextFromRoot(root)
+    safety_events = [{"t": float(t), "cause": c, "detail": d}
+                     for t, c, d in parts.safety.GetOutputPort("events").Eval(safety_ctx)]
+    ticks = _time_controller_ticks(parts, samples)
+    return RunResult(scenario=scenario, preset=preset, logs=logs, task_events=task_events,
+                     safety_events=safety_events, final_phase=phase, sim_time=root.get_time(),
+                     wall_time=wall, tick_s=ticks, replay_html=replay)
+
+
+def save_logs(result: RunResult, out: Path) -> None:
+    """Write ``log.npz`` (every logged series) into ``out``."""
+    np.savez_compressed(out / "log.npz", **result.logs)
