@@ -80,6 +80,23 @@ CONTROLLER_INPUTS = ("kinect.body_frames", "ft.wrench_measured", "lwr.position_m
 CONTROLLER_OUTPUTS = ("lwr.position", "gripper.command")
 
 
+#: Internal signals exported by the controller Diagram for logging and plots (name → system
+#: handle in :class:`ControllerParts`, port).
+DIAGNOSTIC_OUTPUTS = {
+    "diag.hand_position_W": ("tracker", "hand_position_W"),
+    "diag.hand_tracking_lost": ("tracker", "tracking_lost"),
+    "diag.hand_state": ("tracker", "hand_state"),
+    "diag.force_W": ("wrench", "force_W"),
+    "diag.phase": ("task", "phase"),
+    "diag.fold_index": ("task", "fold_index"),
+    "diag.control_mode": ("task", "control_mode"),
+    "diag.fold_plan": ("task", "fold_plan"),
+    "diag.ee_target_W": ("selector", "ee_target_W"),
+    "diag.safety_status": ("safety", "safety_status"),
+    "diag.mpc_status": ("follower", "mpc_status"),
+}
+
+
 class _StationPorts:
     """The station's port names as seen from inside the controller Diagram."""
 
@@ -112,6 +129,10 @@ def make_controller(scenario: Scenario, preset: ControllerPreset) -> tuple[Diagr
         builder.ExportInput(relay.get_input_port(), name)
         outputs[name] = relay.get_output_port()
     parts = _wire(builder, _StationPorts(outputs, builder), scenario, preset)
+    for name, (attr, port) in DIAGNOSTIC_OUTPUTS.items():
+        system = getattr(parts, attr)
+        src = system.get_output(port) if attr == "tracker" else system.GetOutputPort(port)
+        builder.ExportOutput(src, name)
     diagram = builder.Build()
     diagram.set_name("controller")
     parts.diagram = diagram

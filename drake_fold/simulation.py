@@ -74,6 +74,22 @@ class RawHandProbe(LeafSystem):
         output.SetFromVector(self._X[:3, :3] @ p_C + self._X[:3, 3])
 
 
+class BodyJointProbe(LeafSystem):
+    """One joint of a world-frame Body (the simulated operator's ground truth) [m]."""
+
+    def __init__(self, joint: JointType):
+        super().__init__()
+        from drake_fold.body import NUM_JOINTS, Body
+
+        self._j = int(joint)
+        model = Body(body_id=0, positions=np.zeros((NUM_JOINTS, 3)), tracking=np.zeros(NUM_JOINTS))
+        self._body = self.DeclareAbstractInputPort("body_W", AbstractValue.Make(model))
+        self.DeclareVectorOutputPort("position_W", BasicVector(3), self._calc)
+
+    def _calc(self, context, output) -> None:
+        output.SetFromVector(self._body.Eval(context).positions[self._j])
+
+
 @dataclasses.dataclass
 class RunResult:
     """What a run produced (arrays by log name; events; timing)."""
@@ -88,6 +104,7 @@ class RunResult:
     wall_time: float
     tick_s: np.ndarray
     replay_html: str | None
+    fold_labels: dict[int, dict[str, str | None]] = dataclasses.field(default_factory=dict)
 
 
 def _progress_line(t: float, limit: float, phase: int, fold: int, wall: float) -> str:
@@ -146,10 +163,13 @@ def run_simulation(scenario: Scenario, preset: ControllerPreset | None = None, *
     station = builder.AddNamedSystem("station", make_sim_station(scenario, meshcat))
     ports = interpose(builder, station) if interpose is not None else station
     parts = add_controller(builder, ports, scenario, preset)
+    ctrl = parts.diagram
     plan_vec = builder.AddNamedSystem("log.fold_plan", FoldPlanVector())
-    builder.Connect(parts.task.GetOutputPort("fold_plan"), plan_vec.get_input_port())
+    builder.Connect(ctrl.GetOutputPort("diag.fold_plan"), plan_vec.get_input_port())
     raw = builder.AddNamedSystem("log.raw_hand", RawHandProbe(kinect_pose(scenario)))
     builder.Connect(station.GetOutputPort("kinect.body_frames"), raw.get_input_port())
+    truth_hand = builder.AddNamedSystem("log.true_hand_joint", BodyJointProbe(JointType.HandRight))
+    builder.Connect(station.GetOutputPort("truth.operator_body"), truth_hand.get_input_port())
     if meshcat is not None:
         from drake_fold.viz import FoldPlanMarker
 
@@ -172,17 +192,18 @@ def run_simulation(scenario: Scenario, preset: ControllerPreset | None = None, *
         "wrench_S": station.GetOutputPort("ft.wrench_measured"),
         "gripper": station.GetOutputPort("gripper.state"),
         "hand_raw_W": raw.get_output_port(),
-        "hand_est_W": parts.tracker.get_output("hand_position_W"),
-        "hand_tracking_lost": parts.tracker.get_output("tracking_lost"),
-        "hand_state": parts.tracker.get_output("hand_state"),
-        "force_W": parts.wrench.GetOutputPort("force_W"),
-        "phase": parts.task.GetOutputPort("phase"),
-        "fold_index": parts.task.GetOutputPort("fold_index"),
-        "control_mode": parts.task.GetOutputPort("control_mode"),
-        "ee_target_W": parts.selector.GetOutputPort("ee_target_W"),
-        "q_cmd": parts.safety.GetOutputPort("lwr.position"),
-        "safety_status": parts.safety.GetOutputPort("safety_status"),
-        "mpc_status": parts.follower.GetOutputPort("mpc_status"),
+        "hand_joint_true_W": truth_hand.get_output_port(),
+        "hand_est_W": ctrl.GetOutputPort("diag.hand_position_W"),
+        "hand_tracking_lost": ctrl.GetOutputPort("diag.hand_tracking_lost"),
+        "hand_state": ctrl.GetOutputPort("diag.hand_state"),
+        "force_W": ctrl.GetOutputPort("diag.force_W"),
+        "phase": ctrl.GetOutputPort("diag.phase"),
+        "fold_index": ctrl.GetOutputPort("diag.fold_index"),
+        "control_mode": ctrl.GetOutputPort("diag.control_mode"),
+        "ee_target_W": ctrl.GetOutputPort("diag.ee_target_W"),
+        "q_cmd": ctrl.GetOutputPort("lwr.position"),
+        "safety_status": ctrl.GetOutputPort("diag.safety_status"),
+        "mpc_status": ctrl.GetOutputPort("diag.mpc_status"),
         "plan": plan_vec.get_output_port(),
     }
     loggers = {name: LogVectorOutput(port, builder, LOG_PERIOD) for name, port in sources.items()}
@@ -206,14 +227,23 @@ def run_simulation(scenario: Scenario, preset: ControllerPreset | None = None, *
     sample_every = max(limit / TICK_SAMPLES, 0.25)
     phase = int(Phase.Setup)
     done_at = None
+    labels: dict[int, dict[str, str | None]] = {}
     while root.get_time() < limit - 1e-9:
         sim.AdvanceTo(min(limit, root.get_time() + chunk))
         phase = int(parts.task.GetOutputPort("phase").Eval(task_ctx)[0])
         fold = int(parts.task.GetOutputPort("fold_index").Eval(task_ctx)[0])
+        plan = parts.task.GetOutputPort("fold_plan").Eval(task_ctx)
+        if plan is not None:
+            labels[fold] = {"human_corner": plan.human_corner_label,
+                            "robot_start_corner": plan.robot_start_label,
+                            "robot_end_corner": plan.robot_end_label,
+                            "human_end_corner": plan.human_end_label}
         t = root.get_time()
         if t >= next_sample and len(samples) < TICK_SAMPLES:
             inputs = {n: parts.diagram.GetInputPort(n).Eval(ctrl_ctx) for n in CONTROLLER_INPUTS}
-            samples.append((t, ctrl_ctx.Clone(), inputs))
+            copy = parts.diagram.CreateDefaultContext()
+            copy.SetTimeStateAndParametersFrom(ctrl_ctx)
+            samples.append((t, copy, inputs))
             next_sample = t + sample_every
         if progress:
             print(_progress_line(t, limit, phase, fold, time.perf_counter() - wall0), end="",
@@ -248,7 +278,7 @@ def run_simulation(scenario: Scenario, preset: ControllerPreset | None = None, *
     ticks = _time_controller_ticks(parts, samples)
     return RunResult(scenario=scenario, preset=preset, logs=logs, task_events=task_events,
                      safety_events=safety_events, final_phase=phase, sim_time=root.get_time(),
-                     wall_time=wall, tick_s=ticks, replay_html=replay)
+                     wall_time=wall, tick_s=ticks, replay_html=replay, fold_labels=labels)
 
 
 def save_logs(result: RunResult, out: Path) -> None:
