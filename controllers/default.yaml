@@ -51,7 +51,7 @@ mpc:
   min_height_over_table: 0.015
   edge_margin: 0.0
   edge_slack_weight: 10000.0
-  latency_compensation: 0.06
+  latency_compensation: 0.14  # Kinect 60 ms + frame age ~17 ms + 60 Hz tracker poll ~8 ms + IK/servo lag ~50 ms (tuned on seed 0)
   max_extrapolation: 0.4
   yaw_offset_deg: 0.0
   max_yaw_rate: 0.6
