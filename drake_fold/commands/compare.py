@@ -1,0 +1,114 @@
+"""``drake-fold compare``: controller presets side by side on the same seeds."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+
+def parse_seeds(text: str) -> list[int]:
+    """Seeds from '1-10', '1,3,5' or '4' (inclusive ranges).
+
+    Raises:
+        ValueError: malformed text or an empty/negative range.
+    """
+    seeds: list[int] = []
+    for part in text.split(","):
+        part = part.strip()
+        if "-" in part:
+            a, b = (int(x) for x in part.split("-", 1))
+            if b < a or a < 0:
+                raise ValueError(f"bad seed range {part!r}")
+            seeds += list(range(a, b + 1))
+        elif part:
+            seeds.append(int(part))
+    if not seeds:
+        raise ValueError(f"no seeds in {text!r}")
+    return seeds
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("compare", help="run controller presets on the same seeds and compare")
+    p.add_argument("--controllers", default="original,default",
+                   help="comma-separated preset names or YAML paths (the first is the baseline)")
+    p.add_argument("--seeds", default="1-10", help="seeds, e.g. 1-10 or 1,4,7")
+    p.add_argument("--scenario", default="two_folds", help="shipped scenario name or YAML path")
+    p.add_argument("--out", type=Path, default=Path("runs/compare"), help="output folder")
+    p.set_defaults(handler=run)
+
+
+def _fold_values(metrics: dict, key: str) -> list[float]:
+    vals = []
+    for f in metrics["folds"]:
+        v = f[key]["rms"] if isinstance(f[key], dict) else f[key]
+        if v is not None and np.isfinite(v):
+            vals.append(float(v))
+    return vals
+
+
+def summarise(per_run: list[dict]) -> dict:
+    """Per-preset means over runs: following error (RMS over the collaborating folds), fold
+    accuracy, completion, tension."""
+    errs, accs, tens = [], [], []
+    for m in per_run:
+        errs += _fold_values(m, "following_error_cm")
+        accs += _fold_values(m, "fold_accuracy_cm")
+        tens.append(m["safety"]["max_tension_n"])
+    return {"runs": len(per_run),
+            "completed_fraction": float(np.mean([m["completed"] for m in per_run])),
+            "folds_with_collaboration": len(errs),
+            "following_error_rms_cm_mean": float(np.mean(errs)) if errs else float("nan"),
+            "fold_accuracy_cm_mean": float(np.mean(accs)) if accs else float("nan"),
+            "max_tension_n_mean": float(np.mean(tens)),
+            "safety_events_total": int(sum(len(m["safety"]["events"]) for m in per_run))}
+
+
+def run(args: argparse.Namespace) -> int:
+    from drake_fold.control.presets import load_preset
+    from drake_fold.report import _json_safe, compute_metrics
+    from drake_fold.scenario import load_scenario
+    from drake_fold.simulation import run_simulation
+
+    names = [n.strip() for n in args.controllers.split(",") if n.strip()]
+    seeds = parse_seeds(args.seeds)
+    presets = {n: load_preset(n) for n in names}  # fail early on a bad name
+    args.out.mkdir(parents=True, exist_ok=True)
+    runs: dict[str, list[dict]] = {n: [] for n in names}
+    total, k = len(names) * len(seeds), 0
+    for seed in seeds:
+        for name in names:
+            k += 1
+            scenario = load_scenario(args.scenario)
+            scenario.seed = seed
+            print(f"[{k}/{total}] {name} seed {seed} ...", file=sys.stderr, flush=True)
+            result = run_simulation(scenario, presets[name], record=False, progress=False)
+            m = compute_metrics(result)
+            m.pop("task_events", None)
+            runs[name].append(m)
+            errs = _fold_values(m, "following_error_cm")
+            print(f"      completed {m['completed']}, following error RMS per fold "
+                  f"{[round(e, 2) for e in errs]} cm, wall {result.wall_time:.0f} s",
+                  file=sys.stderr, flush=True)
+    summary = {n: summarise(runs[n]) for n in names}
+    base = names[0]
+    ratios = {n: summary[base]["following_error_rms_cm_mean"] / summary[n]["following_error_rms_cm_mean"]
+              for n in names[1:]}
+    report = {"scenario": args.scenario, "seeds": seeds, "baseline": base, "presets": summary,
+              "following_error_ratio_vs_baseline": ratios, "runs": runs}
+    (args.out / "comparison.json").write_text(json.dumps(_json_safe(report), indent=2))
+    print(f"{'preset':<12} {'runs':>4} {'completed':>9} {'folds':>5} {'err rms cm':>10} "
+          f"{'accuracy cm':>11} {'tension N':>9} {'safety ev':>9}")
+    for n in names:
+        s = summary[n]
+        print(f"{n:<12} {s['runs']:>4} {s['completed_fraction']:>9.2f} "
+              f"{s['folds_with_collaboration']:>5} {s['following_error_rms_cm_mean']:>10.2f} "
+              f"{s['fold_accuracy_cm_mean']:>11.2f} {s['max_tension_n_mean']:>9.2f} "
+              f"{s['safety_events_total']:>9}")
+    for n, r in ratios.items():
+        print(f"following error ratio {base} / {n}: {r:.2f}×")
+    print(f"wrote {args.out / 'comparison.json'}")
+    return 0
