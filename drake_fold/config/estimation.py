@@ -48,6 +48,23 @@ class TrackerConfig:
     reacquire_after: int = spec(4, lo=1, hi=300,
                                 doc="consecutive gated frames after which the filter restarts "
                                     "at the measurement [-]")
+    manoeuvre_detection: bool = spec(True, doc="re-validate gated measurements: a run that keeps "
+                                               "moving away from the prediction is a manoeuvre")
+    manoeuvre_accel_std: float = spec(60.0, lo=0.0, lo_open=True,
+                                      doc="σ_a while a manoeuvre is tracked [filter units/s²]")
+    manoeuvre_growth: float = spec(1.3, lo=1.0, hi=10.0,
+                                   doc="least growth of the innovation along the first gated "
+                                       "innovation that signals a manoeuvre [-]")
+    manoeuvre_spread: float = spec(0.7, lo=0.0, hi=1.0,
+                                   doc="largest innovation change across the first gated "
+                                       "innovation, relative to it [-]")
+    manoeuvre_exit_speed: float = spec(0.5, lo=0.0,
+                                       doc="below this speed the manoeuvre ends [filter units/s]")
+    manoeuvre_max_duration: float = spec(0.4, lo=0.0, hi=10.0,
+                                         doc="a manoeuvre ends after this long [s]")
+    manoeuvre_soft_gate: bool = spec(True, doc="while manoeuvring, inflate R of measurements "
+                                               "outside the gate instead of rejecting them")
+    manoeuvre_soft_power: float = spec(1.0, lo=0.0, hi=4.0, doc="R × (d²/gate)^power [-]")
     tracking_lost_after: float = spec(0.5, lo=0.01, hi=60.0,
                                       doc="no accepted HandRight measurement for this long → "
                                           "tracking_lost [s]")

@@ -29,6 +29,7 @@ class MeasurementResult(IntEnum):
     GATED = 2
     SKIPPED = 3  # NotTracked or NaN: predict only
     REACQUIRED = 4
+    MANOEUVRE = 5  # gated measurements re-validated as real motion and replayed
 
 
 def transition_matrix(dt: float) -> np.ndarray:
@@ -68,6 +69,7 @@ class JointFilter:
         time: time of the filter state [s] (timestamp of the last processed frame).
         last_accepted_time: timestamp of the last accepted measurement [s].
         rejections: consecutive gated measurements.
+        manoeuvring: True while a re-validated fast motion is tracked (σ_a = manoeuvre_accel_std).
     """
 
     config: TrackerConfig
@@ -75,7 +77,13 @@ class JointFilter:
     time: float = float("nan")
     last_accepted_time: float = float("-inf")
     rejections: int = 0
+    manoeuvring: bool = False
+    manoeuvre_start: float = float("nan")
     _gate: float = 0.0
+    #: (x, P, time) of the filter before the first of the current run of gated measurements.
+    _anchor: tuple[np.ndarray, np.ndarray, float] | None = None
+    #: The current run of gated measurements: (time, z (3×1), R (3×3), innovation (3,)).
+    _pending: list = dataclasses.field(default_factory=list)
 
     def __post_init__(self) -> None:
         self._gate = gate_threshold(self.config.gate_probability)
@@ -108,6 +116,12 @@ class JointFilter:
         self.time = t
         self.last_accepted_time = t
         self.rejections = 0
+        self.manoeuvring = False
+        self._pending = []
+
+    def _accel_std(self) -> float:
+        c = self.config
+        return c.manoeuvre_accel_std if self.manoeuvring else c.accel_std
 
     def _predict_to(self, t: float) -> None:
         dt = self._step_dt(t)
@@ -115,7 +129,7 @@ class JointFilter:
             c = self.config
             u = np.array([[c.constant_input]]) if c.constant_input != 0.0 else None
             self.kf.predict(u=u, B=input_matrix(dt), F=transition_matrix(dt),
-                            Q=process_noise(dt, c.accel_std))
+                            Q=process_noise(dt, self._accel_std()))
         self.time = t
 
     # -- public ----------------------------------------------------------------------------
@@ -146,6 +160,8 @@ class JointFilter:
                 return MeasurementResult.SKIPPED
             self._initialise(p_C * c.unit_scale, t)
             return MeasurementResult.INITIALISED
+        if self.rejections == 0 and c.manoeuvre_detection:
+            self._anchor = (self.kf.x.copy(), self.kf.P.copy(), self.time)
         self._predict_to(t)
         if not usable:
             return MeasurementResult.SKIPPED
@@ -157,16 +173,72 @@ class JointFilter:
             y = z - self.kf.H @ self.kf.x
             S = self.kf.H @ self.kf.P @ self.kf.H.T + R
             d2 = float((y.T @ np.linalg.solve(S, y)).item())
-            if d2 > self._gate:
+            if d2 > self._gate and self.manoeuvring and c.manoeuvre_soft_gate:
+                # While manoeuvring a miss is as likely a sharp turn as a spike: instead of
+                # coasting at the manoeuvre's speed, update with R inflated so that the
+                # normalised innovation sits on the gate (a bounded, Huber-like pull).
+                R = R * (d2 / self._gate) ** c.manoeuvre_soft_power
+            elif d2 > self._gate:
                 self.rejections += 1
+                if c.manoeuvre_detection and self._anchor is not None:
+                    self._pending.append((t, z, R, y.ravel()))
+                    if self._is_manoeuvre():
+                        self._replay_pending()
+                        return MeasurementResult.MANOEUVRE
                 if self.rejections >= c.reacquire_after:
                     self._initialise(z.ravel(), t)
                     return MeasurementResult.REACQUIRED
                 return MeasurementResult.GATED
         self.kf.update(z, R=R)
+        self._accepted(t)
+        return MeasurementResult.ACCEPTED
+
+    def _accepted(self, t: float) -> None:
         self.rejections = 0
         self.last_accepted_time = t
-        return MeasurementResult.ACCEPTED
+        self._pending = []
+        c = self.config
+        if self.manoeuvring and (np.linalg.norm(self.kf.x[3:, 0]) < c.manoeuvre_exit_speed
+                                 or t - self.manoeuvre_start > c.manoeuvre_max_duration):
+            self.manoeuvring = False
+
+    def _is_manoeuvre(self) -> bool:
+        """Do the gated measurements so far keep moving away from the coasting prediction?
+
+        A spike (a joint jumping to a wrong place for 1–3 frames) leaves the innovation of the
+        following frames about equal to the first one (a plateau) or sends it back (the joint
+        returns); a real fast motion the filter did not expect makes it grow along the same
+        direction (≈ 2× after one more frame for a velocity step, more when accelerating).
+        """
+        if len(self._pending) < 2:
+            return False
+        y1, yk = self._pending[0][3], self._pending[-1][3]
+        n1 = float(y1 @ y1)
+        if n1 <= 0.0:
+            return False
+        c = self.config
+        growth = float(yk @ y1) / n1
+        across = float(np.linalg.norm(yk - growth * y1))
+        if growth < c.manoeuvre_growth or across > c.manoeuvre_spread * np.linalg.norm(yk):
+            return False
+        # The change must be beyond the measurement noise of the two frames (a plateau spike
+        # changes only by that noise).
+        dy = (yk - y1).reshape(3, 1)
+        d2 = float((dy.T @ np.linalg.solve(self._pending[0][2] + self._pending[-1][2], dy)).item())
+        return d2 > self._gate
+
+    def _replay_pending(self) -> None:
+        """Re-anchor: restart from the state before the gated run and re-run its measurements
+        with the manoeuvre process noise, ungated."""
+        x, P, t0 = self._anchor
+        self.kf.x, self.kf.P, self.time = x.copy(), P.copy(), t0
+        if not self.manoeuvring:
+            self.manoeuvring, self.manoeuvre_start = True, self._pending[0][0]
+        pending, self._pending = self._pending, []
+        for tk, zk, Rk, _ in pending:
+            self._predict_to(tk)
+            self.kf.update(zk, R=Rk)
+        self._accepted(pending[-1][0])
 
     def position(self) -> np.ndarray:
         """Filtered position [m] (camera frame); NaN before the first measurement."""
