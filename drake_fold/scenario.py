@@ -11,6 +11,7 @@ from pathlib import Path
 
 from drake_fold.config.cell import ArmConfig, CellConfig, GripperConfig
 from drake_fold.config.fabric import FabricConfig
+from drake_fold.config.faults import FaultConfig
 from drake_fold.config.operator import OperatorConfig
 from drake_fold.config.sensors import CameraConfig, FtSensorConfig, KinectConfig
 from drake_fold.config.task import TaskConfig
@@ -41,6 +42,8 @@ class Scenario:
     camera: CameraConfig = spec(factory=CameraConfig)
     ft_sensor: FtSensorConfig = spec(factory=FtSensorConfig)
     task: TaskConfig = spec(factory=TaskConfig)
+    faults: list[FaultConfig] = spec(factory=list,
+                                     doc="injected faults (drake_fold.config.faults; empty: none)")
 
 
 def shipped_scenarios() -> list[str]:

@@ -1,0 +1,166 @@
+"""Wiring of a Scenario's faults between the sim station and the controller.
+
+:class:`FaultWiring` gives :func:`drake_fold.simulation.run_simulation` its ``interpose``
+callback: for every fault in ``scenario.faults`` an injector is put on the station port it
+corrupts, and the controller is connected to the injector instead (by the station's port
+names). ``gripper_slip`` is injected inside the sim station (:mod:`drake_fold.station.cell`) and
+``solver_failure`` inside the follower; their windows are still recorded here.
+
+A :class:`FaultRecorder` writes the trigger time of every fault into :attr:`FaultWiring.record`
+(a publish event's side effect, like a logger), so the judge knows each window exactly.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
+from pydrake.systems.primitives import ConstantVectorSource, Multiplexer
+
+from drake_fold.config.faults import FaultConfig
+from drake_fold.faults import core
+from drake_fold.faults.systems import (
+    TRIGGER_PERIOD,
+    BodyFrameDelivery,
+    BodyFrameTransform,
+    FaultTrigger,
+    VectorFault,
+)
+from drake_fold.scenario import Scenario
+from drake_fold.station.plant_setup import kinect_pose
+
+#: Station port each fault corrupts (None: injected elsewhere).
+FAULT_PORTS: dict[str, tuple[str, ...]] = {
+    "kinect_dropout": ("kinect.body_frames",),
+    "kinect_spike": ("kinect.body_frames",),
+    "kinect_reorder": ("kinect.body_frames",),
+    "second_person": ("kinect.body_frames",),
+    "hand_flip_storm": ("kinect.body_frames",),
+    "joint_nan": ("lwr.position_measured", "lwr.velocity_estimated"),
+    "ft_spike": ("ft.wrench_measured",),
+    "ft_stale": ("ft.wrench_measured",),
+    "ft_bias_drift": ("ft.wrench_measured",),
+    "robot_link_lost": ("lwr.position_measured", "lwr.velocity_estimated", "lwr.position"),
+    "gripper_slip": (),
+    "solver_failure": (),
+}
+_VECTOR_SIZES = {"lwr.position_measured": 7, "lwr.velocity_estimated": 7, "lwr.position": 7,
+                 "ft.wrench_measured": 6}
+
+
+class FaultRecorder(LeafSystem):
+    """Records ``(t, t0 vector)`` into ``sink`` each time a trigger time changes.
+
+    Args:
+        size: number of faults.
+        sink: a list the publish event appends to.
+    """
+
+    def __init__(self, size: int, sink: list) -> None:
+        super().__init__()
+        self._sink = sink
+        self._in = self.DeclareVectorInputPort("t0", size)
+        self.DeclarePeriodicPublishEvent(TRIGGER_PERIOD, 0.0, self._publish)
+
+    def _publish(self, context) -> EventStatus:
+        t0 = np.asarray(self._in.Eval(context), float)
+        last = self._sink[-1][1] if self._sink else None
+        if last is None or not np.array_equal(np.isnan(last), np.isnan(t0)) or not np.allclose(
+                np.nan_to_num(last), np.nan_to_num(t0)):
+            self._sink.append((float(context.get_time()), t0.copy()))
+        return EventStatus.Succeeded()
+
+
+class _Ports:
+    """Station ports as the controller sees them: injector outputs where a fault sits."""
+
+    def __init__(self, station, outputs: dict, inputs: dict) -> None:
+        self._station, self._outputs, self._inputs = station, outputs, inputs
+
+    def GetOutputPort(self, name: str):  # noqa: N802 (Drake naming)
+        return self._outputs.get(name) or self._station.GetOutputPort(name)
+
+    def GetInputPort(self, name: str):  # noqa: N802
+        return self._inputs.get(name) or self._station.GetInputPort(name)
+
+
+class FaultWiring:
+    """Builds the injectors of ``scenario.faults`` (use :meth:`interpose` as the runner's hook).
+
+    After the run, :meth:`windows` gives every fault's ``(begin, end)`` [s] (NaN if it never
+    triggered).
+    """
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario = scenario
+        self.faults: list[FaultConfig] = list(scenario.faults)
+        self.record: list[tuple[float, np.ndarray]] = []
+
+    def _trigger(self, builder: DiagramBuilder, station, fault: FaultConfig, cache: dict):
+        if fault.trigger == "time":
+            if "time" not in cache:
+                cache["time"] = builder.AddNamedSystem("fault.t0_time",
+                                                       ConstantVectorSource(np.zeros(1)))
+            return cache["time"].get_output_port()
+        if "grasped" not in cache:
+            held = station.GetOutputPort("truth.grasp_held")
+            trig = builder.AddNamedSystem("fault.trigger_grasped", FaultTrigger(
+                held.size(), self.scenario.cell.table_top_height))
+            builder.Connect(held, trig.GetInputPort("grasp_held"))
+            builder.Connect(station.GetOutputPort("truth.ee_W"), trig.GetInputPort("grasp_point_W"))
+            cache["grasped"] = trig
+        return cache["grasped"].get_output_port()
+
+    def interpose(self, builder: DiagramBuilder, station) -> _Ports:
+        """Add the injectors; returns the ports the controller connects to."""
+        outputs: dict = {}
+        inputs: dict = {}
+        cache: dict = {}
+        t0_ports = []
+        X_WC = kinect_pose(self.scenario).GetAsMatrix4()
+        feet = self.scenario.operator.standing_position
+        for i, f in enumerate(self.faults):
+            t0 = self._trigger(builder, station, f, cache)
+            t0_ports.append(t0)
+            for port in FAULT_PORTS[f.kind]:
+                name = f"fault.{i}.{f.kind}.{port}"
+                if port == "kinect.body_frames":
+                    if f.kind in BodyFrameDelivery.KINDS:
+                        sys = builder.AddNamedSystem(name, BodyFrameDelivery(f))
+                    else:
+                        sys = builder.AddNamedSystem(name, BodyFrameTransform(f, X_WC, feet))
+                else:
+                    sys = builder.AddNamedSystem(name, VectorFault(f, _VECTOR_SIZES[port],
+                                                                   self.scenario.time_step))
+                builder.Connect(t0, sys.GetInputPort("t0"))
+                if port == "lwr.position":  # a station input: controller → fault → station
+                    builder.Connect(sys.GetOutputPort("value"), station.GetInputPort(port))
+                    inputs[port] = sys.GetInputPort("value")
+                    continue
+                src = outputs.get(port) or station.GetOutputPort(port)
+                in_name = "body_frames" if port == "kinect.body_frames" else "value"
+                builder.Connect(src, sys.GetInputPort(in_name))
+                outputs[port] = sys.GetOutputPort(in_name)
+        if t0_ports:
+            mux = builder.AddNamedSystem("fault.t0_all", Multiplexer([1] * len(t0_ports)))
+            for k, p in enumerate(t0_ports):
+                builder.Connect(p, mux.get_input_port(k))
+            rec = builder.AddNamedSystem("fault.recorder", FaultRecorder(len(t0_ports),
+                                                                         self.record))
+            builder.Connect(mux.get_output_port(), rec.get_input_port())
+        return _Ports(station, outputs, inputs)
+
+    def trigger_times(self) -> np.ndarray:
+        """Each fault's trigger time [s] (NaN: never fired)."""
+        if not self.record:
+            return np.full(len(self.faults), math.nan)
+        return np.asarray(self.record[-1][1], float)
+
+    def windows(self) -> list[tuple[float, float]]:
+        """Each fault's window ``(begin, end)`` [s]."""
+        return [core.window(float(t0), f.start, f.duration)
+                for t0, f in zip(self.trigger_times(), self.faults, strict=True)]
+
+
+__all__ = ["FAULT_PORTS", "FaultRecorder", "FaultWiring"]

@@ -1,0 +1,221 @@
+"""Fault injectors as Drake LeafSystems: thin shells over :mod:`drake_fold.faults.core`.
+
+Every injector has an input ``t0`` (1: the trigger time [s], NaN before it fired) and an output
+``active`` (1: 1.0 while its window is open) for the logs. State lives in the Context.
+
+- :class:`FaultTrigger`: ``t0`` from the sim station's ground truth (``grasp_held``,
+  ``grasp_point_W``): the first time the robot's grasp holds the cloth lifted.
+- :class:`BodyFrameTransform`: spike, hand-state flip storm, walking bystander (per frame, no
+  delay): ``body_frames`` in → ``body_frames`` out.
+- :class:`BodyFrameDelivery`: dropout and reordering (frames are delivered at ``period``).
+- :class:`VectorFault`: NaN/inf joints, F/T spike, F/T bias drift, freeze (stale F/T, lost
+  robot link) on a vector signal.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
+
+from drake_fold.body import BodyFrame, empty_body_frame
+from drake_fold.config.faults import FaultConfig
+from drake_fold.faults import core
+from drake_fold.sim.operator_body import rest_pinch_point, synthesize_body
+from drake_fold.station.cell import robot_holding
+
+#: Update period of the frame-delivery injector [s] (frames come at 30 Hz).
+DELIVERY_PERIOD = 1.0 / 240.0
+#: Update period of the trigger [s].
+TRIGGER_PERIOD = 0.01
+
+
+def trigger_time(t0: float, t: float, holding: bool) -> float:
+    """The trigger time [s] after one update: ``t`` the first time ``holding`` is seen."""
+    if math.isfinite(t0) or not holding:
+        return t0
+    return float(t)
+
+
+class FaultTrigger(LeafSystem):
+    """``t0`` (1 [s]): first update at which the robot holds its corner lifted (NaN before).
+
+    Args:
+        num_grasps: size of ``grasp_held`` (the cloth's grasps; 0 is the robot's).
+        table_height: table top height [m].
+    """
+
+    def __init__(self, num_grasps: int, table_height: float) -> None:
+        super().__init__()
+        self._table = float(table_height)
+        self._held = self.DeclareVectorInputPort("grasp_held", num_grasps)
+        self._point = self.DeclareVectorInputPort("grasp_point_W", 3)
+        self._t0 = self.DeclareDiscreteState(np.array([math.nan]))
+        self.DeclarePeriodicDiscreteUpdateEvent(TRIGGER_PERIOD, 0.0, self._update)
+        self.DeclareVectorOutputPort("t0", BasicVector(1), self._calc, {self.xd_ticket()})
+
+    def _update(self, context, discrete_state) -> EventStatus:
+        t0 = float(context.get_discrete_state(self._t0).get_value()[0])
+        holding = robot_holding(self._held.Eval(context), self._point.Eval(context), self._table)
+        discrete_state.get_mutable_vector(self._t0).SetAtIndex(
+            0, trigger_time(t0, context.get_time(), holding))
+        return EventStatus.Succeeded()
+
+    def _calc(self, context, output) -> None:
+        output.SetAtIndex(0, context.get_discrete_state(self._t0).get_value()[0])
+
+
+class _Windowed(LeafSystem):
+    """Base: a ``t0`` input and an ``active`` output for one FaultConfig."""
+
+    def __init__(self, fault: FaultConfig) -> None:
+        super().__init__()
+        self.fault = fault
+        self._t0 = self.DeclareVectorInputPort("t0", 1)
+        self.DeclareVectorOutputPort("active", BasicVector(1), self._calc_active)
+
+    def _window(self, context) -> tuple[float, float]:
+        return core.window(float(self._t0.Eval(context)[0]), self.fault.start, self.fault.duration)
+
+    def _active(self, context) -> bool:
+        begin, end = self._window(context)
+        return bool(math.isfinite(begin) and begin <= context.get_time() < end)
+
+    def _calc_active(self, context, output) -> None:
+        output.SetAtIndex(0, 1.0 if self._active(context) else 0.0)
+
+
+class BodyFrameTransform(_Windowed):
+    """Spike / flip storm / walking bystander on ``body_frames`` (abstract BodyFrame, C).
+
+    Args:
+        fault: a ``kinect_spike``, ``hand_flip_storm`` or ``second_person`` fault.
+        X_WC: 4×4 pose of the Kinect in W (for the bystander).
+        operator_feet_W: the operator's feet [m] (the bystander stops 0.6 m to their side).
+        height: bystander height [m].
+    """
+
+    KINDS = ("kinect_spike", "hand_flip_storm", "second_person")
+
+    def __init__(self, fault: FaultConfig, X_WC: np.ndarray | None = None,
+                 operator_feet_W=(1.35, 0.0, -0.70), height: float = 1.70) -> None:
+        if fault.kind not in self.KINDS:
+            raise ValueError(f"BodyFrameTransform does not inject {fault.kind}")
+        super().__init__(fault)
+        X = np.eye(4) if X_WC is None else np.asarray(X_WC, float)
+        self._R_CW, self._p_WC = X[:3, :3].T, X[:3, 3].copy()
+        feet = np.asarray(operator_feet_W, float)
+        self._goal_W = feet + np.array([0.0, 0.6, 0.0])
+        self._from_W = feet + np.array([0.0, 2.5, 0.0])
+        self._height = float(height)
+        self._in = self.DeclareAbstractInputPort("body_frames",
+                                                 AbstractValue.Make(empty_body_frame()))
+        self.DeclareAbstractOutputPort("body_frames", lambda: AbstractValue.Make(
+            empty_body_frame()), self._calc)
+
+    def walker_C(self, t: float, begin: float) -> np.ndarray:
+        """The bystander's 25 joints in C at time ``t`` [m]."""
+        feet = core.walker_feet_W(t, begin, self.fault.magnitude, self._from_W, self._goal_W)
+        forward = np.array([-1.0, 0.0, 0.0])
+        g = rest_pinch_point(feet, self._height, forward)
+        P_W = synthesize_body(g, forward, feet, self._height, forward)
+        return (P_W - self._p_WC) @ self._R_CW.T
+
+    def _calc(self, context, output) -> None:
+        frame: BodyFrame = self._in.Eval(context)
+        f = self.fault
+        begin, end = self._window(context)
+        ts = float(frame.timestamp)
+        if not (math.isfinite(begin) and begin <= ts < end and frame.bodies is not None):
+            output.set_value(frame)
+            return
+        if f.kind == "kinect_spike":
+            frame = core.spike_frame(frame, f.magnitude, f.rate, f.seed)
+        elif f.kind == "hand_flip_storm":
+            frame = core.flip_frame(frame, f.rate, f.seed)
+        else:
+            frame = core.add_walker(frame, self.walker_C(ts, begin))
+        output.set_value(frame)
+
+
+class BodyFrameDelivery(_Windowed):
+    """Dropout / reordering of ``body_frames``: frames are delivered at ``period`` [s].
+
+    Outside the window every new frame reaches the output within ``period``.
+    """
+
+    KINDS = ("kinect_dropout", "kinect_reorder")
+
+    def __init__(self, fault: FaultConfig, period: float = DELIVERY_PERIOD) -> None:
+        if fault.kind not in self.KINDS:
+            raise ValueError(f"BodyFrameDelivery does not inject {fault.kind}")
+        super().__init__(fault)
+        self._in = self.DeclareAbstractInputPort("body_frames",
+                                                 AbstractValue.Make(empty_body_frame()))
+        self._state = self.DeclareAbstractState(AbstractValue.Make(core.DeliveryState()))
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
+        self.DeclareAbstractOutputPort(
+            "body_frames", lambda: AbstractValue.Make(empty_body_frame()), self._calc,
+            {self.abstract_state_ticket(self._state)})
+
+    def _update(self, context, state) -> EventStatus:
+        s = context.get_abstract_state(self._state).get_value()
+        frame = self._in.Eval(context)
+        u = float(core.frame_rng(self.fault.seed, frame.timestamp).random())
+        new = core.delivery_update(s, frame, self.fault.kind, self._active(context), u,
+                                   self.fault.rate)
+        state.get_mutable_abstract_state(self._state).set_value(new)
+        return EventStatus.Succeeded()
+
+    def _calc(self, context, output) -> None:
+        out = context.get_abstract_state(self._state).get_value().out
+        output.set_value(out if out is not None else empty_body_frame())
+
+
+class VectorFault(_Windowed):
+    """A fault on a vector signal ``value`` (n) → ``value`` (n).
+
+    Kinds: ``joint_nan`` (NaN, then ±inf), ``ft_spike`` (+magnitude N on z), ``ft_bias_drift``
+    (bias growing at magnitude N/s on x), and the freezes ``ft_stale`` / ``robot_link_lost``
+    (the value sampled every ``period`` before the window stays on the output).
+    """
+
+    KINDS = ("joint_nan", "ft_spike", "ft_bias_drift", "ft_stale", "robot_link_lost")
+
+    def __init__(self, fault: FaultConfig, size: int, period: float = 0.002) -> None:
+        if fault.kind not in self.KINDS:
+            raise ValueError(f"VectorFault does not inject {fault.kind}")
+        super().__init__(fault)
+        self._n = int(size)
+        self._in = self.DeclareVectorInputPort("value", self._n)
+        self._freeze = fault.kind in ("ft_stale", "robot_link_lost")
+        deps = {self.all_sources_ticket()}
+        if self._freeze:
+            self._held = self.DeclareDiscreteState(np.full(self._n, np.nan))
+            self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._sample)
+        self.DeclareVectorOutputPort("value", BasicVector(self._n), self._calc, deps)
+
+    def _sample(self, context, discrete_state) -> EventStatus:
+        if self._active(context):
+            return EventStatus.DidNothing()
+        discrete_state.get_mutable_vector(self._held).SetFromVector(self._in.Eval(context))
+        return EventStatus.Succeeded()
+
+    def _calc(self, context, output) -> None:
+        x = np.asarray(self._in.Eval(context), float)
+        t = context.get_time()
+        begin, end = self._window(context)
+        active = bool(math.isfinite(begin) and begin <= t < end)
+        kind = self.fault.kind
+        if kind == "joint_nan":
+            y = core.corrupt_joints(x, t, begin, end)
+        elif kind == "ft_spike":
+            y = core.ft_spike(x, active, self.fault.magnitude)
+        elif kind == "ft_bias_drift":
+            y = core.ft_drift(x, core.drift_bias(t, begin, end, self.fault.magnitude))
+        else:
+            held = context.get_discrete_state(self._held).get_value()
+            y = held.copy() if active and np.all(np.isfinite(held)) else x
+        output.SetFromVector(y)
