@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_fold.analysis.metrics import along_axis_error, error_stats_cm, segments, tick_stats_ms
+from drake_fold.analysis.metrics import along_axis_error, error_stats_cm, tick_stats_ms
 from drake_fold.decision.phases import Phase
 from drake_fold.kinematics import V_MAX
 

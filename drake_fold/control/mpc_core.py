@@ -166,7 +166,7 @@ class FollowerState:
     twist: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(6))
     status: int = MPC_NO_PLAN
 
-    def __deepcopy__(self, memo) -> "FollowerState":
+    def __deepcopy__(self, memo) -> FollowerState:
         # Immutable by contract (every update makes a new state with dataclasses.replace and
         # no array in it is written in place), so Drake's copy of the Context's abstract
         # state need not duplicate it: a deep copy at every tick cost most of the run time.

@@ -75,7 +75,7 @@ class SafetyState:
     clear_since: float = math.nan
     events: tuple = ()
 
-    def __deepcopy__(self, memo) -> "SafetyState":
+    def __deepcopy__(self, memo) -> SafetyState:
         # Immutable by contract (every update makes a new state with dataclasses.replace and
         # no array in it is written in place), so Drake's copy of the Context's abstract
         # state need not duplicate it: a deep copy at every tick cost most of the run time.

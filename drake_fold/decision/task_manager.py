@@ -31,10 +31,10 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, Context, EventStatus, LeafSystem, State
 
 from drake_fold.config.task import TaskConfig
+from drake_fold.control.grasp_core import down_quaternion_wxyz
 from drake_fold.decision.corners import as_pose_matrix
 from drake_fold.decision.phases import TaskInputs
 from drake_fold.decision.task_core import task_step
-from drake_fold.control.grasp_core import down_quaternion_wxyz
 from drake_fold.decision.task_state import TaskState
 
 #: Vector inputs: name → size.

@@ -65,7 +65,7 @@ class TaskState:
         """[x, y, z, qw, qx, qy, qz] (position [m], unit quaternion)."""
         return np.array([*self.target_W, *self.quat_wxyz])
 
-    def __deepcopy__(self, memo) -> "TaskState":
+    def __deepcopy__(self, memo) -> TaskState:
         # Immutable by contract (every update makes a new state with dataclasses.replace and
         # no array in it is written in place), so Drake's copy of the Context's abstract
         # state need not duplicate it: a deep copy at every tick cost most of the run time.

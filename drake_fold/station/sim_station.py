@@ -33,7 +33,6 @@ from pydrake.systems.primitives import (
 from drake_fold.scenario import Scenario, check_scenario
 from drake_fold.station.ft_reading import WeldWrenchSensor
 from drake_fold.station.gravity import GravityFeedForward
-from drake_fold.station.rate_limiter import RateLimiter
 from drake_fold.station.plant_setup import (
     FT_WELD,
     CellModels,
@@ -44,6 +43,7 @@ from drake_fold.station.plant_setup import (
     set_pd_gains,
     tool_mass_properties,
 )
+from drake_fold.station.rate_limiter import RateLimiter
 
 
 @dataclasses.dataclass
