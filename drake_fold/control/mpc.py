@@ -62,9 +62,13 @@ class MpcFollowerCore:
         N, H = self.mpc.N, self.mpc.h
         self.times = H * np.arange(1, N + 1)
 
-    def step(self, state: FollowerState, hand_p, hand_v, plan, ee_p, force, ee_yaw=None
-             ) -> FollowerState:
-        """One controller tick; returns the new state with outputs filled."""
+    def step(self, state: FollowerState, hand_p, hand_v, plan, ee_p, force, ee_yaw=None,
+             solver_fault: bool = False) -> FollowerState:
+        """One controller tick; returns the new state with outputs filled.
+
+        ``solver_fault`` (fault injection, :mod:`drake_fold.faults`): the QP is not solved and
+        reports failure, exactly as when osqp fails.
+        """
         m = self.preset.mpc
         try:
             state = step_plan_and_start(state, plan, hand_p, ee_p, ee_yaw,
@@ -91,8 +95,11 @@ class MpcFollowerCore:
         ref_vel = corner_vel.copy()
         ref_vel[:, :2] += adm.velocity
         warm = self.mpc.shift(state.warm) if state.warm is not None else None
-        v_plan, _, status = self.mpc.solve(state.p, state.v, ref, ref_vel, corner,
-                                           geom.held_edge_length + m.edge_margin, warm)
+        if solver_fault:
+            v_plan, status = None, MPC_SOLVER_FAILED
+        else:
+            v_plan, _, status = self.mpc.solve(state.p, state.v, ref, ref_vel, corner,
+                                               geom.held_edge_length + m.edge_margin, warm)
         if status == MPC_SOLVER_FAILED:
             held = braking_step(state, self.h, m.max_acceleration, MPC_SOLVER_FAILED)
             return dataclasses.replace(held, admittance=adm, warm=None)
@@ -128,11 +135,19 @@ class FollowerSystem(LeafSystem):
         self._force = self.DeclareVectorInputPort("force_W", 3)
         self._ee_yaw = self.DeclareVectorInputPort("ee_yaw_W", 1)
         self._state = self.DeclareAbstractState(AbstractValue.Make(FollowerState()))
+        self._solver_faults: tuple = ()
         self.DeclarePeriodicUnrestrictedUpdateEvent(self.period, 0.0, self._update)
         deps = {self.abstract_state_ticket(self._state)}
         self.DeclareVectorOutputPort("ee_target_W", 7, self._calc_target, deps)
         self.DeclareVectorOutputPort("ee_velocity_W", 6, self._calc_twist, deps)
         self.DeclareVectorOutputPort("mpc_status", 1, self._calc_status, deps)
+
+    def inject_solver_failures(self, windows) -> None:
+        """Fault injection (before the Diagram is built): the QP fails in each ``[begin, end)``
+        window [s]. Only the MPC follower has a QP."""
+        if not isinstance(self.core, MpcFollowerCore):
+            raise ValueError("solver_failure needs the mpc follower")
+        self._solver_faults = tuple((float(b), float(e)) for b, e in windows)
 
     def _read(self, port, context, default=None):
         return port.Eval(context) if port.HasValue(context) else default
@@ -143,10 +158,14 @@ class FollowerSystem(LeafSystem):
         if type(plan) is object:
             plan = None
         yaw = self._read(self._ee_yaw, context)
-        new = self.core.step(old, self._read(self._hand_p, context),
-                             self._read(self._hand_v, context), plan,
-                             self._read(self._ee_p, context), self._read(self._force, context),
-                             None if yaw is None else float(yaw[0]))
+        args = (old, self._read(self._hand_p, context), self._read(self._hand_v, context), plan,
+                self._read(self._ee_p, context), self._read(self._force, context),
+                None if yaw is None else float(yaw[0]))
+        t = context.get_time()
+        if any(b <= t < e for b, e in self._solver_faults):
+            new = self.core.step(*args, solver_fault=True)
+        else:
+            new = self.core.step(*args)
         state.get_mutable_abstract_state(self._state).set_value(new)
         return EventStatus.Succeeded()
 
