@@ -201,6 +201,9 @@ class SafetyPreset:
                                doc="all causes clear for this long before resuming [s]")
     resume_speed_fraction: float = spec(0.15, lo=0.01, hi=1.0,
                                         doc="joint speed while re-joining q_command [-]")
+    tracking_error_deg: float = spec(1.5, lo=0.0, lo_open=True, hi=90.0,
+                                     doc="the arm is not following (link lost, blocked) when "
+                                         "|last command - q_measured| exceeds this [deg]")
 
     def check(self) -> None:
         _len_check(self, (("workspace_min", 3), ("workspace_max", 3)))

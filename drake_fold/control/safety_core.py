@@ -13,6 +13,10 @@ cause              condition
 ``joint_velocity`` ``|v_estimated| > velocity_fraction · V_MAX`` on any joint
 ``joint_step``     ``|q_command − last output| > velocity_fraction · V_MAX · h`` (while passing)
 ``ee_speed``       grasp-point speed, measured (``J(q) v``) or commanded (step / h), over the limit
+``tracking_error`` ``|last output − q_measured| > tracking_error_deg`` on any joint: the arm is not
+                   following its command (robot link lost, arm blocked); while it lasts the
+                   output re-joins ``q_measured`` instead of braking, so that the arm is not
+                   pulled to a stale command when the link comes back
 ``workspace``      commanded grasp point outside the box and moving further out
 ``tension``        ``|force_W| > tension_limit``
 ``ft_overload``    any ``|f_i| > force_overload`` or ``|τ_i| > torque_overload`` (sensor frame)
@@ -42,7 +46,7 @@ from drake_fold.control.diff_ik_core import grasp_kinematics
 
 STATUS_OK, STATUS_HOLD, STATUS_ABORT = 0, 1, 2
 CAUSES = ("nan", "joint_position", "joint_velocity", "joint_step", "ee_speed", "workspace",
-          "tension", "ft_overload", "kinect_stale", "ft_stale", "operator_lost")
+          "tension", "ft_overload", "kinect_stale", "ft_stale", "operator_lost", "tracking_error")
 #: Events kept in the state (oldest dropped first).
 MAX_EVENTS = 2000
 
@@ -104,6 +108,7 @@ class SafetyCore:
         self.box_lo = np.array(p.workspace_min, dtype=float)
         self.box_hi = np.array(p.workspace_max, dtype=float)
         self.vision_phases = {int(x) for x in p.vision_phases}
+        self.tracking_limit = math.radians(p.tracking_error_deg)
 
     def _outside(self, pos: np.ndarray) -> float:
         return float(np.max(np.r_[self.box_lo - pos, pos - self.box_hi, 0.0]))
@@ -131,6 +136,11 @@ class SafetyCore:
             qm = x.q_measured
             if np.any(qm < kin.Q_MIN) or np.any(qm > kin.Q_MAX):
                 found.setdefault("joint_position", "q_measured beyond a joint limit")
+        if ok("q_measured") and state.started:
+            err = np.abs(state.q_out - x.q_measured)
+            if np.any(err > self.tracking_limit):
+                j = int(np.argmax(err))
+                found["tracking_error"] = f"|q_sent - q_measured|[{j}] = {err[j]:.4f} rad"
         if ok("v_estimated") and np.any(np.abs(x.v_estimated) > self.v_max):
             j = int(np.argmax(np.abs(x.v_estimated) / self.v_max))
             found["joint_velocity"] = f"v[{j}] = {x.v_estimated[j]:.3f} rad/s"
@@ -227,6 +237,8 @@ class SafetyCore:
                     np.abs(v) <= self.v_max):
                 status, hold_since, clear_since = STATUS_OK, math.nan, math.nan
                 events.append((t, "resume", ""))
+        elif "tracking_error" in found:
+            q, v = self._rejoin(state, x.q_measured)
         else:
             q, v = self._brake(state)
         return SafetyState(True, q, v, status, frozenset(found), hold_since, clear_since,
