@@ -56,6 +56,23 @@ def test_two_folds_full_sequence(yaw_deg):
     assert abs(signed_area(final.corners_W[:, :2])) == pytest.approx(0.075, rel=1e-6)
 
 
+@pytest.mark.parametrize("park", [True, False])
+def test_release_parks_the_gripper_where_the_task_started(park):
+    cell = KinematicCell(rectangle(), seed=4)
+    home = cell.ee.copy()
+    task = PureTask(TaskConfig(park_after_release=park))
+    final = cell.run(task, t_end=200.0, dt=DT)
+    assert Phase(final.phase) == Phase.Done
+    np.testing.assert_allclose(final.home_W, home, atol=1e-9)
+    # Where the gripper was when fold 1 handed over to fold 2's Setup.
+    t_next = next(e.t for e in final.events if e.phase_from == Phase.Release)
+    target = next(m[2][:3] for m in task.modes if m[0] >= t_next - 1e-9)
+    if park:
+        assert np.linalg.norm(target - home) < 0.02
+    else:
+        assert np.linalg.norm(target - home) > 0.1  # it stays above the placed corner
+
+
 def test_ee_target_is_pointing_down_with_grasp_yaw():
     cell = KinematicCell(rectangle(), seed=3)
     task = PureTask()

@@ -117,5 +117,8 @@ class TaskConfig:
                                  doc="grasp point above the end corner when the gripper opens [m]")
     open_time: float = spec(0.8, lo=0.0, hi=10.0, doc="gripper opening time [s]")
     retreat_height: float = spec(0.06, lo=0.0, hi=0.5, doc="rise after opening (the original's 60 mm) [m]")
+    park_after_release: bool = spec(True, doc="after the rise, take the gripper back to where it "
+                                              "was when the task started (clear of the cloth, the "
+                                              "Kinect's view and the operator's next reach)")
     grab: GrabConfig = spec(factory=GrabConfig)
     grasp: GraspConfig = spec(factory=GraspConfig)

@@ -178,6 +178,8 @@ def task_step(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig, X_WC: obj
         return s
     if not np.all(np.isfinite(s.target_W)) and np.all(np.isfinite(u.ee_position_W)):
         s = dataclasses.replace(s, target_W=tuple(float(x) for x in u.ee_position_W))
+    if not np.all(np.isfinite(s.home_W)) and np.all(np.isfinite(u.ee_position_W)):
+        s = dataclasses.replace(s, home_W=tuple(float(x) for x in u.ee_position_W))
     if u.safety_status == SafetyStatus.ABORT:
         return abort(s, u, "safety supervisor: abort")
     if phase == Phase.Hold:

@@ -80,9 +80,11 @@ def collaborate_step(s: TaskState, u: TaskInputs, cfg: TaskConfig,
 
 
 def release_step(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig) -> TaskState:
-    """Place the corner at its end point, open the gripper, rise; then the next fold or Done.
+    """Place the corner at its end point, open the gripper, rise, park; then the next fold or Done.
 
-    ``waypoints[0]`` holds the current move's goal; ``end_since`` times the opening.
+    Steps: 0 place, 1 open, 2 rise by ``retreat_height``, 3 back to ``home_W`` (where the gripper
+    was when the task started; only with ``park_after_release``). ``waypoints[0]`` holds the
+    current move's goal; ``end_since`` times the opening.
     """
     t = u.t
     if t - s.since > cfg.release_timeout:
@@ -100,6 +102,8 @@ def release_step(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig) -> Tas
         return s
     if s.release_step == 0:
         return dataclasses.replace(s, release_step=1, end_since=t, gripper=tuple(GRIPPER_OPEN))
+    if s.release_step == 2 and cfg.park_after_release and np.all(np.isfinite(s.home_W)):
+        return dataclasses.replace(s, release_step=3, waypoints=(tuple(s.home_W),))
     if s.fold_index + 1 < cfg.folds:
         return transition(s, t, Phase.Setup, f"fold {s.fold_index + 1} done",
                           fold_index=s.fold_index + 1, mode=int(ControlMode.HOLD))

@@ -48,6 +48,7 @@ class TaskState:
     slip: SlipMonitor = SlipMonitor()
     release_step: int = 0
     target_W: tuple[float, float, float] = _NAN3
+    home_W: tuple[float, float, float] = _NAN3
     quat_wxyz: tuple[float, float, float, float] = (0.0, 1.0, 0.0, 0.0)
     gripper: tuple[float, ...] = tuple(GRIPPER_OPEN)
     mode: int = int(ControlMode.HOLD)
