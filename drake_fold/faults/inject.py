@@ -24,6 +24,7 @@ from drake_fold.faults.systems import (
     TRIGGER_PERIOD,
     BodyFrameDelivery,
     BodyFrameTransform,
+    CommandLinkFault,
     FaultTrigger,
     VectorFault,
 )
@@ -130,6 +131,9 @@ class FaultWiring:
                         sys = builder.AddNamedSystem(name, BodyFrameDelivery(f))
                     else:
                         sys = builder.AddNamedSystem(name, BodyFrameTransform(f, X_WC, feet))
+                elif port == "lwr.position":
+                    sys = builder.AddNamedSystem(name, CommandLinkFault(
+                        f, self.scenario.time_step))
                 else:
                     sys = builder.AddNamedSystem(name, VectorFault(f, _VECTOR_SIZES[port],
                                                                    self.scenario.time_step))
@@ -150,6 +154,13 @@ class FaultWiring:
                                                                          self.record))
             builder.Connect(mux.get_output_port(), rec.get_input_port())
         return _Ports(station, outputs, inputs)
+
+    def extend(self, builder: DiagramBuilder, station, parts) -> None:
+        """The runner's ``extend`` hook: the follower's solver-failure windows."""
+        windows = [core.window(0.0, f.start, f.duration) for f in self.faults
+                   if f.kind == "solver_failure"]
+        if windows:
+            parts.follower.inject_solver_failures(windows)
 
     def trigger_times(self) -> np.ndarray:
         """Each fault's trigger time [s] (NaN: never fired)."""

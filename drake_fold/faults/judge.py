@@ -30,6 +30,9 @@ from drake_fold.control.safety_core import CAUSES
 
 REACTIONS = ("hold", "abort", "retry", "continue")
 OUTCOMES = ("resume", "abort")
+#: How a scenario's fault start is found: the injector's window, the operator's hand opening
+#: mid-fold (ground truth), or the task starting to wait for the operator.
+BEGINS = ("window", "hand_opened", "wait")
 #: Series that must be finite at every sample (ground truth of the sim station).
 FINITE_SERIES = ("ee_W", "q", "v", "q_cmd", "phase", "safety_status")
 
@@ -49,6 +52,18 @@ class Expectation:
     deadline: float
     outcome: str
     phase: str = "Collaborate"
+    abort_deadline: float = math.inf
+    begin: str = "window"
+
+    def __post_init__(self) -> None:
+        if self.reaction not in REACTIONS:
+            raise ValueError(f"reaction: must be one of {list(REACTIONS)}, got {self.reaction!r}")
+        if self.outcome not in OUTCOMES:
+            raise ValueError(f"outcome: must be one of {list(OUTCOMES)}, got {self.outcome!r}")
+        if self.begin not in BEGINS:
+            raise ValueError(f"begin: must be one of {list(BEGINS)}, got {self.begin!r}")
+        if not (self.deadline >= 0.0 and self.abort_deadline >= 0.0):
+            raise ValueError("deadline, abort_deadline: must be >= 0")
 
 
 def speed_figures(q: np.ndarray, v: np.ndarray) -> tuple[float, float]:
@@ -149,3 +164,118 @@ def phase_at(t: np.ndarray, phase: np.ndarray, when: float) -> int:
     t = np.asarray(t, float)
     k = int(np.searchsorted(t, when + 1e-9) - 1)
     return int(np.asarray(phase).reshape(-1)[max(k, 0)])
+
+
+def abort_time(task_events: list[dict], begin: float) -> float:
+    """Time [s] of the first task Abort at or after ``begin`` (NaN: none)."""
+    for e in task_events:
+        if e["to"] == "Abort" and e["t"] >= begin - 1e-9:
+            return float(e["t"])
+    return math.nan
+
+
+def fold_completed_after(task_events: list[dict], begin: float, fold: int) -> bool:
+    """Fold ``fold`` (0-based) was finished after ``begin`` [s] ("fold N done" or Done)."""
+    for e in task_events:
+        if e["t"] < begin - 1e-9:
+            continue
+        if e["to"] == "Done" or (e["to"] == "Setup" and f"fold {fold + 1} done" in e["reason"]):
+            return True
+    return False
+
+
+def record_problems(logs: dict, sim_time: float, period: float, n_safety_events: int,
+                    max_events: int, begin: float) -> list[str]:
+    """Everything missing or broken in a run's record (empty: complete)."""
+    t = np.asarray(logs.get("t", []), float)
+    problems = log_gaps(t, period, sim_time)
+    for name, series in logs.items():
+        if name.startswith("particles") or name == "t":
+            continue
+        if len(series) != len(t):
+            problems.append(f"{name}: {len(series)} samples for {len(t)} times")
+        elif name in FINITE_SERIES and not np.all(np.isfinite(series)):
+            problems.append(f"{name}: non-finite samples")
+    if n_safety_events >= max_events:
+        problems.append(f"safety event log full ({n_safety_events}): older events dropped")
+    if not math.isfinite(begin):
+        problems.append("the fault never began (trigger not reached)")
+    return problems
+
+
+def verdict(expect: Expectation, begin: float, logs: dict, task_events: list[dict],
+            safety_events: list[dict], final_phase: str, sim_time: float, *,
+            ee_speed_limit: float, tension_limit: float, log_period: float,
+            max_events: int, rest_speed: float = 0.02) -> dict:
+    """Judge one fault run (criteria in the module docstring).
+
+    Args:
+        expect: what the scenario must show.
+        begin: when the fault began [s] (NaN: it never did).
+        logs: the run's time series (RunResult.logs).
+        task_events, safety_events: the run's event logs.
+        final_phase: the task's last phase name.
+        sim_time: simulated time at the end [s].
+        ee_speed_limit: the safety preset's grasp-point speed limit [m/s].
+        tension_limit: the safety preset's tension limit [N].
+        log_period: period of the time series [s].
+        max_events: capacity of the safety event log.
+        rest_speed: outcome ``abort``: largest joint speed at the end [rad/s].
+
+    Returns:
+        The figures and the verdict (``passed`` and, when failed, ``reasons``).
+    """
+    from drake_fold.decision.phases import Phase
+
+    t = np.asarray(logs["t"], float)
+    frac, ee = speed_figures(logs["q"], logs["v"])
+    tension = max_tension(logs["attachment_forces"])
+    reasons = []
+    if not frac <= 1.0:
+        reasons.append(f"joint speed {frac:.3f} of V_MAX")
+    if not ee <= ee_speed_limit:
+        reasons.append(f"grasp-point speed {ee:.3f} m/s over {ee_speed_limit} m/s")
+    if not tension <= tension_limit:
+        reasons.append(f"cloth tension {tension:.1f} N over {tension_limit} N")
+    phase_name = ""
+    fold = 0
+    if math.isfinite(begin) and len(t):
+        code = phase_at(t, logs["phase"], begin)
+        phase_name = Phase(code).name if code in Phase._value2member_map_ else str(code)
+        fold = phase_at(t, logs["fold_index"], begin)
+        if expect.phase and phase_name != expect.phase:
+            reasons.append(f"fault began in {phase_name}, not {expect.phase}")
+    kind, t_react = first_reaction(begin, task_events, safety_events, t, logs.get("mpc_status"))
+    t_abort = abort_time(task_events, begin) if math.isfinite(begin) else math.nan
+    if expect.reaction == "abort":
+        kind, t_react = ("abort", t_abort) if math.isfinite(t_abort) else (kind, t_react)
+    react_ms = (t_react - begin) * 1e3 if math.isfinite(t_react) else math.nan
+    if expect.reaction == "continue":
+        if math.isfinite(t_abort):
+            reasons.append(f"aborted at {t_abort:.2f} s")
+    elif kind != expect.reaction:
+        reasons.append(f"reaction {kind}, expected {expect.reaction}")
+    elif not react_ms <= expect.deadline * 1e3 + 1e-6:
+        reasons.append(f"{kind} after {react_ms:.0f} ms, deadline {expect.deadline * 1e3:.0f} ms")
+    resumed = (not math.isfinite(t_abort)) and fold_completed_after(task_events, begin, fold)
+    if expect.outcome == "resume" and not resumed:
+        reasons.append(f"fold {fold + 1} not completed after the fault (final phase {final_phase})")
+    if expect.outcome == "abort":
+        if final_phase != "Abort":
+            reasons.append(f"expected an abort, final phase {final_phase}")
+        elif not t_abort - begin <= expect.abort_deadline:
+            reasons.append(f"abort {t_abort - begin:.2f} s after the fault, deadline "
+                           f"{expect.abort_deadline} s")
+        v_end = np.abs(np.asarray(logs["v"])[-1]) if len(t) else np.array([math.inf])
+        if not np.all(v_end <= rest_speed):
+            reasons.append(f"robot not at rest at the end (|v| {float(v_end.max()):.3f} rad/s)")
+    problems = record_problems(logs, sim_time, log_period, len(safety_events), max_events, begin)
+    if expect.reaction != "continue" and kind == "none":
+        problems.append("no reaction event logged")
+    reasons += problems
+    return {"passed": not reasons, "max_joint_velocity_fraction": frac, "max_ee_speed_mps": ee,
+            "max_tension_n": tension, "reaction": kind, "reaction_time_ms": react_ms,
+            "resumed": bool(resumed), "log_complete": not problems,
+            "expected_reaction": expect.reaction, "deadline_ms": expect.deadline * 1e3,
+            "expected_outcome": expect.outcome, "fault_begin_s": begin,
+            "phase_at_fault": phase_name, "final_phase": final_phase, "reasons": reasons}

@@ -10,6 +10,9 @@ Every injector has an input ``t0`` (1: the trigger time [s], NaN before it fired
 - :class:`BodyFrameDelivery`: dropout and reordering (frames are delivered at ``period``).
 - :class:`VectorFault`: NaN/inf joints, F/T spike, F/T bias drift, freeze (stale F/T, lost
   robot link) on a vector signal.
+- :class:`CommandLinkFault`: the arm command of a lost robot link: held in the window, then
+  step-limited by the driver's limits as the link comes back (what the KUKA driver does).
+- :class:`GripperSlip`: inside the sim station, the robot's grasp lets go of the cloth.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from drake_fold.body import BodyFrame, empty_body_frame
 from drake_fold.config.faults import FaultConfig
+from drake_fold.drivers.safety import MotionLimits, limit_step
 from drake_fold.faults import core
 from drake_fold.sim.operator_body import rest_pinch_point, synthesize_body
 from drake_fold.station.cell import robot_holding
@@ -219,3 +223,116 @@ class VectorFault(_Windowed):
             held = context.get_discrete_state(self._held).get_value()
             y = held.copy() if active and np.all(np.isfinite(held)) else x
         output.SetFromVector(y)
+
+
+class CommandLinkFault(_Windowed):
+    """``value`` (7 [rad], the controller's arm command) → ``value`` (7, what the arm receives)
+    for a ``robot_link_lost`` fault.
+
+    Before the window the command passes unchanged; in the window the arm keeps the last command
+    it received (the driver's command expiry → hold); afterwards every new command is limited to
+    one driver step from the last one (:func:`drake_fold.drivers.safety.limit_step`).
+
+    Args:
+        fault: a ``robot_link_lost`` fault.
+        period: update period [s] (the plant step).
+        limits: the driver's limits (default :meth:`MotionLimits.lwr`).
+    """
+
+    def __init__(self, fault: FaultConfig, period: float, limits: MotionLimits | None = None,
+                 ) -> None:
+        if fault.kind != "robot_link_lost":
+            raise ValueError(f"CommandLinkFault does not inject {fault.kind}")
+        super().__init__(fault)
+        self._dt = float(period)
+        self._limits = limits or MotionLimits.lwr()
+        self._in = self.DeclareVectorInputPort("value", 7)
+        # [last target (7), 1 once the link was lost]
+        self._x = self.DeclareDiscreteState(np.r_[np.full(7, np.nan), 0.0])
+        self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._update)
+        self.DeclareVectorOutputPort("value", BasicVector(7), self._calc, {self.all_sources_ticket()})
+
+    def _next(self, context) -> np.ndarray:
+        x = context.get_discrete_state(self._x).get_value()
+        cmd = np.asarray(self._in.Eval(context), float)
+        last, lost = x[:7], x[7] > 0.5
+        if not np.all(np.isfinite(last)):
+            return cmd
+        if self._active(context):
+            return last.copy()
+        if lost:
+            return limit_step(last, cmd, self._dt, self._limits)
+        return cmd
+
+    def _update(self, context, discrete_state) -> EventStatus:
+        lost = 1.0 if (self._active(context) or
+                       context.get_discrete_state(self._x).get_value()[7] > 0.5) else 0.0
+        discrete_state.get_mutable_vector(self._x).SetFromVector(np.r_[self._next(context), lost])
+        return EventStatus.Succeeded()
+
+    def _calc(self, context, output) -> None:
+        output.SetFromVector(self._next(context))
+
+
+class GripperSlip(_Windowed):
+    """``closed`` (1: the gripper's closed flag) → ``closed`` (1: what the cloth's grasp sees).
+
+    At the first update in the window the grasp lets go (the flag reads 0) and it stays so until
+    the controller opens the gripper (:func:`drake_fold.faults.core.slip_latch`). State: [latched,
+    fired] in discrete state.
+    """
+
+    def __init__(self, fault: FaultConfig) -> None:
+        if fault.kind != "gripper_slip":
+            raise ValueError(f"GripperSlip does not inject {fault.kind}")
+        super().__init__(fault)
+        self._in = self.DeclareVectorInputPort("closed", 1)
+        self._x = self.DeclareDiscreteState(np.zeros(2))
+        self.DeclarePeriodicDiscreteUpdateEvent(TRIGGER_PERIOD, 0.0, self._update)
+        self.DeclareVectorOutputPort("closed", BasicVector(1), self._calc,
+                                     {self.xd_ticket(), self._in.ticket()})
+
+    def _update(self, context, discrete_state) -> EventStatus:
+        latched, fired = (bool(v > 0.5) for v in context.get_discrete_state(self._x).get_value())
+        begin, end = self._window(context)
+        latched, fired = core.slip_latch(latched, fired, context.get_time(), begin, end,
+                                         bool(self._in.Eval(context)[0] > 0.5))
+        discrete_state.get_mutable_vector(self._x).SetFromVector([float(latched), float(fired)])
+        return EventStatus.Succeeded()
+
+    def _calc(self, context, output) -> None:
+        latched = context.get_discrete_state(self._x).get_value()[0] > 0.5
+        output.SetAtIndex(0, 0.0 if latched else float(self._in.Eval(context)[0]))
+
+
+def add_gripper_slip(builder, faults: list, closed_port, grasp_held_port, grasp_point_port,
+                     table_height: float):
+    """Put a :class:`GripperSlip` per fault on the grasp's closed flag inside the sim station.
+
+    Returns the port the cloth's grasp 0 should read instead of ``closed_port``.
+    """
+    trigger = None
+    port = closed_port
+    for i, f in enumerate(faults):
+        if f.trigger == "time":
+            t0 = builder.AddNamedSystem(f"fault.slip{i}.t0", _ZeroTime()).get_output_port()
+        else:
+            if trigger is None:
+                trigger = builder.AddNamedSystem("fault.slip_trigger", FaultTrigger(
+                    grasp_held_port.size(), table_height))
+                builder.Connect(grasp_held_port, trigger.GetInputPort("grasp_held"))
+                builder.Connect(grasp_point_port, trigger.GetInputPort("grasp_point_W"))
+            t0 = trigger.get_output_port()
+        slip = builder.AddNamedSystem(f"fault.slip{i}", GripperSlip(f))
+        builder.Connect(t0, slip.GetInputPort("t0"))
+        builder.Connect(port, slip.GetInputPort("closed"))
+        port = slip.GetOutputPort("closed")
+    return port
+
+
+class _ZeroTime(LeafSystem):
+    """``t0`` = 0 (a ``trigger: time`` fault)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.DeclareVectorOutputPort("t0", BasicVector(1), lambda c, o: o.SetAtIndex(0, 0.0))

@@ -98,7 +98,14 @@ def add_cell_simulation(parts, scenario: Scenario, meshcat: Meshcat | None = Non
     flags = b.AddNamedSystem("cloth.grasp_closed", Multiplexer([1, 1]))
     b.Connect(grasp_pos.get_output_port(), points.get_input_port(0))
     b.Connect(operator.GetOutputPort("hand_grasp_point_W"), points.get_input_port(1))
-    b.Connect(closed.get_output_port(), flags.get_input_port(0))
+    closed_port = closed.get_output_port()
+    slips = [f for f in scenario.faults if f.kind == "gripper_slip"]
+    if slips:  # fault injection (drake_fold.faults): the grasp lets go of the cloth
+        from drake_fold.faults.systems import add_gripper_slip
+
+        closed_port = add_gripper_slip(b, slips, closed_port, fabric.grasp_held_port,
+                                       grasp_pos.get_output_port(), cell.table_top_height)
+    b.Connect(closed_port, flags.get_input_port(0))
     b.Connect(operator.GetOutputPort("hand_closed"), flags.get_input_port(1))
     b.Connect(points.get_output_port(), fabric.grasp_points_port)
     b.Connect(flags.get_output_port(), fabric.grasp_closed_port)

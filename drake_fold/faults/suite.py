@@ -1,0 +1,145 @@
+"""The fault suite: cases from ``scenarios.yaml``, one closed-loop run each, one verdict each.
+
+A case is the shipped ``two_folds`` scenario with the case's ``scenario:`` keys merged over it
+(usually one :class:`~drake_fold.config.faults.FaultConfig`), an
+:class:`~drake_fold.faults.judge.Expectation`, and a name. :func:`run_case` builds the
+injectors (:class:`~drake_fold.faults.inject.FaultWiring`), runs
+:func:`drake_fold.simulation.run_simulation` and judges the result with
+:func:`drake_fold.faults.judge.verdict`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from drake_fold.config.validation import ConfigError, load_typed
+from drake_fold.faults.judge import Expectation, verdict
+from drake_fold.scenario import Scenario, load_scenario
+
+#: The shipped suite.
+SUITE_PATH = Path(__file__).with_name("scenarios.yaml")
+_CASE_KEYS = {"name", "description", "expect", "scenario"}
+
+
+@dataclasses.dataclass(frozen=True)
+class FaultCase:
+    """One fault scenario: its name, what it injects, what it must show."""
+
+    name: str
+    description: str
+    expect: Expectation
+    scenario: Scenario
+
+
+def _case(raw: object, base: Scenario, i: int) -> FaultCase:
+    key = f"cases[{i}]"
+    if not isinstance(raw, dict):
+        raise ConfigError(f"{key}: expected a mapping, got {raw!r}")
+    unknown = set(raw) - _CASE_KEYS
+    if unknown:
+        raise ConfigError(f"{key}.{sorted(unknown)[0]}: unknown key (allowed: "
+                          f"{', '.join(sorted(_CASE_KEYS))})")
+    name = raw.get("name")
+    if not isinstance(name, str) or not name:
+        raise ConfigError(f"{key}.name: expected a non-empty string, got {name!r}")
+    expect = raw.get("expect")
+    if not isinstance(expect, dict):
+        raise ConfigError(f"{key}.expect: expected a mapping, got {expect!r}")
+    try:
+        exp = Expectation(**expect)
+    except (TypeError, ValueError) as e:
+        raise ConfigError(f"{key}.expect: {e}") from None
+    overrides = raw.get("scenario") or {}
+    try:
+        scenario = load_typed(Scenario, text=yaml.safe_dump(overrides),
+                              defaults=dataclasses.replace(base, faults=[]))
+    except ConfigError as e:
+        raise ConfigError(f"{key}.scenario.{e}") from None
+    scenario.name = name
+    return FaultCase(name, str(raw.get("description", "")), exp, scenario)
+
+
+def load_cases(path: str | Path = SUITE_PATH, base: Scenario | None = None) -> list[FaultCase]:
+    """The suite's cases (each validated; errors name the case and key).
+
+    Args:
+        path: the suite YAML.
+        base: the scenario every case starts from (default: shipped ``two_folds``).
+    """
+    base = base or load_scenario("two_folds")
+    raw = yaml.safe_load(Path(path).read_text()) or {}
+    if not isinstance(raw, dict) or set(raw) != {"cases"} or not isinstance(raw["cases"], list):
+        raise ConfigError("<top>: expected one key 'cases' holding a list")
+    cases = [_case(c, base, i) for i, c in enumerate(raw["cases"])]
+    names = [c.name for c in cases]
+    dup = {n for n in names if names.count(n) > 1}
+    if dup:
+        raise ConfigError(f"cases: duplicate name {sorted(dup)[0]!r}")
+    return cases
+
+
+def select_cases(cases: list[FaultCase], only: str | None) -> list[FaultCase]:
+    """The cases named in the comma-separated ``only`` (all when None)."""
+    if not only:
+        return cases
+    wanted = [n.strip() for n in only.split(",") if n.strip()]
+    names = {c.name for c in cases}
+    missing = [n for n in wanted if n not in names]
+    if missing:
+        raise ConfigError(f"--only: unknown scenario {missing[0]!r} (known: "
+                          f"{', '.join(sorted(names))})")
+    return [c for c in cases if c.name in wanted]
+
+
+def fault_begin(case: FaultCase, windows: list[tuple[float, float]], logs: dict,
+                task_events: list[dict]) -> float:
+    """When the case's fault began [s] (NaN: never), by ``case.expect.begin``."""
+    how = case.expect.begin
+    if how == "window":
+        starts = [b for b, _ in windows if math.isfinite(b)]
+        return min(starts) if starts else math.nan
+    if how == "wait":
+        waits = [e["t"] for e in task_events if e["to"] == "WaitForOperator"]
+        return float(waits[0]) if waits else math.nan
+    # hand_opened: the operator's true hand opens while the task is in Collaborate.
+    t = np.asarray(logs["t"])
+    closed = np.asarray(logs["hand_closed_true"]).reshape(-1) > 0.5
+    collab = np.asarray(logs["phase"]).reshape(-1) == 5
+    k = np.nonzero(closed[:-1] & ~closed[1:] & collab[:-1])[0]
+    return float(t[k[0] + 1]) if k.size else math.nan
+
+
+def run_case(case: FaultCase, seed: int | None = None, progress: bool = False) -> dict:
+    """Run one case in closed loop and judge it; returns its faults.json entry."""
+    from drake_fold.control.presets import load_preset
+    from drake_fold.control.safety_core import MAX_EVENTS
+    from drake_fold.decision.phases import Phase
+    from drake_fold.faults.inject import FaultWiring
+    from drake_fold.simulation import LOG_PERIOD, run_simulation
+
+    scenario = dataclasses.replace(case.scenario)
+    if seed is not None:
+        scenario.seed = int(seed)
+    preset = load_preset(scenario.controller)
+    wiring = FaultWiring(scenario)
+    result = run_simulation(scenario, preset, record=False, progress=progress,
+                            interpose=wiring.interpose, extend=wiring.extend)
+    windows = wiring.windows()
+    begin = fault_begin(case, windows, result.logs, result.task_events)
+    final = Phase(result.final_phase).name
+    entry = {"name": case.name, "description": case.description}
+    entry.update(verdict(case.expect, begin, result.logs, result.task_events,
+                         result.safety_events, final, result.sim_time,
+                         ee_speed_limit=preset.safety.ee_speed_limit,
+                         tension_limit=preset.safety.tension_limit, log_period=LOG_PERIOD,
+                         max_events=MAX_EVENTS))
+    entry.update({"seed": scenario.seed, "sim_time_s": result.sim_time,
+                  "wall_time_s": result.wall_time,
+                  "fault_windows_s": [[b, e] for b, e in windows],
+                  "task_events": result.task_events, "safety_events": result.safety_events})
+    return entry
