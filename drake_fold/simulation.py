@@ -228,12 +228,14 @@ def run_simulation(scenario: Scenario, preset: ControllerPreset | None = None, *
     phase = int(Phase.Setup)
     done_at = None
     labels: dict[int, dict[str, str | None]] = {}
+    tty = sys.stderr.isatty()
+    next_line = 0.0
     while root.get_time() < limit - 1e-9:
         sim.AdvanceTo(min(limit, root.get_time() + chunk))
         phase = int(parts.task.GetOutputPort("phase").Eval(task_ctx)[0])
         fold = int(parts.task.GetOutputPort("fold_index").Eval(task_ctx)[0])
         plan = parts.task.GetOutputPort("fold_plan").Eval(task_ctx)
-        if plan is not None:
+        if plan is not None and int(Phase.Decide) <= phase <= int(Phase.Release):
             labels[fold] = {"human_corner": plan.human_corner_label,
                             "robot_start_corner": plan.robot_start_label,
                             "robot_end_corner": plan.robot_end_label,
@@ -245,15 +247,18 @@ def run_simulation(scenario: Scenario, preset: ControllerPreset | None = None, *
             copy.SetTimeStateAndParametersFrom(ctrl_ctx)
             samples.append((t, copy, inputs))
             next_sample = t + sample_every
-        if progress:
-            print(_progress_line(t, limit, phase, fold, time.perf_counter() - wall0), end="",
-                  file=sys.stderr, flush=True)
+        if progress and (tty or t >= next_line):
+            line = _progress_line(t, limit, phase, fold, time.perf_counter() - wall0)
+            # On a terminal the bar redraws in place; in a log file it is a line every 5 s.
+            print(line if tty else line.lstrip("\r"), end="" if tty else "\n", file=sys.stderr,
+                  flush=True)
+            next_line = t + 5.0
         if phase in (int(Phase.Done), int(Phase.Abort)) and done_at is None:
             done_at = t
         if done_at is not None and t >= done_at + 1.0:
             break
     wall = time.perf_counter() - wall0
-    if progress:
+    if progress and tty:
         print(file=sys.stderr)
     replay = None
     if meshcat is not None and record:

@@ -38,6 +38,7 @@ class Faults:
     no_contact: bool = False  # the F/T never feels the cloth
     no_load: bool = False  # the corner is never lifted
     safety_hold_between: tuple[float, float] = (-1.0, -1.0)
+    early_grab: bool = False  # after letting go of fold 1, grab the next corner at once
 
 
 @dataclasses.dataclass
@@ -58,6 +59,7 @@ class KinematicCell:
     path_start: np.ndarray | None = None
     fold: int = 0
     stop_at: float | None = None
+    early_held: bool = False
 
     def __post_init__(self) -> None:
         self.rng = np.random.default_rng(self.seed)
@@ -107,7 +109,7 @@ class KinematicCell:
             goal = corners[LABELS.index(corner)] + [0.0, 0.0, 0.03]
             if self.faults.never_grab:
                 goal = REST
-            if t < 1.0 or phase == Phase.Setup:
+            if t < 1.0 or (phase == Phase.Setup and not self.faults.early_grab):
                 goal = REST
             self._move_hand(goal, self.hand_speed, dt)
             self.hand_closed = bool(np.linalg.norm(self.hand - goal) < 0.01) and goal is not REST
@@ -134,9 +136,18 @@ class KinematicCell:
         elif phase in (Phase.Release, Phase.Done):
             self.path_start = None
             self.at_end_since = -1.0
-            if phase == Phase.Release and state.release_step >= 1:
+            if phase == Phase.Release and state.release_step >= 1 and not self.early_held:
                 self.hand_closed = False
-            if not self.hand_closed:
+            if self.faults.early_grab and phase == Phase.Release and self.fold == 0 \
+                    and state.release_step >= 1:
+                from drake_fold.decision.fold_plan import folded_corners
+
+                corner = self.grabs[1][0]
+                goal = folded_corners(state.plan, X_WC)[LABELS.index(corner)] + [0.0, 0.0, 0.03]
+                self._move_hand(goal, self.hand_speed, dt)
+                self.early_held = bool(np.linalg.norm(self.hand - goal) < 0.01)
+                self.hand_closed = self.early_held
+            elif not self.hand_closed:
                 self._move_hand(REST, self.hand_speed, dt)
         mode = ControlMode(state.mode)
         if mode == ControlMode.POSE:

@@ -73,6 +73,33 @@ def test_release_parks_the_gripper_where_the_task_started(park):
         assert np.linalg.norm(target - home) > 0.1  # it stays above the placed corner
 
 
+def test_operator_holding_the_next_corner_before_the_wait_still_starts_fold_two():
+    cell = KinematicCell(rectangle(), seed=6, faults=Faults(early_grab=True))
+    task = PureTask()
+    final = cell.run(task, t_end=200.0, dt=DT)
+    assert Phase(final.phase) == Phase.Done, final.events[-1]
+    # The hand was closed on the fold-2 corner before fold 2's wait began...
+    t_wait2 = [e.t for e in final.events if e.phase_to == Phase.WaitForOperator][1]
+    t_decide2 = [e.t for e in final.events if e.phase_to == Phase.Decide][1]
+    # ...and, having been seen open after fold 1, it counts after the dwell.
+    assert TaskConfig().grab.dwell - 1e-9 <= t_decide2 - t_wait2 < 1.5
+
+
+def test_a_hand_still_closed_from_fold_one_does_not_start_fold_two():
+    from drake_fold.decision.grab_detector import GrabState
+    from drake_fold.decision.task_core import _setup
+
+    cfg = TaskConfig()
+    s = TaskState(phase=int(Phase.Setup), fold_index=1, grab=GrabState(armed=False))
+    cell = KinematicCell(rectangle(), seed=7)
+    plan_state = cell.run(PureTask(), t_end=200.0, dt=DT)
+    s = dataclasses.replace(s, plan=plan_state.plan, corners_W=plan_state.corners_W, since=0.0)
+    u = cell.inputs(cfg.refold_settle_time + 1.0, s)
+    waiting = _setup(s, u, cfg, X_WC)
+    assert Phase(waiting.phase) == Phase.WaitForOperator
+    assert not waiting.grab.armed
+
+
 def test_ee_target_is_pointing_down_with_grasp_yaw():
     cell = KinematicCell(rectangle(), seed=3)
     task = PureTask()

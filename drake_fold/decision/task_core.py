@@ -76,8 +76,11 @@ def _setup(s: TaskState, u: TaskInputs, cfg: TaskConfig, X_WC: object) -> TaskSt
     predicted = folded_corners(s.plan, X_WC)
     detected, _ = labelled_corners(u, X_WC)
     corners, why = choose_refold_corners(detected, predicted, s.corners_W, cfg.redetect_tolerance)
+    # Keep the arming seen since fold 1's release: an operator who let go of the first corner and
+    # already holds the next one when the wait begins has shown an open hand and counts.
     return transition(s, t, Phase.WaitForOperator, f"fold {s.fold_index + 1}: {why}",
-                      corners_W=np.asarray(corners), corners_before_W=s.corners_W, grab=GrabState())
+                      corners_W=np.asarray(corners), corners_before_W=s.corners_W,
+                      grab=GrabState(armed=s.grab.armed))
 
 
 def _wait(s: TaskState, u: TaskInputs, cfg: TaskConfig) -> TaskState:
@@ -194,6 +197,8 @@ def task_step(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig, X_WC: obj
             return enter_hold(s, u, f"{problem} before the robot's grasp")
     else:
         problem = None
+    if phase in (Phase.Release, Phase.Setup) and u.hand_state == HandState.Open and not s.grab.armed:
+        s = dataclasses.replace(s, grab=GrabState(armed=True))
     if phase == Phase.Setup:
         return _setup(s, u, cfg, X_WC)
     if phase == Phase.WaitForOperator:

@@ -10,6 +10,7 @@ import numpy as np
 from drake_fold.body import HandState
 from drake_fold.config.task import TaskConfig
 from drake_fold.control.grasp_core import GRIPPER_OPEN, pinch_command, ramp_toward, update_slip
+from drake_fold.decision.grab_detector import GrabState
 from drake_fold.decision.phases import ControlMode, Phase, TaskInputs
 from drake_fold.decision.task_state import (
     TaskState,
@@ -53,7 +54,8 @@ def collaborate_step(s: TaskState, u: TaskInputs, cfg: TaskConfig,
                        else s.hand_anchor_W))
     hand_at_end = not u.tracking_lost and _xy_dist(u.hand_tip_W, plan.human_end_W) <= cfg.end_radius
     robot_at_end = _xy_dist(u.ee_position_W, plan.robot_end_W) <= cfg.end_radius
-    release = dict(release_step=0, mode=int(ControlMode.POSE),
+    # The next fold's grab detector starts disarmed: it arms when the hand is seen open from here on.
+    release = dict(release_step=0, mode=int(ControlMode.POSE), grab=GrabState(),
                    waypoints=(tuple(place_point_W(s, cfg)),))
     if problem == "operator opened the hand":
         if hand_at_end:
