@@ -7,6 +7,7 @@ bridging LCM and its device. The process wrapper (``drake-fold driver NAME``) ju
 from __future__ import annotations
 
 import contextlib
+import struct
 import sys
 import threading
 import time
@@ -46,8 +47,8 @@ class LcmPump:
 
     def subscribe(self, channel: str, msg_type, slot: LatestMessage) -> None:
         def handler(_channel, data):
-            # A message of another type (wrong fingerprint) is ignored.
-            with contextlib.suppress(ValueError, KeyError, IndexError):
+            # A message of another type (wrong fingerprint) or a truncated one is ignored.
+            with contextlib.suppress(ValueError, KeyError, IndexError, struct.error):
                 slot.put(msg_type.decode(data), time.time())
 
         self.lc.subscribe(channel, handler)
