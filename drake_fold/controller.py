@@ -84,6 +84,7 @@ CONTROLLER_OUTPUTS = ("lwr.position", "gripper.command")
 #: handle in :class:`ControllerParts`, port).
 DIAGNOSTIC_OUTPUTS = {
     "diag.hand_position_W": ("tracker", "hand_position_W"),
+    "diag.hand_velocity_W": ("tracker", "hand_velocity_W"),
     "diag.hand_tracking_lost": ("tracker", "tracking_lost"),
     "diag.hand_state": ("tracker", "hand_state"),
     "diag.force_W": ("wrench", "force_W"),

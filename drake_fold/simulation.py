@@ -175,6 +175,14 @@ def run_simulation(scenario: Scenario, preset: ControllerPreset | None = None, *
 
         marker = builder.AddNamedSystem("viz.fold_plan", FoldPlanMarker(meshcat))
         builder.Connect(plan_vec.get_output_port(), marker.get_input_port())
+        from drake_fold.viz import PredictedHandMarker
+
+        m = preset.mpc
+        path = builder.AddNamedSystem("viz.predicted_hand", PredictedHandMarker(
+            meshcat, m.horizon * m.step, m.latency_compensation, m.max_extrapolation))
+        for name, port in (("hand_W", "diag.hand_position_W"),
+                           ("hand_velocity_W", "diag.hand_velocity_W"), ("phase", "diag.phase")):
+            builder.Connect(ctrl.GetOutputPort(port), path.GetInputPort(name))
     if extend is not None:
         extend(builder, station, parts)
 
