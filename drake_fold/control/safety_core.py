@@ -138,7 +138,9 @@ class SafetyCore:
                 found.setdefault("joint_position", "q_measured beyond a joint limit")
         if ok("q_measured") and state.started:
             err = np.abs(state.q_out - x.q_measured)
-            if np.any(err > self.tracking_limit):
+            # hysteresis: once raised, it clears below half the limit
+            limit = self.tracking_limit * (0.5 if "tracking_error" in state.active else 1.0)
+            if np.any(err > limit):
                 j = int(np.argmax(err))
                 found["tracking_error"] = f"|q_sent - q_measured|[{j}] = {err[j]:.4f} rad"
         if ok("v_estimated") and np.any(np.abs(x.v_estimated) > self.v_max):

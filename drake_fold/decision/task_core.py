@@ -47,7 +47,7 @@ from drake_fold.control.grasp_core import (
 from drake_fold.decision.fold_plan import choose_refold_corners, folded_corners, plan_fold
 from drake_fold.decision.grab_detector import GrabState, update_grab
 from drake_fold.decision.phases import ControlMode, Phase, SafetyStatus, TaskInputs
-from drake_fold.decision.task_fold import collaborate_step, release_step
+from drake_fold.decision.task_fold import collaborate_step, place_point_W, release_step
 from drake_fold.decision.task_state import (
     HOLDING_PHASES,
     TaskState,
@@ -145,12 +145,33 @@ def _grasp(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig) -> TaskState
     return s
 
 
+def _finished_in_hold(s: TaskState, u: TaskInputs, cfg: TaskConfig, ok: bool) -> TaskState:
+    """Hold from Collaborate: the operator laid their corner on its end meanwhile (hand seen
+    within ``end_radius`` of it for ``resume_dwell``) → Release, where the robot places its own
+    corner at travel speed (never towards the hand). Returns ``s`` (timer updated) otherwise."""
+    at_end = (ok and not u.tracking_lost and s.plan is not None and float(np.linalg.norm(
+        (u.hand_tip_W - s.plan.human_end_W)[:2])) <= cfg.end_radius)
+    if not at_end:
+        return dataclasses.replace(s, end_since=math.nan)
+    since = s.end_since if math.isfinite(s.end_since) else u.t
+    if u.t - since < cfg.resume_dwell:
+        return dataclasses.replace(s, end_since=since)
+    return transition(s, u.t, Phase.Release,
+                      f"operator finished the fold during the hold ({s.hold_reason})",
+                      release_step=0, mode=int(ControlMode.POSE), grab=GrabState(),
+                      waypoints=(tuple(place_point_W(s, cfg)),))
+
+
 def _hold(s: TaskState, u: TaskInputs, cfg: TaskConfig) -> TaskState:
     t = u.t
     if t - s.since > cfg.hold_timeout:
         return abort(s, u, f"held for more than {cfg.hold_timeout} s ({s.hold_reason})")
     good = u.safety_status == SafetyStatus.OK and bool(np.all(np.isfinite(u.ee_position_W)))
     came_from = Phase(s.hold_from)
+    if came_from == Phase.Collaborate:
+        s = _finished_in_hold(s, u, cfg, good)
+        if s.phase != int(Phase.Hold):
+            return s
     if came_from in HOLDING_PHASES:
         good = good and not u.tracking_lost and u.hand_state == HandState.Closed
     if good and came_from == Phase.Collaborate and np.all(np.isfinite(s.hand_anchor_W)):

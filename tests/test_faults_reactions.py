@@ -1,0 +1,137 @@
+"""Reactions added for the fault suite: the task manager, the safety supervisor, the follower."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from test_decision_kinematic_cell import Faults, KinematicCell, rectangle
+
+from drake_fold import kinematics as kin
+from drake_fold.config.task import TaskConfig
+from drake_fold.control.mpc_core import MPC_SOLVER_FAILED
+from drake_fold.control.presets import load_preset
+from drake_fold.control.safety_core import STATUS_HOLD, STATUS_OK, SafetyCore, SafetyInputs
+from drake_fold.decision.phases import Phase
+from drake_fold.decision.task_core import task_step
+from drake_fold.decision.task_state import TaskState
+
+DT = 0.01
+
+
+class _Task:
+    def __init__(self, cfg: TaskConfig):
+        self.cfg, self.initial = cfg, TaskState()
+
+    def step(self, state, u):
+        from test_decision_kinematic_cell import X_WC
+
+        return task_step(state, u, DT, self.cfg, X_WC)
+
+
+def _collaborate_start(seed: int) -> float:
+    final = KinematicCell(rectangle(), seed=seed).run(_Task(TaskConfig()), t_end=200.0, dt=DT)
+    return next(e.t for e in final.events if e.phase_to == Phase.Collaborate)
+
+
+def test_operator_finishing_the_fold_during_a_hold_lets_the_robot_place_its_corner():
+    """A safety hold long enough for the person to lay their corner on its end: the robot
+    then places its own corner (Release) instead of waiting for the hand to come back."""
+    t_c = _collaborate_start(seed=10)
+    cell = KinematicCell(rectangle(), faults=Faults(safety_hold_between=(t_c + 0.3, t_c + 6.0)),
+                         seed=10)
+    final = cell.run(_Task(TaskConfig()), t_end=200.0, dt=DT)
+    out_of_hold = [e for e in final.events if e.phase_from == Phase.Hold]
+    assert out_of_hold and out_of_hold[0].phase_to == Phase.Release
+    assert "operator finished the fold during the hold" in out_of_hold[0].reason
+    assert out_of_hold[0].t >= t_c + 6.0 + TaskConfig().resume_dwell - 1e-9
+    assert Phase(final.phase) == Phase.Done
+
+
+def test_a_short_hold_still_resumes_collaborating():
+    t_c = _collaborate_start(seed=10)
+    cell = KinematicCell(rectangle(), faults=Faults(safety_hold_between=(t_c + 0.3, t_c + 0.6)),
+                         seed=10)
+    final = cell.run(_Task(TaskConfig()), t_end=200.0, dt=DT)
+    out_of_hold = [e for e in final.events if e.phase_from == Phase.Hold]
+    assert out_of_hold[0].phase_to == Phase.Collaborate
+    assert Phase(final.phase) == Phase.Done
+
+
+def _safety(period=0.004):
+    return SafetyCore(load_preset("default").safety, period)
+
+
+def test_tracking_error_holds_and_rejoins_the_measurement():
+    core = _safety()
+    q0 = np.deg2rad([0.0, -35.0, 0.0, 85.0, 0.0, -60.0, 0.0])
+    s = core.start(q0)
+    t = 1.0
+    # The command moves, the measurement is frozen (robot link lost).
+    for k in range(600):
+        q_cmd = q0 + np.r_[0.3 * min(1.0, k / 400.0), np.zeros(6)]
+        s = core.step(s, t, SafetyInputs(q_command=q_cmd, q_measured=q0, v_estimated=np.zeros(7)))
+        t += core.h
+        if s.status != STATUS_OK:
+            break
+    assert s.status == STATUS_HOLD
+    assert [c for _, c, _ in s.events] == ["tracking_error"]
+    limit = np.deg2rad(load_preset("default").safety.tracking_error_deg)
+    assert abs(s.q_out[0] - q0[0]) <= limit + kin.V_MAX[0] * core.h
+    # While frozen, the output stays near the measured joints (no stale pull on relink).
+    worst = 0.0
+    for _ in range(1000):
+        s = core.step(s, t, SafetyInputs(q_command=q_cmd, q_measured=q0, v_estimated=np.zeros(7)))
+        t += core.h
+        worst = max(worst, float(np.max(np.abs(s.q_out - q0))))
+    # bounded by the limit plus the braking distance from the re-join speed (twice, a margin)
+    v_res = kin.V_MAX[0] * core.preset.resume_speed_fraction
+    assert worst <= limit + v_res**2 / core.decel
+    assert "tracking_error_cleared" in [c for _, c, _ in s.events]
+
+
+def test_normal_tracking_lag_is_not_a_tracking_error():
+    core = _safety()
+    q0 = np.deg2rad([0.0, -35.0, 0.0, 85.0, 0.0, -60.0, 0.0])
+    s = core.start(q0)
+    t, q_meas = 1.0, q0.copy()
+    for k in range(300):
+        q_cmd = q0 + np.r_[0.2 * np.sin(k * core.h), np.zeros(6)]
+        s = core.step(s, t, SafetyInputs(q_command=q_cmd, q_measured=q_meas,
+                                         v_estimated=np.zeros(7)))
+        q_meas = q_meas + core.h / 0.05 * (s.q_out - q_meas)  # a servo with a 50 ms lag
+        t += core.h
+    assert s.status == STATUS_OK
+    assert not any(c == "tracking_error" for _, c, _ in s.events)
+
+
+def test_follower_solver_fault_brakes_with_status_failed():
+    from drake_fold.control.mpc import CollaborativeMpc, MpcFollowerCore
+
+    preset = load_preset("default")
+    core = MpcFollowerCore(preset, preset.period)
+    mpc = CollaborativeMpc(preset)
+    with pytest.raises(ValueError):
+        from drake_fold.control.mpc import AdmittanceFollower
+
+        AdmittanceFollower(preset).inject_solver_failures([(0.0, 1.0)])
+    mpc.inject_solver_failures([(1.0, 2.0)])
+    assert mpc._solver_faults == ((1.0, 2.0),)
+    from drake_fold.control.mpc_core import FollowerState
+
+    plan = dataclasses.make_dataclass("P", ["fold_axis_W", "human_corner_W", "robot_start_W",
+                                            "robot_end_W", "human_end_W", "held_edge_length"])(
+        np.array([1.0, 0.0, 0.0]), np.array([0.7, 0.2, 0.2]), np.array([0.7, -0.2, 0.2]),
+        np.array([0.5, -0.2, 0.2]), np.array([0.5, 0.2, 0.2]), 0.4)
+    ee = np.array([0.7, -0.2, 0.3])
+    hand = np.array([0.7, 0.2, 0.3])
+    s = FollowerState()
+    for _ in range(5):
+        s = core.step(s, hand, np.array([0.05, 0.0, 0.0]), plan, ee, np.zeros(3), 0.0)
+    assert s.status != MPC_SOLVER_FAILED
+    v_before = np.array(s.v)
+    failed = core.step(s, hand, np.array([0.05, 0.0, 0.0]), plan, ee, np.zeros(3), 0.0,
+                       solver_fault=True)
+    assert failed.status == MPC_SOLVER_FAILED
+    assert np.linalg.norm(failed.v) <= np.linalg.norm(v_before) + 1e-12
