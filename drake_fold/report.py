@@ -49,7 +49,7 @@ def fold_metrics(logs: dict, fold: int, labels: dict, completed: bool) -> dict:
     plan = logs["plan"]
     out = {"index": fold, **{k: labels.get(k) for k in ("human_corner", "robot_start_corner",
                                                         "robot_end_corner")},
-           "grasp_success": False, "completed": completed, "duration_s": float("nan"),
+           "grasp_success": False, "robot_corner_correct": False, "completed": completed, "duration_s": float("nan"),
            "following_error_cm": error_stats_cm([]),
            "following_error_vs_estimate_cm": error_stats_cm([]),
            "fold_accuracy_cm": float("nan"), "max_tension_n": float("nan")}
@@ -59,6 +59,7 @@ def fold_metrics(logs: dict, fold: int, labels: dict, completed: bool) -> dict:
         return out
     held = logs["grasp_held"][collab, 0] >= 0
     out["grasp_success"] = bool(np.mean(held) > 0.9)
+    out["robot_corner_correct"] = robot_corner_correct(logs, collab)
     axis = plan[collab, 0:3]
     ee = logs["ee_W"][collab]
     err = along_axis_error(ee, logs["hand_true_W"][collab], axis)
@@ -75,6 +76,27 @@ def fold_metrics(logs: dict, fold: int, labels: dict, completed: bool) -> dict:
     out["max_tension_n"] = float(np.max(tension))
     out["fold_accuracy_cm"] = fold_accuracy_cm(logs, fold, collab)
     return out
+
+
+#: The robot's planned start corner and the one the operator meant agree within this [m].
+CORNER_MATCH_RADIUS = 0.05
+#: Columns of the operator's intended robot corner (B) in the ``operator`` truth log.
+OPERATOR_B = slice(10, 13)
+
+
+def robot_corner_correct(logs: dict, collab: np.ndarray) -> bool:
+    """Did the task pick the corner the operator meant the robot to take?
+
+    Compares, at the start of the fold's collaboration, the fold plan's robot start corner with
+    the simulated operator's own intended partner corner (its script's ``B``, ground truth),
+    in the table plane, within :data:`CORNER_MATCH_RADIUS`.
+    """
+    k = int(np.flatnonzero(collab)[0])
+    planned = logs["plan"][k, 6:9]
+    meant = logs["operator"][k, OPERATOR_B]
+    if not (np.all(np.isfinite(planned)) and np.all(np.isfinite(meant))):
+        return False
+    return bool(np.linalg.norm(planned[:2] - meant[:2]) <= CORNER_MATCH_RADIUS)
 
 
 def fold_accuracy_cm(logs: dict, fold: int, collab: np.ndarray) -> float:

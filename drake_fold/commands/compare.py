@@ -58,8 +58,15 @@ def summarise(per_run: list[dict]) -> dict:
         errs += _fold_values(m, "following_error_cm")
         accs += _fold_values(m, "fold_accuracy_cm")
         tens.append(m["safety"]["max_tension_n"])
+    first = [m["folds"][0] for m in per_run if m["folds"]]
     return {"runs": len(per_run),
             "completed_fraction": float(np.mean([m["completed"] for m in per_run])),
+            "folds_completed": int(sum(f["completed"] for m in per_run for f in m["folds"])),
+            "first_grasp_correct_corner": int(sum(bool(f.get("robot_corner_correct")) and
+                                                  bool(f["grasp_success"]) for f in first)),
+            "max_joint_velocity_fraction": float(max(
+                m["safety"]["max_joint_velocity_fraction"] for m in per_run)),
+            "max_ee_speed_mps": float(max(m["safety"]["max_ee_speed_mps"] for m in per_run)),
             "folds_with_collaboration": len(errs),
             "following_error_rms_cm_mean": float(np.mean(errs)) if errs else float("nan"),
             "fold_accuracy_cm_mean": float(np.mean(accs)) if accs else float("nan"),
@@ -87,6 +94,9 @@ def run(args: argparse.Namespace) -> int:
             print(f"[{k}/{total}] {name} seed {seed} ...", file=sys.stderr, flush=True)
             result = run_simulation(scenario, presets[name], record=False, progress=False)
             m = compute_metrics(result)
+            run_dir = args.out / presets[name].name / f"seed_{seed}"
+            run_dir.mkdir(parents=True, exist_ok=True)
+            (run_dir / "metrics.json").write_text(json.dumps(_json_safe(m), indent=2))
             m.pop("task_events", None)
             runs[name].append(m)
             errs = _fold_values(m, "following_error_cm")
@@ -100,12 +110,13 @@ def run(args: argparse.Namespace) -> int:
     report = {"scenario": args.scenario, "seeds": seeds, "baseline": base, "presets": summary,
               "following_error_ratio_vs_baseline": ratios, "runs": runs}
     (args.out / "comparison.json").write_text(json.dumps(_json_safe(report), indent=2))
-    print(f"{'preset':<12} {'runs':>4} {'completed':>9} {'folds':>5} {'err rms cm':>10} "
-          f"{'accuracy cm':>11} {'tension N':>9} {'safety ev':>9}")
+    print(f"{'preset':<12} {'runs':>4} {'completed':>9} {'folds':>5} {'1st corner':>10} "
+          f"{'err rms cm':>10} {'accuracy cm':>11} {'tension N':>9} {'safety ev':>9}")
     for n in names:
         s = summary[n]
         print(f"{n:<12} {s['runs']:>4} {s['completed_fraction']:>9.2f} "
-              f"{s['folds_with_collaboration']:>5} {s['following_error_rms_cm_mean']:>10.2f} "
+              f"{s['folds_completed']:>5} {s['first_grasp_correct_corner']:>10} "
+              f"{s['following_error_rms_cm_mean']:>10.2f} "
               f"{s['fold_accuracy_cm_mean']:>11.2f} {s['max_tension_n_mean']:>9.2f} "
               f"{s['safety_events_total']:>9}")
     for n, r in ratios.items():
