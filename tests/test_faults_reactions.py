@@ -135,3 +135,43 @@ def test_follower_solver_fault_brakes_with_status_failed():
                        solver_fault=True)
     assert failed.status == MPC_SOLVER_FAILED
     assert np.linalg.norm(failed.v) <= np.linalg.norm(v_before) + 1e-12
+
+
+def test_hand_tracker_reports_lost_when_frames_stop():
+    """A Kinect dropout: no new frame for longer than tracking_lost_after → tracking_lost and
+    hand state Unknown (the task then cannot resume on the last, stale estimate)."""
+    from pydrake.common.value import AbstractValue
+    from pydrake.math import RigidTransform
+    from pydrake.systems.analysis import Simulator
+
+    from drake_fold.body import NUM_JOINTS, Body, BodyFrame, HandState
+    from drake_fold.config.estimation import tracker_preset
+    from drake_fold.estimation.hand_tracker import HandTracker
+
+    cfg = tracker_preset("tuned")
+    tracker = HandTracker(cfg, RigidTransform(), 1.0 / 60.0)
+    sim = Simulator(tracker)
+    ctx = sim.get_mutable_context()
+    tracker.get_hand_state_classified_input_port().FixValue(ctx, np.full(2, np.nan))
+    base = np.asarray(cfg.operator_point_W) + 0.01 * np.arange(NUM_JOINTS)[:, None]
+
+    def frame(t):
+        body = Body(body_id=1, positions=base + [0.05 * t, 0.0, 0.0],
+                    tracking=np.full(NUM_JOINTS, 2), hand_right=int(HandState.Closed),
+                    hand_left=int(HandState.Open), hand_right_confidence=1)
+        return BodyFrame(timestamp=t, bodies=[body])
+
+    port = tracker.get_body_frames_input_port()
+    for k in range(30):
+        port.FixValue(ctx, AbstractValue.Make(frame(k / 30.0)))
+        sim.AdvanceTo((k + 1) / 30.0)
+    lost = tracker.get_output("tracking_lost")
+    state = tracker.get_output("hand_state")
+    assert lost.Eval(ctx)[0] == 0.0 and state.Eval(ctx)[0] == HandState.Closed
+    sim.AdvanceTo(1.0 + 0.9 * cfg.tracking_lost_after)  # the last frame stays on the port
+    assert lost.Eval(ctx)[0] == 0.0
+    sim.AdvanceTo(1.0 + cfg.tracking_lost_after + 0.05)
+    assert lost.Eval(ctx)[0] == 1.0 and state.Eval(ctx)[0] == HandState.Unknown
+    port.FixValue(ctx, AbstractValue.Make(frame(ctx.get_time())))  # the stream comes back
+    sim.AdvanceTo(ctx.get_time() + 0.05)
+    assert lost.Eval(ctx)[0] == 0.0

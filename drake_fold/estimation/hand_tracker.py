@@ -20,12 +20,14 @@ by a periodic unrestricted-update event; each new frame (by timestamp) is proces
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
-from drake_fold.body import BodyFrame, empty_body_frame
+from drake_fold.body import BodyFrame, HandState, empty_body_frame
 from drake_fold.config.estimation import HandStateFusionConfig, TrackerConfig
 from drake_fold.config.validation import validate
 from drake_fold.estimation.hand_tracker_core import HandEstimate, HandTrackerCore
@@ -81,7 +83,8 @@ class HandTracker(LeafSystem):
         ):
             self._ports[name] = self.DeclareVectorOutputPort(
                 name, size, self._make_calc(fn),
-                prerequisites_of_calc={self.abstract_state_ticket(self._state_index)})
+                prerequisites_of_calc={self.abstract_state_ticket(self._state_index),
+                                       self.time_ticket()})
 
     # -- port accessors ---------------------------------------------------------------------
     def get_body_frames_input_port(self):
@@ -111,7 +114,13 @@ class HandTracker(LeafSystem):
     def _make_calc(self, fn):
         def calc(context, output: BasicVector) -> None:
             core = context.get_abstract_state(self._state_index).get_value()
-            output.SetFromVector(fn(core.estimate()))
+            e = core.estimate()
+            # No new frame for tracking_lost_after (the stream stopped): lost, whatever the
+            # frame time of the last estimate says.
+            if not e.tracking_lost and context.get_time() - core.time > \
+                    self._config.tracking_lost_after:
+                e = dataclasses.replace(e, tracking_lost=True, hand_state=int(HandState.Unknown))
+            output.SetFromVector(fn(e))
         return calc
 
     def _update(self, context, state) -> EventStatus:
