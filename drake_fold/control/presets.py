@@ -209,6 +209,17 @@ class SafetyPreset:
         _len_check(self, (("workspace_min", 3), ("workspace_max", 3)))
         if any(a >= b for a, b in zip(self.workspace_min, self.workspace_max, strict=True)):
             raise ConfigError("workspace_min: must be below workspace_max on every axis")
+        from drake_fold.control.safety_core import CAUSES
+        from drake_fold.decision.phases import Phase
+
+        bad = [c for c in self.abort_causes if c not in CAUSES]
+        if bad:  # a misspelt cause would silently never abort
+            raise ConfigError(f"abort_causes: unknown cause {bad[0]!r} (allowed: "
+                              f"{', '.join(CAUSES)})")
+        codes = {int(ph) for ph in Phase}
+        if any(int(v) != v or int(v) not in codes for v in self.vision_phases):
+            raise ConfigError(f"vision_phases: expected Phase codes {sorted(codes)}, got "
+                              f"{self.vision_phases}")
 
 
 @dataclasses.dataclass
