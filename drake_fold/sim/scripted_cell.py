@@ -10,6 +10,7 @@ benchmark look at.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
@@ -56,8 +57,11 @@ def plan_for_scenario(scenario: Scenario) -> ScriptedFolds:
 
 
 def build_scripted_cell(scenario: Scenario, log_period: float = 0.05,
-                        particle_log_period: float = 0.1) -> ScriptedCell:
+                        particle_log_period: float = 0.1,
+                        extend: Callable | None = None) -> ScriptedCell:
     """Build the station with the pre-computed robot and loggers.
+
+    ``extend(builder, station)``, if given, is called before ``Build()`` (extra consumers).
 
     Loggers: ``particles`` (3N), ``corners`` (12), ``grasp_held`` (2), ``attachment_forces``
     (6), ``operator`` (truth), ``summary`` (fabric truth summary), ``wrench`` (F/T, 6),
@@ -91,6 +95,8 @@ def build_scripted_cell(scenario: Scenario, log_period: float = 0.05,
                "q": ("lwr.position_measured", log_period)}
     loggers = {name: LogVectorOutput(station.GetOutputPort(port), builder, period)
                for name, (port, period) in sources.items()}
+    if extend is not None:
+        extend(builder, station)
     diagram = builder.Build()
     diagram.set_name("scripted_cell")
     return ScriptedCell(diagram, station, folds, times, q_path, loggers)
