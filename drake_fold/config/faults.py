@@ -20,8 +20,9 @@ second_person      a bystander walks in from the side and stands next    walk sp
                    to the operator
 hand_flip_storm    the operator's hand state flips Open/Closed on each   —
                    frame with probability ``rate``
-joint_nan          ``lwr.position_measured`` / ``velocity_estimated``     0: NaN, 1: +inf
-                   read NaN (or inf) on every other controller sample
+joint_nan          ``lwr.position_measured`` / ``velocity_estimated``     0: NaN, then ±inf;
+                   read NaN for the first half of the window, ±inf      1: ±inf only
+                   for the second (alternating sign by joint)
 ft_spike           ``magnitude`` added to the force along sensor z        force [N]
 ft_stale           ``ft.wrench_measured`` frozen at its last value        —
 ft_bias_drift      a bias growing at ``magnitude`` along sensor x         drift rate [N/s]

@@ -39,15 +39,17 @@ def frame_rng(seed: int, timestamp: float) -> np.random.Generator:
     return np.random.default_rng([int(seed), int(round(float(timestamp) * 1e6)) & 0x7FFFFFFF])
 
 
-def corrupt_joints(values: np.ndarray, t: float, begin: float, end: float) -> np.ndarray:
-    """Joint vector read during a ``joint_nan`` window: NaN for the first half, then ±inf.
+def corrupt_joints(values: np.ndarray, t: float, begin: float, end: float,
+                   inf_only: bool = False) -> np.ndarray:
+    """Joint vector read during a ``joint_nan`` window: NaN for the first half, then ±inf
+    (alternating by joint); ``inf_only``: ±inf for the whole window.
 
     Outside ``[begin, end)`` the values pass unchanged.
     """
     v = np.asarray(values, dtype=float)
     if not (math.isfinite(begin) and begin <= t < end):
         return v.copy()
-    if t < 0.5 * (begin + end):
+    if not inf_only and t < 0.5 * (begin + end):
         return np.full_like(v, np.nan)
     return np.where(np.arange(v.size) % 2 == 0, np.inf, -np.inf).astype(float)
 
@@ -197,8 +199,8 @@ def delivery_update(s: DeliveryState, incoming: BodyFrame, kind: str, active: bo
         elif active and kind == "kinect_reorder" and u < rate:
             if u < 0.5 * rate and held is None:
                 held = incoming
-            elif previous is not None and held is None:
-                queue += [incoming, previous]
+            elif held is None:
+                queue += [incoming] if previous is None else [incoming, previous]
             else:
                 queue += [incoming, held]
                 held = None

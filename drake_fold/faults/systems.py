@@ -214,7 +214,7 @@ class VectorFault(_Windowed):
         active = bool(math.isfinite(begin) and begin <= t < end)
         kind = self.fault.kind
         if kind == "joint_nan":
-            y = core.corrupt_joints(x, t, begin, end)
+            y = core.corrupt_joints(x, t, begin, end, self.fault.magnitude == 1.0)
         elif kind == "ft_spike":
             y = core.ft_spike(x, active, self.fault.magnitude)
         elif kind == "ft_bias_drift":
