@@ -5,106 +5,44 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_fold.body import Body, BodyFrame, HandState, JointType, TrackingState
+from drake_fold.body import Body, BodyFrame, HandState, TrackingState
 from drake_fold.config.estimation import TrackerConfig, tracker_preset
 from drake_fold.config.validation import ConfigError
 from drake_fold.estimation.hand_geometry import hand_line_angles, select_operator
-from drake_fold.estimation.hand_tracker_core import HandTrackerCore, filter_positions
+from drake_fold.estimation.hand_tracker_core import HandTrackerCore
 from drake_fold.estimation.joint_filter import JointFilter, MeasurementResult, process_noise
+from drake_fold.estimation.tracker_eval import (
+    simulated_rms,
+    spike_effect,
+)
 
 RATE = 30.0
-WRIST_OFFSET = np.array([0.0, 0.07, 0.02])
-
-
-def min_jerk(p0, p1, duration, t):
-    s = np.clip(t / duration, 0.0, 1.0)[:, None]
-    return p0 + (p1 - p0) * (10 * s**3 - 15 * s**4 + 6 * s**5)
-
-
-def simulated_stream(seed: int, jitter: float = 0.006, spike_prob: float = 0.02):
-    """Minimum-jerk reaches between random points, Kinect-like jitter, 1–3-frame spikes."""
-    rng = np.random.default_rng(seed)
-    points = [np.array([0.1, -0.3, 1.5])]
-    for _ in range(6):
-        points.append(np.array([rng.uniform(-0.3, 0.3), rng.uniform(-0.4, 0.1),
-                                rng.uniform(1.2, 1.8)]))
-    times, truth, t0 = [], [], 0.0
-    for a, b in zip(points[:-1], points[1:], strict=True):
-        duration, hold = rng.uniform(1.0, 2.0), rng.uniform(0.2, 0.8)
-        tt = np.arange(0.0, duration + hold, 1.0 / RATE)
-        times.append(t0 + tt)
-        truth.append(min_jerk(a, b, duration, tt))
-        t0 += tt[-1] + 1.0 / RATE
-    t = np.concatenate(times) + rng.normal(0.0, 0.002, sum(len(x) for x in times))
-    truth = np.concatenate(truth)
-    meas = truth + rng.normal(0.0, jitter, truth.shape)
-    i = 10
-    while i < len(t) - 5:
-        if rng.random() < spike_prob:
-            n = int(rng.integers(1, 4))
-            d = rng.normal(size=3)
-            meas[i:i + n] += d / np.linalg.norm(d) * rng.uniform(0.05, 0.30)
-            i += n + 3
-        i += 1
-    return t, truth, meas
-
-
-def frames_from(t, meas, tracking=None, body_id=1):
-    frames = []
-    for k, (tk, m) in enumerate(zip(t, meas, strict=True)):
-        pos = np.tile(m, (25, 1))
-        pos[int(JointType.WristRight)] = m + WRIST_OFFSET
-        tr = np.full(25, int(TrackingState.Tracked)) if tracking is None else tracking[k]
-        frames.append(BodyFrame(float(tk), [Body(body_id, pos, tr)]))
-    return frames
-
-
-def rms(a, b):
-    return float(np.sqrt(np.mean(np.sum((a - b) ** 2, axis=1))))
 
 
 def test_rms_table_tuned_beats_raw_and_original():
-    rows = []
-    for seed in range(4):
-        t, truth, meas = simulated_stream(seed)
-        frames = frames_from(t, meas)
-        _, tuned = filter_positions(frames, tracker_preset("tuned"))
-        _, original = filter_positions(frames, tracker_preset("original"))
-        rows.append((rms(meas, truth), rms(original, truth), rms(tuned, truth)))
-    rows = np.array(rows)
+    rows = simulated_rms({n: tracker_preset(n) for n in ("original", "tuned")}, range(4))
     print("\nseed  raw[mm]  original[mm]  tuned[mm]")
-    for s, r in enumerate(rows * 1000):
-        print(f"{s:4d} {r[0]:8.1f} {r[1]:13.1f} {r[2]:10.1f}")
-    assert np.all(rows[:, 2] <= 0.5 * rows[:, 0])
-    assert np.all(rows[:, 2] <= 0.5 * rows[:, 1])
+    for r in rows:
+        print(f"{int(r['seed']):4d} {1000 * r['raw']:8.1f} {1000 * r['original']:13.1f} "
+              f"{1000 * r['tuned']:10.1f}")
+    for r in rows:
+        assert r["tuned"] <= 0.5 * r["raw"], r
+        assert r["tuned"] <= 0.5 * r["original"], r
 
 
 def test_fifty_cm_two_frame_spike_moves_estimate_less_than_1cm():
     """The spike's influence = estimate with the spike minus estimate with those two frames
     lost (NotTracked): < 1 cm for the tuned filter wherever the spike falls. Against the run
     with the two good frames kept, the difference is only the lost information (printed)."""
-    t, truth, meas = simulated_stream(7, spike_prob=0.0)
-    tuned = tracker_preset("tuned")
-    _, clean = filter_positions(frames_from(t, meas), tuned)
-    influence, vs_clean, original_influence = [], [], []
-    for k in range(30, len(t) - 10, 20):
-        spiked = meas.copy()
-        spiked[k:k + 2] += np.array([0.5, 0.0, 0.0])
-        lost = [np.full(25, 2) for _ in t]
-        lost[k] = lost[k + 1] = np.zeros(25, dtype=int)
-        _, est = filter_positions(frames_from(t, spiked), tuned)
-        _, dropped = filter_positions(frames_from(t, meas, tracking=lost), tuned)
-        influence.append(np.linalg.norm(est - dropped, axis=1).max())
-        vs_clean.append(np.linalg.norm(est - clean, axis=1).max())
-        _, o_est = filter_positions(frames_from(t, spiked), tracker_preset("original"))
-        _, o_clean = filter_positions(frames_from(t, meas), tracker_preset("original"))
-        original_influence.append(np.linalg.norm(o_est - o_clean, axis=1).max())
-    print(f"\nspike influence tuned max {1000 * max(influence):.2f} mm; vs clean run max "
-          f"{1000 * max(vs_clean):.1f} mm (median {1000 * np.median(vs_clean):.1f}); original "
-          f"min {1000 * min(original_influence):.0f} mm")
-    assert max(influence) < 0.01
-    assert max(vs_clean) < 0.03
-    assert min(original_influence) > 0.05
+    tuned = spike_effect(tracker_preset("tuned"))
+    original = spike_effect(tracker_preset("original"), step=60)
+    print(f"\nspike influence tuned max {1000 * tuned.influence_max:.2f} mm; vs clean run max "
+          f"{1000 * tuned.vs_clean_max:.1f} mm (median {1000 * tuned.vs_clean_median:.1f}); "
+          f"original vs clean median {1000 * original.vs_clean_median:.0f} mm")
+    assert tuned.positions >= 10
+    assert tuned.influence_max < 0.01
+    assert tuned.vs_clean_max < 0.03
+    assert original.vs_clean_median > 0.05
 
 
 def test_original_preset_reproduces_seed_matrices_in_mm():

@@ -6,8 +6,9 @@ Two hand-tracker presets exist (:func:`tracker_preset`):
   millimetres, assumes dt = 4/30 s whatever the frame interval, σ_a = 4 (mm/s²), R = 4 mm²,
   adds the constant input u = 0.008 through B = [dt²/2, dt], starts from P₀ = Q and has no gating
   or tracking-state handling (seed-system-facts §1.1).
-* ``tuned`` (the default) works in metres with the frames' own timestamps, Mahalanobis gating and
-  tracking-state handling; σ_a and R were fitted on the Keraal Kinect/Vicon recordings
+* ``tuned`` (the default) works in metres with the frames' own timestamps, Mahalanobis gating,
+  manoeuvre detection and tracking-state handling; R = 1e-4 m² was chosen on the Keraal
+  Kinect/Vicon recordings and σ_a = 2 m/s² on the simulated folding streams
   (docs/estimation.md, "Tuning").
 """
 
@@ -31,7 +32,7 @@ class TrackerConfig:
                            doc="assumed step [s]; 0 = use the frames' timestamps")
     accel_std: float = spec(2.0, lo=0.0, lo_open=True,
                             doc="white-noise acceleration std σ_a [filter units/s²]")
-    measurement_var: float = spec(3.0e-5, lo=0.0, lo_open=True,
+    measurement_var: float = spec(1.0e-4, lo=0.0, lo_open=True,
                                   doc="measurement variance R per axis, Tracked [filter units²]")
     constant_input: float = spec(0.0, doc="constant acceleration input u through B [filter units/s²]")
     initial_covariance: str = spec("diagonal", choices=("process_noise", "diagonal"),
@@ -58,6 +59,10 @@ class TrackerConfig:
     manoeuvre_spread: float = spec(0.7, lo=0.0, hi=1.0,
                                    doc="largest innovation change across the first gated "
                                        "innovation, relative to it [-]")
+    manoeuvre_confirm_probability: float = spec(
+        0.9995, lo=0.5, hi=0.999999,
+        doc="χ²(3) probability of the test that the innovation change across the gated run is "
+            "beyond the measurement noise (a plateau spike changes only by noise) [-]")
     manoeuvre_exit_speed: float = spec(0.5, lo=0.0,
                                        doc="below this speed the manoeuvre ends [filter units/s]")
     manoeuvre_max_duration: float = spec(0.4, lo=0.0, hi=10.0,

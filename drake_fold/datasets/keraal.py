@@ -120,7 +120,10 @@ class Registration:
         vicon_at_kinect: (n, 3) (or (n, J, 3)) Vicon positions linearly resampled at those
             times [m].
         kinect_index: (n,) indices of those frames in the Kinect input.
-        rms: RMS distance between the two paired arrays [m].
+        rms: RMS distance between the two paired arrays, over all pairs [m].
+        inliers: mask shaped like ``kinect_in_vicon`` without its last axis: the pairs the
+            trimmed fit used (all True for ``keep_fraction = 1``).
+        fit_rms: RMS distance over the inliers [m].
     """
 
     R: np.ndarray
@@ -133,6 +136,8 @@ class Registration:
     vicon_at_kinect: np.ndarray
     kinect_index: np.ndarray
     rms: float
+    inliers: np.ndarray
+    fit_rms: float
 
     @property
     def residual(self) -> np.ndarray:
@@ -156,14 +161,29 @@ def _pair(K: np.ndarray, V: np.ndarray, kinect_rate: float, vicon_rate: float, o
     return np.flatnonzero(ok), t_k[ok], Vi
 
 
-def _cost(K, V, kinect_rate, vicon_rate, offset, min_overlap) -> float:
+def _robust_fit(A: np.ndarray, B: np.ndarray, keep: float, iterations: int = 3):
+    """Kabsch on the ``keep`` fraction of pairs with the smallest residuals (trimmed LS).
+
+    Returns:
+        R, t, the inlier mask and the RMS residual over the inliers [m].
+    """
+    inl = np.ones(len(A), bool)
+    R, t = kabsch(A, B)
+    if keep < 1.0:
+        for _ in range(iterations):
+            r = np.linalg.norm(B - (A @ R.T + t), axis=1)
+            inl = r <= np.quantile(r, keep)
+            R, t = kabsch(A[inl], B[inl])
+    r = B - (A @ R.T + t)
+    return R, t, inl, float(np.sqrt(np.mean(np.sum(r[inl] ** 2, axis=1))))
+
+
+def _cost(K, V, kinect_rate, vicon_rate, offset, min_overlap, keep) -> float:
     paired = _pair(K, V, kinect_rate, vicon_rate, offset, min_overlap)
     if paired is None:
         return np.inf
     ok, _, Vi = paired
-    R, t = kabsch(K[ok].reshape(-1, 3), Vi.reshape(-1, 3))
-    r = Vi - (K[ok] @ R.T + t)
-    return float(np.sqrt(np.mean(np.sum(r * r, axis=-1))))
+    return _robust_fit(K[ok].reshape(-1, 3), Vi.reshape(-1, 3), keep)[3]
 
 
 def register_kinect_to_vicon(
@@ -174,6 +194,7 @@ def register_kinect_to_vicon(
     max_offset: float = 1.0,
     rate_range: tuple[float, float] = (0.85, 1.15),
     min_overlap_fraction: float = 0.6,
+    keep_fraction: float = 1.0,
 ) -> Registration:
     """Register a Kinect trajectory to the simultaneous Vicon trajectory of the same point.
 
@@ -191,6 +212,11 @@ def register_kinect_to_vicon(
         max_offset: largest |time offset| searched [s].
         rate_range: Vicon rate search range as factors of the nominal ``kinect_rate · M / N``.
         min_overlap_fraction: fewest Kinect frames that must overlap, as a fraction of N.
+        keep_fraction: fraction of the point pairs the fit uses (least trimmed squares: the
+            pairs with the largest residuals are left out, re-chosen 3 times); 1 = plain least
+            squares. Below 1 a Kinect tracking failure lasting many frames (ELK: the hand
+            jumps by 0.9 m for 1.3 s) cannot drag the transform. ``rms`` is still over *all*
+            pairs.
 
     Returns:
         The :class:`Registration`.
@@ -213,6 +239,8 @@ def register_kinect_to_vicon(
         raise ValueError("kinect_xyz and vicon_xyz must be finite")
     if not kinect_rate > 0:
         raise ValueError(f"kinect_rate must be > 0, got {kinect_rate}")
+    if not 0.5 <= keep_fraction <= 1.0:
+        raise ValueError(f"keep_fraction must be in [0.5, 1], got {keep_fraction}")
     n, m = len(K), len(V)
     min_overlap = max(10, int(np.ceil(min_overlap_fraction * n)))
     nominal = kinect_rate * m / n
@@ -221,12 +249,12 @@ def register_kinect_to_vicon(
     best = (np.inf, nominal, 0.0)
     for rate in rates:
         for off in offsets:
-            c = _cost(K, V, kinect_rate, rate, off, min_overlap)
+            c = _cost(K, V, kinect_rate, rate, off, min_overlap, keep_fraction)
             if c < best[0]:
                 best = (c, rate, off)
     if not np.isfinite(best[0]):
         raise ValueError("no rate/offset gives enough overlap between the recordings")
-    res = minimize(lambda x: _cost(K, V, kinect_rate, x[0], x[1], min_overlap),
+    res = minimize(lambda x: _cost(K, V, kinect_rate, x[0], x[1], min_overlap, keep_fraction),
                    x0=[best[1], best[2]], method="Nelder-Mead",
                    options={"xatol": 1e-4, "fatol": 1e-7,
                             "initial_simplex": [[best[1], best[2]],
@@ -234,11 +262,13 @@ def register_kinect_to_vicon(
                                                 [best[1], best[2] + 0.3 / kinect_rate]]})
     rate, off = (res.x if res.fun < best[0] else (best[1], best[2]))
     ok, t_k, Vi = _pair(K, V, kinect_rate, float(rate), float(off), min_overlap)
-    R, t = kabsch(K[ok].reshape(-1, 3), Vi.reshape(-1, 3))
+    R, t, inl, fit_rms = _robust_fit(K[ok].reshape(-1, 3), Vi.reshape(-1, 3), keep_fraction)
     Kv = K[ok] @ R.T + t
     rms = float(np.sqrt(np.mean(np.sum((Kv - Vi) ** 2, axis=-1))))
+    inl = inl.reshape(Kv.shape[:2])
     if single:
-        Kv, Vi = Kv[:, 0], Vi[:, 0]
+        Kv, Vi, inl = Kv[:, 0], Vi[:, 0], inl[:, 0]
     return Registration(R=R, t=t, time_offset=float(off), vicon_rate=float(rate),
                         kinect_rate=float(kinect_rate), kinect_times=t_k, kinect_in_vicon=Kv,
-                        vicon_at_kinect=Vi, kinect_index=ok, rms=rms)
+                        vicon_at_kinect=Vi, kinect_index=ok, rms=rms, inliers=inl,
+                        fit_rms=fit_rms)

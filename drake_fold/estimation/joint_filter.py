@@ -80,6 +80,7 @@ class JointFilter:
     manoeuvring: bool = False
     manoeuvre_start: float = float("nan")
     _gate: float = 0.0
+    _confirm: float = 0.0
     #: (x, P, time) of the filter before the first of the current run of gated measurements.
     _anchor: tuple[np.ndarray, np.ndarray, float] | None = None
     #: The current run of gated measurements: (time, z (3×1), R (3×3), innovation (3,)).
@@ -87,6 +88,7 @@ class JointFilter:
 
     def __post_init__(self) -> None:
         self._gate = gate_threshold(self.config.gate_probability)
+        self._confirm = gate_threshold(self.config.manoeuvre_confirm_probability)
 
     @property
     def initialised(self) -> bool:
@@ -225,7 +227,7 @@ class JointFilter:
         # changes only by that noise).
         dy = (yk - y1).reshape(3, 1)
         d2 = float((dy.T @ np.linalg.solve(self._pending[0][2] + self._pending[-1][2], dy)).item())
-        return d2 > self._gate
+        return d2 > self._confirm
 
     def _replay_pending(self) -> None:
         """Re-anchor: restart from the state before the gated run and re-run its measurements
