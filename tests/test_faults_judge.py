@@ -1,0 +1,162 @@
+"""Judging a fault run (drake_fold.faults.judge) on synthetic logs and events."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from drake_fold import kinematics as kin
+from drake_fold.faults.judge import (
+    Expectation,
+    first_reaction,
+    fold_completed_after,
+    log_gaps,
+    max_tension,
+    phase_at,
+    resumed_after,
+    speed_figures,
+    verdict,
+)
+
+Q0 = np.deg2rad([0.0, -35.0, 0.0, 85.0, 0.0, -60.0, 0.0])
+PERIOD = 0.02
+
+
+def _logs(T=10.0, v_joint0=0.0, tension=5.0, phase_switch=(2.0, 5)):
+    t = np.arange(0.0, T + 1e-9, PERIOD)
+    n = len(t)
+    q = np.tile(Q0, (n, 1))
+    v = np.zeros((n, 7))
+    v[:, 0] = v_joint0
+    forces = np.zeros((n, 6))
+    forces[:, 2] = tension
+    phase = np.where(t >= phase_switch[0], phase_switch[1], 4).astype(float)[:, None]
+    return {"t": t, "q": q, "v": v, "q_cmd": q.copy(), "ee_W": np.zeros((n, 3)),
+            "phase": phase, "fold_index": np.zeros((n, 1)), "safety_status": np.zeros((n, 1)),
+            "attachment_forces": forces, "mpc_status": np.zeros((n, 1)),
+            "hand_closed_true": np.ones((n, 1))}
+
+
+def _ev(t, a, b, reason=""):
+    return {"t": t, "from": a, "to": b, "reason": reason}
+
+
+def test_speed_figures_and_tension():
+    logs = _logs(v_joint0=0.5 * kin.V_MAX[0])
+    frac, ee = speed_figures(logs["q"], logs["v"])
+    assert frac == pytest.approx(0.5)
+    assert 0.0 < ee < 0.5 * kin.V_MAX[0] * 1.2  # joint 0 at ≤ 1.2 m radius
+    logs["v"][3] = np.nan  # a non-finite sample is skipped, not counted as fast
+    assert speed_figures(logs["q"], logs["v"])[0] == pytest.approx(0.5)
+    assert max_tension(logs["attachment_forces"]) == pytest.approx(5.0)
+    assert max_tension(np.zeros((0, 6))) == 0.0
+
+
+def test_first_reaction_orders_by_time_and_prefers_abort():
+    task = [_ev(1.0, "Collaborate", "Hold"), _ev(3.0, "Hold", "Abort")]
+    safety = [{"t": 2.5, "cause": "kinect_stale", "detail": ""}]
+    assert first_reaction(2.0, task, safety, np.array([]), None) == ("hold", 2.5)
+    assert first_reaction(0.5, task, safety, np.array([]), None) == ("hold", 1.0)
+    both = [{"t": 2.0, "cause": "ft_overload", "detail": ""}, {"t": 2.0, "cause": "abort",
+                                                                "detail": ""}]
+    assert first_reaction(2.0, [], both, np.array([]), None) == ("abort", 2.0)
+    t = np.arange(0, 3, 0.02)
+    status = np.where(t >= 1.5, 4, 0)
+    assert first_reaction(1.0, [], [], t, status)[0] == "hold"
+    assert first_reaction(1.0, [], [], t, status)[1] == pytest.approx(1.5)
+    retry = [_ev(4.0, "Collaborate", "RobotApproach", "grasp failed: slip; retry 1")]
+    assert first_reaction(3.0, retry, [], t, None) == ("retry", 4.0)
+    kind, when = first_reaction(5.0, task, safety, t, status)
+    assert kind == "none" and math.isnan(when)
+
+
+def test_resume_and_fold_completion():
+    events = [_ev(1.0, "Collaborate", "Hold"), _ev(2.0, "Hold", "Collaborate"),
+              _ev(4.0, "Collaborate", "Release"), _ev(6.0, "Release", "Setup", "fold 1 done")]
+    assert resumed_after(1.0, events, "Setup", 0)
+    assert not resumed_after(1.0, events[:1], "Hold", 0)
+    assert not resumed_after(1.0, events, "Abort", 0)
+    assert fold_completed_after(events, 0.5, 0)
+    assert not fold_completed_after(events, 0.5, 1)
+    assert not fold_completed_after(events, 7.0, 0)
+
+
+def test_log_gaps_and_phase_at():
+    t = np.arange(0.0, 10.0 + 1e-9, PERIOD)
+    assert log_gaps(t, PERIOD, 10.0) == []
+    assert log_gaps(np.delete(t, 100), PERIOD, 10.0)[0].startswith("gap of 0.0400 s")
+    assert "before the end" in log_gaps(t[:200], PERIOD, 10.0)[0]
+    assert log_gaps(t[1:], PERIOD, 10.0)[0].startswith("first sample")
+    phase = np.where(t >= 2.0, 5, 4)
+    assert phase_at(t, phase, 1.99) == 4 and phase_at(t, phase, 2.0) == 5
+
+
+def _verdict(expect, begin, logs, task, safety, final="Setup", sim_time=10.0):
+    return verdict(expect, begin, logs, task, safety, final, sim_time, ee_speed_limit=0.4,
+                   tension_limit=40.0, log_period=PERIOD, max_events=2000)
+
+
+HOLD_RESUME = Expectation(reaction="hold", deadline=0.3, outcome="resume")
+EVENTS = [_ev(2.0, "Grasp", "Collaborate"), _ev(3.2, "Collaborate", "Hold"),
+          _ev(4.0, "Hold", "Collaborate"), _ev(5.0, "Collaborate", "Release"),
+          _ev(7.0, "Release", "Setup", "fold 1 done")]
+
+
+def test_verdict_pass():
+    v = _verdict(HOLD_RESUME, 3.0, _logs(), EVENTS, [])
+    assert v["passed"], v["reasons"]
+    assert v["reaction"] == "hold" and v["reaction_time_ms"] == pytest.approx(200.0)
+    assert v["resumed"] and v["log_complete"] and v["phase_at_fault"] == "Collaborate"
+
+
+@pytest.mark.parametrize("change, reason", [
+    (dict(begin=2.5, task=[_ev(2.0, "Grasp", "Collaborate"), _ev(3.0, "Collaborate", "Hold")]),
+     "after 500 ms"),
+    (dict(task=EVENTS[:3]), "fold 1 not completed"),
+    (dict(logs=_logs(v_joint0=1.2 * kin.V_MAX[0])), "joint speed"),
+    (dict(logs=_logs(tension=55.0)), "cloth tension"),
+    (dict(begin=1.0), "fault began in Grasp"),
+    (dict(begin=math.nan), "never began"),
+    (dict(sim_time=12.0), "before the end"),
+    (dict(task=[*EVENTS, _ev(8.0, "Setup", "Abort")], final="Abort"), "fold 1 not completed"),
+])
+def test_verdict_failures(change, reason):
+    args = dict(begin=3.0, logs=_logs(), task=EVENTS, final="Setup", sim_time=10.0)
+    args.update(change)
+    v = _verdict(HOLD_RESUME, args["begin"], args["logs"], args["task"], [], args["final"],
+                 args["sim_time"])
+    assert not v["passed"]
+    assert any(reason in r for r in v["reasons"]), v["reasons"]
+
+
+def test_verdict_abort_outcome_needs_rest_and_deadline():
+    expect = Expectation(reaction="abort", deadline=0.05, outcome="abort", abort_deadline=0.05)
+    events = [_ev(2.0, "Grasp", "Collaborate"), _ev(3.02, "Collaborate", "Abort")]
+    v = _verdict(expect, 3.0, _logs(), events, [], final="Abort")
+    assert v["passed"], v["reasons"]
+    late = [_ev(2.0, "Grasp", "Collaborate"), _ev(3.5, "Collaborate", "Abort")]
+    assert not _verdict(expect, 3.0, _logs(), late, [], final="Abort")["passed"]
+    moving = _logs(v_joint0=0.3)
+    v = _verdict(expect, 3.0, moving, events, [], final="Abort")
+    assert any("not at rest" in r for r in v["reasons"])
+
+
+def test_verdict_continue_fails_only_on_abort_or_limits():
+    expect = Expectation(reaction="continue", deadline=0.0, outcome="resume")
+    assert _verdict(expect, 3.0, _logs(), EVENTS, [])["passed"]
+    aborted = [*EVENTS[:2], _ev(3.5, "Collaborate", "Abort")]
+    v = _verdict(expect, 3.0, _logs(), aborted, [], final="Abort")
+    assert not v["passed"] and any("aborted" in r for r in v["reasons"])
+
+
+def test_expectation_rejects_bad_values():
+    with pytest.raises(ValueError):
+        Expectation(reaction="dance", deadline=1.0, outcome="resume")
+    with pytest.raises(ValueError):
+        Expectation(reaction="hold", deadline=1.0, outcome="later")
+    with pytest.raises(ValueError):
+        Expectation(reaction="hold", deadline=-1.0, outcome="resume")
+    with pytest.raises(ValueError):
+        Expectation(reaction="hold", deadline=1.0, outcome="resume", begin="whenever")
