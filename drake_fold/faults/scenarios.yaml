@@ -22,7 +22,7 @@ cases:
       faults: [{kind: kinect_dropout, trigger: grasped, start: 0.8, duration: 0.5}]
   - name: kinect_dropout_3s
     description: no new body frames for 3 s mid-fold (the person finishes the fold unseen)
-    expect: {reaction: hold, deadline: 0.35, outcome: abort, abort_deadline: 16.0}
+    expect: {reaction: hold, deadline: 0.35, outcome: abort, abort_deadline: 11.0}
     scenario:
       duration_limit: 40.0
       faults: [{kind: kinect_dropout, trigger: grasped, start: 0.8, duration: 3.0}]
