@@ -54,6 +54,8 @@ def test_both_folds_put_the_moved_corners_on_their_targets(run):
     for k, check in enumerate(cell.folds.checks):
         x = _at(logs["particles"], check.time).reshape(-1, 3)
         err = np.linalg.norm(x[check.particles] - check.targets, axis=1)
+        print(f"fold {k + 1} (t = {check.time:.2f} s): particles {check.particles.tolist()} "
+              f"end {np.round(1000 * err, 1).tolist()} mm from their targets")
         assert np.all(err < TOLERANCE), (f"fold {k + 1}", check.particles, err, x[check.particles])
     # Fold 2 carried the stacked corners of fold 1 (two layers) and a crease point.
     assert len(cell.folds.checks[1].particles) == 3
