@@ -18,11 +18,9 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import Diagram, DiagramBuilder, System
-from pydrake.systems.primitives import ConstantVectorSource, PassThrough
+from pydrake.systems.primitives import ConstantVectorSource
 
-from drake_fold.body import empty_body_frame
 from drake_fold.config.estimation import tracker_preset, wrench_preset
 from drake_fold.control.diff_ik import DifferentialIK
 from drake_fold.control.mpc import AdmittanceFollower, CollaborativeMpc
@@ -39,7 +37,6 @@ from drake_fold.controller_signals import (
 from drake_fold.decision.task_manager import TaskManager
 from drake_fold.estimation.hand_tracker import HandTracker
 from drake_fold.estimation.wrench_filter import WrenchFilter
-from drake_fold.ports import STATION_OUTPUTS as PORT_SIZES
 from drake_fold.scenario import Scenario
 from drake_fold.station.plant_setup import kinect_pose
 
@@ -99,37 +96,45 @@ DIAGNOSTIC_OUTPUTS = {
 
 
 class _StationPorts:
-    """The station's port names as seen from inside the controller Diagram."""
+    """The station's port names as seen from inside the controller Diagram.
 
-    def __init__(self, outputs: dict, builder: DiagramBuilder):
-        self._outputs = outputs
+    Each station output the controller reads becomes one exported input of the Diagram that
+    fans out directly to every consumer (no relay system: an abstract relay would copy each
+    Kinect frame, and every relay adds a cache entry to invalidate on each tick).
+    """
+
+    def __init__(self, builder: DiagramBuilder):
         self._builder = builder
+        self._consumers: dict[str, list] = {name: [] for name in CONTROLLER_INPUTS}
 
-    def GetOutputPort(self, name: str):
-        return self._outputs[name]
+    def connect_output(self, name: str, input_port) -> None:
+        """Feed the station output ``name`` to ``input_port`` (a controller system's input)."""
+        self._consumers[name].append(input_port)
 
     def connect_input(self, name: str, port) -> None:
         self._builder.ExportOutput(port, name)
+
+    def export_inputs(self) -> None:
+        """Declare the Diagram's inputs, in :data:`CONTROLLER_INPUTS` order."""
+        for name, ports in self._consumers.items():
+            if not ports:
+                raise RuntimeError(f"controller input {name!r} has no consumer")
+            self._builder.ExportInput(ports[0], name)
+            for port in ports[1:]:
+                self._builder.ConnectInput(name, port)
 
 
 def make_controller(scenario: Scenario, preset: ControllerPreset) -> tuple[Diagram, ControllerParts]:
     """The controller as one Diagram whose ports carry the station's port names.
 
-    Inputs: :data:`CONTROLLER_INPUTS` (the station outputs it reads); outputs:
+    Inputs: :data:`CONTROLLER_INPUTS` (the station outputs it reads), in that order; outputs:
     :data:`CONTROLLER_OUTPUTS` (the station inputs it drives). The same Diagram runs against
     the simulated and the hardware station.
     """
     builder = DiagramBuilder()
-    outputs = {}
-    for name in CONTROLLER_INPUTS:
-        if name == "kinect.body_frames":
-            relay = builder.AddNamedSystem(f"in:{name}",
-                                           PassThrough(AbstractValue.Make(empty_body_frame())))
-        else:
-            relay = builder.AddNamedSystem(f"in:{name}", PassThrough(PORT_SIZES[name]))
-        builder.ExportInput(relay.get_input_port(), name)
-        outputs[name] = relay.get_output_port()
-    parts = _wire(builder, _StationPorts(outputs, builder), scenario, preset)
+    station = _StationPorts(builder)
+    parts = _wire(builder, station, scenario, preset)
+    station.export_inputs()
     for name, (attr, port) in DIAGNOSTIC_OUTPUTS.items():
         system = getattr(parts, attr)
         src = system.get_output(port) if attr == "tracker" else system.GetOutputPort(port)
@@ -176,7 +181,7 @@ def _wire(builder: DiagramBuilder, station: _StationPorts, scenario: Scenario,
                                               max(period, TRACKER_PERIOD)))
     no_classifier = add("hand_classifier_absent", ConstantVectorSource(np.zeros(2)))
     builder.Connect(no_classifier.get_output_port(), tracker.get_hand_state_classified_input_port())
-    builder.Connect(station.GetOutputPort("kinect.body_frames"), tracker.get_body_frames_input_port())
+    station.connect_output("kinect.body_frames", tracker.get_body_frames_input_port())
 
     wconf = wrench_preset("original" if preset.tracker == "original" else "tuned")
     from drake_fold.station.plant_setup import tool_mass_properties
@@ -184,14 +189,14 @@ def _wire(builder: DiagramBuilder, station: _StationPorts, scenario: Scenario,
     wconf.tool_mass, com = tool_mass_properties(scenario)
     wconf.tool_com_S = [float(v) for v in com]
     wrench = add("wrench_filter", WrenchFilter(wconf, period))
-    builder.Connect(station.GetOutputPort("ft.wrench_measured"), wrench.GetInputPort("wrench_measured"))
-    builder.Connect(station.GetOutputPort("lwr.position_measured"), wrench.GetInputPort("lwr_position"))
+    station.connect_output("ft.wrench_measured", wrench.GetInputPort("wrench_measured"))
+    station.connect_output("lwr.position_measured", wrench.GetInputPort("lwr_position"))
     zero1 = add("constant_zero", ConstantVectorSource(np.zeros(1)))
     builder.Connect(zero1.get_output_port(), wrench.GetInputPort("held_mass"))
     builder.Connect(zero1.get_output_port(), wrench.GetInputPort("tare_request"))
 
     ee = add("ee_pose", EePose())
-    builder.Connect(station.GetOutputPort("lwr.position_measured"), ee.get_input_port())
+    station.connect_output("lwr.position_measured", ee.get_input_port())
 
     corners = add("cloth_corners_layout", ConstantVectorSource(layout_corners_W(scenario)))
     from drake_fold.controller_signals import ee_pose_from_q
@@ -208,7 +213,7 @@ def _wire(builder: DiagramBuilder, station: _StationPorts, scenario: Scenario,
     builder.Connect(ee.GetOutputPort("ee_position_W"), tin("ee_position_W"))
     builder.Connect(wrench.GetOutputPort("force_W"), tin("force_W"))
     builder.Connect(wrench.GetOutputPort("contact_force_step"), tin("contact_force_step"))
-    builder.Connect(station.GetOutputPort("gripper.state"), tin("gripper_state"))
+    station.connect_output("gripper.state", tin("gripper_state"))
 
     follower = add("follower", make_follower(preset, scenario.cell.table_top_height))
     fin = follower.GetInputPort
@@ -229,18 +234,18 @@ def _wire(builder: DiagramBuilder, station: _StationPorts, scenario: Scenario,
     diff_ik = add("diff_ik", DifferentialIK(preset, period))
     builder.Connect(selector.GetOutputPort("ee_target_W"), diff_ik.GetInputPort("ee_target_W"))
     builder.Connect(selector.GetOutputPort("ee_velocity_W"), diff_ik.GetInputPort("ee_velocity_W"))
-    builder.Connect(station.GetOutputPort("lwr.position_measured"), diff_ik.GetInputPort("q_measured"))
+    station.connect_output("lwr.position_measured", diff_ik.GetInputPort("q_measured"))
 
     safety = add("safety", SafetySupervisor(preset, period, q_initial=q0))
     kin_t = add("kinect_clock", FrameTimestamp())
-    builder.Connect(station.GetOutputPort("kinect.body_frames"), kin_t.get_input_port())
+    station.connect_output("kinect.body_frames", kin_t.get_input_port())
     ft_t = add("ft_clock", SampleClock(6, period))
-    builder.Connect(station.GetOutputPort("ft.wrench_measured"), ft_t.get_input_port())
+    station.connect_output("ft.wrench_measured", ft_t.get_input_port())
     sfi = safety.GetInputPort
     builder.Connect(diff_ik.GetOutputPort("q_command"), sfi("q_command"))
-    builder.Connect(station.GetOutputPort("lwr.position_measured"), sfi("q_measured"))
-    builder.Connect(station.GetOutputPort("lwr.velocity_estimated"), sfi("v_estimated"))
-    builder.Connect(station.GetOutputPort("ft.wrench_measured"), sfi("wrench_measured"))
+    station.connect_output("lwr.position_measured", sfi("q_measured"))
+    station.connect_output("lwr.velocity_estimated", sfi("v_estimated"))
+    station.connect_output("ft.wrench_measured", sfi("wrench_measured"))
     builder.Connect(wrench.GetOutputPort("force_W"), sfi("force_W"))
     builder.Connect(kin_t.get_output_port(), sfi("kinect_timestamp"))
     builder.Connect(ft_t.get_output_port(), sfi("ft_timestamp"))

@@ -5,10 +5,13 @@ Times, with the real cores and ``time.perf_counter``:
 * ``diff_ik_ms`` — one :meth:`DiffIkCore.step` (kinematics + QP) while tracking a moving target;
 * ``mpc_ms`` — one :meth:`MpcFollowerCore.step` (admittance + prediction + the osqp MPC) while
   following a hand that carries a corner across the cloth;
-* ``controller_tick_ms`` — one full tick: HandTrackerCore (a Kinect body frame every 1/30 s, as
-  the sensor delivers them: ~6 % of 500 Hz ticks, so p99 includes frame ticks) → WrenchFilterCore → the decision's
-  ``task_step`` → MPC follower → diff-IK → SafetyCore. Parts whose modules are missing are
-  skipped and listed under ``tick_parts_missing``.
+* ``controller_tick_ms`` — one control period of the controller Diagram itself (see
+  :func:`bench_diagram_tick`): Kalman update, task manager, follower/MPC, diff-IK QP, safety,
+  with the Drake event dispatch, port evaluation and Context copies they cost;
+* ``core_chain_tick_ms`` — the same chain of pure cores without Drake: HandTrackerCore (a
+  Kinect body frame every 1/30 s, as the sensor delivers them, so p99 includes frame ticks) →
+  WrenchFilterCore → the decision's ``task_step`` → MPC follower → diff-IK → SafetyCore. Parts
+  whose modules are missing are skipped and listed under ``tick_parts_missing``.
 
 Each as ``{"p50", "p99", "max"}`` in ms, written to ``DIR/bench.json``.
 """
@@ -16,6 +19,7 @@ Each as ``{"p50", "p99", "max"}`` in ms, written to ``DIR/bench.json``.
 from __future__ import annotations
 
 import json
+import os
 import platform
 import time
 import types
@@ -168,22 +172,52 @@ def bench_tick(preset, ticks: int) -> tuple[list[float], list[str], list[str]]:
     return out, sorted(parts), missing
 
 
+def bench_diagram_tick(preset, ticks: int, scenario_name: str = "two_folds"
+                       ) -> tuple[list[float], dict]:
+    """Wall time [s] of each control period of the controller Diagram, mid-fold.
+
+    The Diagram is :func:`drake_fold.controller.make_controller`'s (the one the simulation and
+    the hardware station run); :mod:`drake_fold.control.bench_cell` feeds it a kinematic arm,
+    30 Hz Kinect frames of a hand carrying the corner, and F/T samples. One sample is one
+    ``Simulator.AdvanceTo`` over a period: every event due in it (the 250 Hz chain, and the
+    100 Hz task manager and 60 Hz tracker when they fall in that period).
+    """
+    from drake_fold.control import bench_cell
+    from drake_fold.scenario import load_scenario
+
+    cell = bench_cell.make_bench_cell(load_scenario(scenario_name), preset)
+    out, phases = [], set()
+    for _ in range(ticks):
+        t0 = time.perf_counter()
+        bench_cell.advance(cell)
+        out.append(time.perf_counter() - t0)
+        bench_cell.follow(cell)
+        phases.add(bench_cell.phase(cell))
+    status = cell.parts.follower.GetOutputPort("mpc_status").Eval(
+        cell.parts.follower.GetMyContextFromRoot(cell.context))
+    return out, {"phases": sorted(phases), "final_mpc_status": int(status[0])}
+
+
 def run_bench(out_dir: Path, preset_name: str = "default", ticks: int = 5000) -> dict:
-    """Run all three timings and write ``out_dir/bench.json``; returns the result."""
+    """Run all timings and write ``out_dir/bench.json``; returns the result."""
     preset = load_preset(preset_name)
     result = {
         "diff_ik_ms": stats_ms(bench_diff_ik(preset, ticks)),
         "mpc_ms": stats_ms(bench_mpc(preset, ticks)),
     }
-    tick, parts, missing = bench_tick(preset, ticks)
+    tick, info = bench_diagram_tick(preset, ticks)
     result["controller_tick_ms"] = stats_ms(tick)
+    result["controller_tick"] = {"what": "controller Diagram, one control period", **info}
+    chain, parts, missing = bench_tick(preset, ticks)
+    result["core_chain_tick_ms"] = stats_ms(chain)
     result["tick_parts"] = parts + ["mpc", "diff_ik", "safety"]
     result["tick_parts_missing"] = missing
     result["preset"] = preset_name
     result["period_s"] = preset.period
     result["ticks"] = ticks
+    result["load_average"] = list(os.getloadavg())
     result["machine"] = {"python": platform.python_version(), "processor": platform.processor(),
-                         "machine": platform.machine()}
+                         "machine": platform.machine(), "cpus": os.cpu_count()}
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "bench.json").write_text(json.dumps(result, indent=2))
     return result
@@ -191,12 +225,16 @@ def run_bench(out_dir: Path, preset_name: str = "default", ticks: int = 5000) ->
 
 def _handler(args) -> int:
     result = run_bench(Path(args.out), args.preset, args.ticks)
-    for key in ("diff_ik_ms", "mpc_ms", "controller_tick_ms"):
+    for key in ("diff_ik_ms", "mpc_ms", "controller_tick_ms", "core_chain_tick_ms"):
         s = result[key]
         print(f"{key:20s} p50 {s['p50']:.3f}  p99 {s['p99']:.3f}  max {s['max']:.3f}")
-    print("tick parts:", ", ".join(result["tick_parts"]))
+    print("controller_tick: the controller Diagram over one period (phases "
+          f"{result['controller_tick']['phases']}); core_chain_tick: the pure cores only ("
+          + ", ".join(result["tick_parts"]) + ")")
     if result["tick_parts_missing"]:
-        print("not in the tick:", "; ".join(result["tick_parts_missing"]))
+        print("not in the core chain:", "; ".join(result["tick_parts_missing"]))
+    print("load average (1/5/15 min): " + " ".join(f"{x:.2f}" for x in result["load_average"])
+          + f" on {result['machine']['cpus']} cores")
     print(f"wrote {Path(args.out) / 'bench.json'}")
     return 0
 
