@@ -30,6 +30,9 @@ from drake_fold.station.plant_setup import kinect_pose
 #: Logging period of the time series [s] (particles are logged slower).
 LOG_PERIOD = 0.02
 PARTICLE_LOG_PERIOD = 0.5
+#: Meshcat's initial viewpoint and the point it looks at, in W [m].
+CAMERA_IN_WORLD = np.array([1.05, -0.75, 0.75])
+CAMERA_TARGET = np.array([0.55, 0.0, 0.25])
 #: Controller states sampled during the run to time one controller tick each.
 TICK_SAMPLES = 120
 
@@ -226,6 +229,9 @@ def run_simulation(scenario: Scenario, preset: ControllerPreset | None = None, *
     task_ctx = parts.task.GetMyContextFromRoot(root)
     ctrl_ctx = parts.diagram.GetMyContextFromRoot(root)
     sim.Initialize()
+    if meshcat is not None:
+        # Look at the table from the operator's left, over the robot's shoulder.
+        meshcat.SetCameraPose(CAMERA_IN_WORLD, CAMERA_TARGET)
     if meshcat is not None and record:
         meshcat.StartRecording(set_visualizations_while_recording=True)
     limit = scenario.duration_limit
