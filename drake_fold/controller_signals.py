@@ -7,10 +7,10 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
+from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem, ValueProducer
 
 from drake_fold.body import empty_body_frame
-from drake_fold.kinematics import grasp_point_pose
+from drake_fold.control.diff_ik_core import grasp_kinematics
 from drake_fold.scenario import Scenario
 
 #: ``control_mode`` codes of the TaskManager.
@@ -40,31 +40,43 @@ def layout_corners_W(scenario: Scenario) -> np.ndarray:
 
 def ee_pose_from_q(q: np.ndarray) -> tuple[np.ndarray, float]:
     """Grasp-point position [m] and yaw [rad] (of the grasp x axis about W z) for joints q."""
-    X = grasp_point_pose(q)
-    x_axis = X[:3, 0]
-    return X[:3, 3].copy(), float(np.arctan2(x_axis[1], x_axis[0]))
+    R, p, _ = grasp_kinematics(np.asarray(q, dtype=float))
+    return p, float(np.arctan2(R[1, 0], R[0, 0]))
+
+
+def ee_pose_vector(q: np.ndarray) -> np.ndarray:
+    """[grasp-point position (3) [m], yaw [rad]] for joints q; NaN when q is not finite."""
+    if not np.all(np.isfinite(q)):
+        return np.full(4, np.nan)
+    p, yaw = ee_pose_from_q(q)
+    return np.array([p[0], p[1], p[2], yaw])
 
 
 class EePose(LeafSystem):
-    """``ee_position_W`` (3 [m]) and ``ee_yaw_W`` (1 [rad]) of the grasp point from ``q`` (7)."""
+    """``ee_position_W`` (3 [m]) and ``ee_yaw_W`` (1 [rad]) of the grasp point from ``q`` (7).
+
+    The kinematics run once per new ``q`` (a cache entry both outputs read).
+    """
 
     def __init__(self):
         super().__init__()
         self._q = self.DeclareVectorInputPort("q", 7)
-        self.DeclareVectorOutputPort("ee_position_W", BasicVector(3), self._calc_p)
-        self.DeclareVectorOutputPort("ee_yaw_W", BasicVector(1), self._calc_yaw)
+        self._pose = self.DeclareCacheEntry(
+            "ee_pose", ValueProducer(allocate=lambda: AbstractValue.Make(np.full(4, np.nan)),
+                                     calc=self._calc_pose),
+            {self._q.ticket()})
+        deps = {self._pose.ticket()}
+        self.DeclareVectorOutputPort("ee_position_W", BasicVector(3), self._calc_p, deps)
+        self.DeclareVectorOutputPort("ee_yaw_W", BasicVector(1), self._calc_yaw, deps)
 
-    def _pose(self, context):
-        q = np.asarray(self._q.Eval(context))
-        if not np.all(np.isfinite(q)):
-            return np.full(3, np.nan), float("nan")
-        return ee_pose_from_q(q)
+    def _calc_pose(self, context, value) -> None:
+        value.set_value(ee_pose_vector(np.asarray(self._q.Eval(context))))
 
     def _calc_p(self, context, output) -> None:
-        output.SetFromVector(self._pose(context)[0])
+        output.SetFromVector(self._pose.Eval(context)[:3])
 
     def _calc_yaw(self, context, output) -> None:
-        output.SetAtIndex(0, self._pose(context)[1])
+        output.SetAtIndex(0, self._pose.Eval(context)[3])
 
 
 class FrameTimestamp(LeafSystem):

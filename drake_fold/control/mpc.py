@@ -61,6 +61,10 @@ class MpcFollowerCore:
         self.admittance = AdmittanceCore(preset.admittance, self.h)
         N, H = self.mpc.N, self.mpc.h
         self.times = H * np.arange(1, N + 1)
+        # A tick much shorter than the horizon step moves the plan by a small fraction of a
+        # step: the last solution as it is warm-starts osqp in half the iterations of the
+        # one-step shift (same solution to the solver tolerance).
+        self.shift_warm_start = self.h >= 0.5 * H
 
     def step(self, state: FollowerState, hand_p, hand_v, plan, ee_p, force, ee_yaw=None,
              solver_fault: bool = False) -> FollowerState:
@@ -94,7 +98,9 @@ class MpcFollowerCore:
         ref[:, :2] += adm.offset
         ref_vel = corner_vel.copy()
         ref_vel[:, :2] += adm.velocity
-        warm = self.mpc.shift(state.warm) if state.warm is not None else None
+        warm = state.warm
+        if warm is not None and self.shift_warm_start:
+            warm = self.mpc.shift(warm)
         if solver_fault:
             v_plan, status = None, MPC_SOLVER_FAILED
         else:

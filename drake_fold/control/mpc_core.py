@@ -145,6 +145,8 @@ class FollowerState:
         admittance: the admittance state (:class:`~.admittance.AdmittanceState`).
         warm: the last QP solution (MPC) for warm starts.
         last_hand: hand position at the previous command tick (original follower) [m].
+        plan_source: the plan object last seen (identity only: the same object needs no
+            re-reading; a copy with the same content is recognised by ``plan_key``).
         target, twist, status: the outputs (7, 6, code).
     """
 
@@ -162,6 +164,7 @@ class FollowerState:
     admittance: object = None
     warm: np.ndarray | None = None
     last_hand: np.ndarray | None = None
+    plan_source: object = None
     target: np.ndarray = dataclasses.field(default_factory=lambda: np.full(7, np.nan))
     twist: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(6))
     status: int = MPC_NO_PLAN
@@ -222,8 +225,9 @@ def braking_step(state: FollowerState, h: float, max_accel: float, status: int
 
 def with_outputs(state: FollowerState, status: int) -> FollowerState:
     """Fill the outputs from the commanded position/velocity/yaw."""
-    target = np.r_[state.p, yaw_quaternion(state.yaw)]
-    twist = np.r_[0.0, 0.0, state.yaw_rate, state.v]
+    p, v, half = state.p, state.v, 0.5 * state.yaw
+    target = np.array([p[0], p[1], p[2], 0.0, math.cos(half), math.sin(half), 0.0])
+    twist = np.array([0.0, 0.0, state.yaw_rate, v[0], v[1], v[2]])
     return dataclasses.replace(state, target=target, twist=twist, status=int(status))
 
 
@@ -240,12 +244,14 @@ def step_plan_and_start(state: FollowerState, plan, hand, ee_position, ee_yaw,
     state = start_state(state, ee_position, ee_yaw)
     if plan is None:
         if state.plan is not None:
-            state = dataclasses.replace(state, plan=None, plan_key=0)
+            state = dataclasses.replace(state, plan=None, plan_key=0, plan_source=None)
         return state
+    if plan is state.plan_source and state.plan is not None:
+        return state  # the very plan object latched before (plans are immutable)
     geom = fold_geometry(plan)
     if state.plan is None or geom is None or state.plan_key != plan_key(geom):
         state = latch_plan(state, plan, hand, yaw_offset, ee_yaw)
-    return state
+    return dataclasses.replace(state, plan_source=plan if state.plan is not None else None)
 
 
 class CollaborativeMpcCore:
@@ -373,7 +379,8 @@ class CollaborativeMpcCore:
         lo = np.minimum(self.box_lo, p0 - np.where(v0 < 0.0, d_stop, 0.0))
         hi = np.maximum(self.box_hi, p0 + np.where(v0 > 0.0, d_stop, 0.0))
         a, b = self.row["box"]
-        self.lower[a:b], self.upper[a:b] = np.tile(lo, N), np.tile(hi, N)
+        self.lower[a:b].reshape(N, 3)[:] = lo
+        self.upper[a:b].reshape(N, 3)[:] = hi
         # edge normals: directions from the operator's corner to the robot in the last plan
         Ax = None
         a, b = self.row["edge"]

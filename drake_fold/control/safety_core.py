@@ -109,9 +109,23 @@ class SafetyCore:
         self.box_hi = np.array(p.workspace_max, dtype=float)
         self.vision_phases = {int(x) for x in p.vision_phases}
         self.tracking_limit = math.radians(p.tracking_error_deg)
+        # Pure memo of _grasp_position (results depend only on q; not state).
+        self._positions: dict[bytes, np.ndarray] = {}
 
     def _outside(self, pos: np.ndarray) -> float:
-        return float(np.max(np.r_[self.box_lo - pos, pos - self.box_hi, 0.0]))
+        return max(0.0, float(np.max(np.maximum(self.box_lo - pos, pos - self.box_hi))))
+
+    def _grasp_position(self, q: np.ndarray) -> np.ndarray:
+        """Grasp-point position [m] of joints q; memoised for the last few q (the previous
+        tick's command comes back as this tick's ``q_out``)."""
+        key = q.tobytes()
+        p = self._positions.get(key)
+        if p is None:
+            _, p, _ = grasp_kinematics(q)
+            if len(self._positions) >= 4:
+                self._positions.pop(next(iter(self._positions)))
+            self._positions[key] = p
+        return p
 
     def violations(self, t: float, x: SafetyInputs, state: SafetyState) -> dict[str, str]:
         """Active causes at time ``t`` [s] → one-line detail each."""
@@ -157,8 +171,8 @@ class SafetyCore:
             if speed > p.ee_speed_limit:
                 found["ee_speed"] = f"measured {speed:.3f} m/s"
         if ok("q_command"):
-            _, pos_cmd, _ = grasp_kinematics(x.q_command)
-            _, pos_prev, _ = grasp_kinematics(state.q_out)
+            pos_cmd = self._grasp_position(np.asarray(x.q_command, dtype=float))
+            pos_prev = self._grasp_position(np.asarray(state.q_out, dtype=float))
             if state.status == STATUS_OK:
                 speed = float(np.linalg.norm(pos_cmd - pos_prev)) / h
                 if speed > p.ee_speed_limit:
@@ -215,7 +229,7 @@ class SafetyCore:
                 return state
             state = dataclasses.replace(self.start(q0), events=state.events)
         found = self.violations(t, x, state)
-        events = list(state.events)
+        events = []
         for cause in sorted(set(found) - state.active):
             events.append((t, cause, found[cause]))
         for cause in sorted(state.active - set(found)):
@@ -243,5 +257,5 @@ class SafetyCore:
             q, v = self._rejoin(state, x.q_measured)
         else:
             q, v = self._brake(state)
-        return SafetyState(True, q, v, status, frozenset(found), hold_since, clear_since,
-                           tuple(events[-MAX_EVENTS:]))
+        log = (state.events + tuple(events))[-MAX_EVENTS:] if events else state.events
+        return SafetyState(True, q, v, status, frozenset(found), hold_since, clear_since, log)

@@ -81,15 +81,21 @@ class TaskManager(LeafSystem):
                         for name, n in TASK_INPUTS.items()}
         self._state_index = self.DeclareAbstractState(AbstractValue.Make(init))
         self.DeclarePeriodicUnrestrictedUpdateEvent(self._period, 0.0, self._update)
-        self.DeclareVectorOutputPort("phase", 1, lambda c, o: self._out(c, o, "phase"))
-        self.DeclareVectorOutputPort("fold_index", 1, lambda c, o: self._out(c, o, "fold"))
+        # Every output is a function of the TaskState alone: recomputed when the state changes
+        # (at the task rate), not whenever an input does (every controller tick).
+        deps = {self.abstract_state_ticket(self._state_index)}
+        self.DeclareVectorOutputPort("phase", 1, lambda c, o: self._out(c, o, "phase"), deps)
+        self.DeclareVectorOutputPort("fold_index", 1, lambda c, o: self._out(c, o, "fold"), deps)
         self.DeclareAbstractOutputPort("fold_plan", lambda: AbstractValue.Make(None),
-                                       self._calc_plan)
-        self.DeclareVectorOutputPort("ee_target_W", 7, lambda c, o: self._out(c, o, "target"))
+                                       self._calc_plan, deps)
+        self.DeclareVectorOutputPort("ee_target_W", 7, lambda c, o: self._out(c, o, "target"),
+                                     deps)
         self.DeclareVectorOutputPort("gripper_command", 5,
-                                     lambda c, o: self._out(c, o, "gripper"))
-        self.DeclareVectorOutputPort("control_mode", 1, lambda c, o: self._out(c, o, "mode"))
-        self.DeclareAbstractOutputPort("events", lambda: AbstractValue.Make([]), self._calc_events)
+                                     lambda c, o: self._out(c, o, "gripper"), deps)
+        self.DeclareVectorOutputPort("control_mode", 1, lambda c, o: self._out(c, o, "mode"),
+                                     deps)
+        self.DeclareAbstractOutputPort("events", lambda: AbstractValue.Make([]), self._calc_events,
+                                       deps)
 
     @property
     def period(self) -> float:
