@@ -72,12 +72,11 @@ def test_the_operator_folds_twice_with_the_planned_corners(run):
         t_lift, planned = first_entry(cell.folds.operator_events, Phase.LIFT, fold)
         # The simulated person started this fold when the replay said (the robot's corner was
         # lifted in time) and from the same corner.
-        seen = op[(times >= t_lift) & (op[:, TRUTH_FIELDS.index("fold")] == fold)
-                  & (op[:, 0] == Phase.LIFT)]
-        assert len(seen) > 0, f"fold {fold + 1} never started"
-        np.testing.assert_allclose(seen[0, a:a + 3], planned.plan.p_A, atol=0.02)
-        i = int(np.searchsorted(times, t_lift))
-        assert times[i] - t_lift < 0.1
+        lifting = (op[:, TRUTH_FIELDS.index("fold")] == fold) & (op[:, 0] == Phase.LIFT)
+        assert lifting.any(), f"fold {fold + 1} never started"
+        first = int(np.argmax(lifting))
+        assert abs(times[first] - t_lift) < 0.06  # log period 50 ms
+        np.testing.assert_allclose(op[first, a:a + 3], planned.plan.p_A, atol=0.02)
     # Each grasp held a particle during each fold (mid-way through the carry).
     for fold in (0, 1):
         t_lift, s = first_entry(cell.folds.operator_events, Phase.LIFT, fold)
