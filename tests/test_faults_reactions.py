@@ -175,3 +175,44 @@ def test_hand_tracker_reports_lost_when_frames_stop():
     port.FixValue(ctx, AbstractValue.Make(frame(ctx.get_time())))  # the stream comes back
     sim.AdvanceTo(ctx.get_time() + 0.05)
     assert lost.Eval(ctx)[0] == 0.0
+
+
+def test_a_hand_that_went_away_during_a_hold_does_not_resume_the_fold():
+    """Seen beyond resume_radius of its anchor during the hold, the hand that comes back (to grab
+    the next corner, say) does not restart the interrupted fold: the hold times out instead."""
+    from test_decision_kinematic_cell import X_WC
+
+    cfg = TaskConfig()
+    t_c = _collaborate_start(seed=10)
+
+    class StopInHold(_Task):
+        def step(self, state, u):
+            new = super().step(state, u)
+            if Phase(new.phase) == Phase.Hold:
+                raise StopIteration(new, u)
+            return new
+
+    cell = KinematicCell(rectangle(), faults=Faults(safety_hold_between=(t_c + 0.3, 1e9)),
+                         seed=10)
+    with pytest.raises(StopIteration) as stop:
+        cell.run(StopInHold(cfg), t_end=200.0, dt=DT)
+    s, u = stop.value.args
+    anchor = np.asarray(s.hand_anchor_W)
+    ok = dataclasses.replace(u, safety_status=0)
+
+    def hold_from(s, hand, until):
+        t = ok.t
+        while t < until:
+            t += DT
+            s = task_step(s, dataclasses.replace(ok, t=t, hand_tip_W=hand), DT, cfg, X_WC)
+        return s
+
+    # Control: the hand stays at its anchor → the fold resumes.
+    back = hold_from(s, anchor, ok.t + 2.0)
+    assert Phase(back.phase) == Phase.Collaborate
+    # The hand is seen away, then comes back to the anchor → no resume; Abort at the timeout.
+    away = hold_from(s, anchor + [0.0, cfg.resume_radius + 0.05, 0.0], ok.t + 0.2)
+    assert away.left_anchor and Phase(away.phase) == Phase.Hold
+    final = hold_from(away, anchor, ok.t + cfg.hold_timeout + 1.0)
+    assert Phase(final.phase) == Phase.Abort
+    assert "held for more than" in final.events[-1].reason

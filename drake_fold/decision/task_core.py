@@ -174,8 +174,13 @@ def _hold(s: TaskState, u: TaskInputs, cfg: TaskConfig) -> TaskState:
             return s
     if came_from in HOLDING_PHASES:
         good = good and not u.tracking_lost and u.hand_state == HandState.Closed
-    if good and came_from == Phase.Collaborate and np.all(np.isfinite(s.hand_anchor_W)):
-        good = float(np.linalg.norm(u.hand_tip_W - np.asarray(s.hand_anchor_W))) <= cfg.resume_radius
+    if came_from == Phase.Collaborate and np.all(np.isfinite(s.hand_anchor_W)):
+        near = float(np.linalg.norm(u.hand_tip_W - np.asarray(s.hand_anchor_W))) <= cfg.resume_radius
+        if not near and not u.tracking_lost and not s.left_anchor:
+            # The hand went away: coming back later is a new grab (e.g. of the next corner),
+            # not the same fold, so this hold never resumes collaborating.
+            s = dataclasses.replace(s, left_anchor=True)
+        good = good and near and not s.left_anchor
     if not good:
         return dataclasses.replace(s, good_since=math.nan)
     since = s.good_since if math.isfinite(s.good_since) else t

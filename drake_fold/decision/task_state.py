@@ -59,6 +59,7 @@ class TaskState:
     lost_since: float = math.nan
     end_since: float = math.nan
     hand_anchor_W: tuple[float, float, float] = _NAN3
+    left_anchor: bool = False  # in Hold: the hand was seen beyond resume_radius of its anchor
     events: tuple[TaskEvent, ...] = ()
 
     @property
@@ -88,7 +89,8 @@ def enter_hold(s: TaskState, u: TaskInputs, reason: str) -> TaskState:
     anchor = (tuple(float(x) for x in u.hand_tip_W) if not u.tracking_lost
               else s.hand_anchor_W)
     return transition(s, u.t, Phase.Hold, reason, hold_from=s.phase, hold_reason=reason,
-                      target_W=target, mode=int(ControlMode.HOLD), hand_anchor_W=anchor)
+                      target_W=target, mode=int(ControlMode.HOLD), hand_anchor_W=anchor,
+                      left_anchor=False)
 
 
 def abort(s: TaskState, u: TaskInputs, reason: str) -> TaskState:

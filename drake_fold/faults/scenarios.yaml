@@ -47,11 +47,12 @@ cases:
       faults: [{kind: kinect_reorder, trigger: grasped, start: 0.8, duration: 1.0, rate: 0.5,
                 seed: 2}]
   - name: second_person
-    description: a bystander walks in at 1 m/s from the side and stays 0.6 m from the operator
-    expect: {reaction: continue, deadline: 0.0, outcome: resume}
+    description: a bystander walks in at 1 m/s (from 2.5 m to the side, as the robot lifts its
+      corner) and stands 0.6 m from the operator, first in the body list, through the fold
+    expect: {reaction: continue, deadline: 0.0, outcome: resume, phase: Grasp}
     scenario:
       duration_limit: 30.0
-      faults: [{kind: second_person, trigger: grasped, start: 0.6, duration: 30.0,
+      faults: [{kind: second_person, trigger: grasped, start: 0.0, duration: 30.0,
                 magnitude: 1.0}]
   - name: operator_releases_early
     description: the operator opens the hand halfway through fold 1 and walks away
