@@ -83,6 +83,14 @@ def test_resume_and_fold_completion():
     assert not fold_completed_after(events, 7.0, 0)
 
 
+def test_phase_from_events_is_exact_at_a_transition():
+    from drake_fold.faults.judge import phase_from_events
+
+    assert phase_from_events(EVENTS, 0.0) == "Setup"
+    assert phase_from_events(EVENTS, 2.0) == "Collaborate"
+    assert phase_from_events(EVENTS, 1.999) == "Grasp"
+
+
 def test_log_gaps_and_phase_at():
     t = np.arange(0.0, 10.0 + 1e-9, PERIOD)
     assert log_gaps(t, PERIOD, 10.0) == []
@@ -99,7 +107,7 @@ def _verdict(expect, begin, logs, task, safety, final="Setup", sim_time=10.0):
 
 
 HOLD_RESUME = Expectation(reaction="hold", deadline=0.3, outcome="resume")
-EVENTS = [_ev(2.0, "Grasp", "Collaborate"), _ev(3.2, "Collaborate", "Hold"),
+EVENTS = [_ev(0.5, "RobotApproach", "Grasp"), _ev(2.0, "Grasp", "Collaborate"), _ev(3.2, "Collaborate", "Hold"),
           _ev(4.0, "Hold", "Collaborate"), _ev(5.0, "Collaborate", "Release"),
           _ev(7.0, "Release", "Setup", "fold 1 done")]
 
@@ -114,7 +122,7 @@ def test_verdict_pass():
 @pytest.mark.parametrize("change, reason", [
     (dict(begin=2.5, task=[_ev(2.0, "Grasp", "Collaborate"), _ev(3.0, "Collaborate", "Hold")]),
      "after 500 ms"),
-    (dict(task=EVENTS[:3]), "fold 1 not completed"),
+    (dict(task=EVENTS[:4]), "fold 1 not completed"),
     (dict(logs=_logs(v_joint0=1.2 * kin.V_MAX[0])), "joint speed"),
     (dict(logs=_logs(tension=55.0)), "cloth tension"),
     (dict(begin=1.0), "fault began in Grasp"),
@@ -146,7 +154,7 @@ def test_verdict_abort_outcome_needs_rest_and_deadline():
 def test_verdict_continue_fails_only_on_abort_or_limits():
     expect = Expectation(reaction="continue", deadline=0.0, outcome="resume")
     assert _verdict(expect, 3.0, _logs(), EVENTS, [])["passed"]
-    aborted = [*EVENTS[:2], _ev(3.5, "Collaborate", "Abort")]
+    aborted = [*EVENTS[:3], _ev(3.5, "Collaborate", "Abort")]
     v = _verdict(expect, 3.0, _logs(), aborted, [], final="Abort")
     assert not v["passed"] and any("aborted" in r for r in v["reasons"])
 

@@ -166,6 +166,16 @@ def phase_at(t: np.ndarray, phase: np.ndarray, when: float) -> int:
     return int(np.asarray(phase).reshape(-1)[max(k, 0)])
 
 
+def phase_from_events(task_events: list[dict], when: float) -> str:
+    """The task phase name at time ``when`` [s] from its transitions (exact, unlike the 50 Hz
+    log): the target of the last transition at or before it (``Setup`` before any)."""
+    name = "Setup"
+    for e in task_events:
+        if e["t"] <= when + 1e-9:
+            name = e["to"]
+    return name
+
+
 def abort_time(task_events: list[dict], begin: float) -> float:
     """Time [s] of the first task Abort at or after ``begin`` (NaN: none)."""
     for e in task_events:
@@ -225,8 +235,6 @@ def verdict(expect: Expectation, begin: float, logs: dict, task_events: list[dic
     Returns:
         The figures and the verdict (``passed`` and, when failed, ``reasons``).
     """
-    from drake_fold.decision.phases import Phase
-
     t = np.asarray(logs["t"], float)
     frac, ee = speed_figures(logs["q"], logs["v"])
     tension = max_tension(logs["attachment_forces"])
@@ -240,8 +248,7 @@ def verdict(expect: Expectation, begin: float, logs: dict, task_events: list[dic
     phase_name = ""
     fold = 0
     if math.isfinite(begin) and len(t):
-        code = phase_at(t, logs["phase"], begin)
-        phase_name = Phase(code).name if code in Phase._value2member_map_ else str(code)
+        phase_name = phase_from_events(task_events, begin)
         fold = phase_at(t, logs["fold_index"], begin)
         if expect.phase and phase_name != expect.phase:
             reasons.append(f"fault began in {phase_name}, not {expect.phase}")
