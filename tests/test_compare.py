@@ -37,5 +37,6 @@ def test_summary_means_over_the_folds_that_collaborated():
     assert s["folds_with_collaboration"] == 3 and s["folds_completed"] == 3
     assert s["following_error_rms_cm_mean"] == pytest.approx(2.0)
     assert s["first_grasp_correct_corner"] == 1
+    assert s["folds_grasp_correct_corner"] == 2  # run 2 fold 2 never grasped
     assert s["max_joint_velocity_fraction"] == 0.7
     assert math.isfinite(s["fold_accuracy_cm_mean"])

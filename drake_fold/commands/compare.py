@@ -64,6 +64,9 @@ def summarise(per_run: list[dict]) -> dict:
             "folds_completed": int(sum(f["completed"] for m in per_run for f in m["folds"])),
             "first_grasp_correct_corner": int(sum(bool(f.get("robot_corner_correct")) and
                                                   bool(f["grasp_success"]) for f in first)),
+            "folds_grasp_correct_corner": int(sum(
+                bool(f.get("robot_corner_correct")) and bool(f["grasp_success"])
+                for m in per_run for f in m["folds"])),
             "max_joint_velocity_fraction": float(max(
                 m["safety"]["max_joint_velocity_fraction"] for m in per_run)),
             "max_ee_speed_mps": float(max(m["safety"]["max_ee_speed_mps"] for m in per_run)),
