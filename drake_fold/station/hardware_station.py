@@ -19,7 +19,12 @@ from drake import lcmt_force_torque, lcmt_iiwa_command, lcmt_iiwa_status
 from pydrake.common.value import AbstractValue
 from pydrake.lcm import DrakeLcm
 from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
-from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem, LcmSubscriberSystem
+from pydrake.systems.lcm import (
+    LcmInterfaceSystem,
+    LcmPublisherSystem,
+    LcmSubscriberSystem,
+    SerializerInterface,
+)
 
 from drake_fold.body import BodyFrame, empty_body_frame
 from drake_fold.config.hardware import HardwareConfig
@@ -98,6 +103,54 @@ def body_frame_of(msg: lcmt_df_kinect_bodies) -> BodyFrame:
         return BodyFrame(timestamp=float(msg.timestamp), bodies=[])
 
 
+class FrozenMessage:
+    """A decoded LCM message that nothing mutates, held in the Context as it is.
+
+    Drake copies an abstract value at every unrestricted update and output evaluation; for a
+    plain Python message that is a ``copy.deepcopy`` of all its lists, at the device rate
+    (1 kHz FRI status and Net F/T samples). Each received message is a new object, so a copy
+    may share it.
+    """
+
+    __slots__ = ("msg",)
+
+    def __init__(self, msg) -> None:
+        self.msg = msg
+
+    def __copy__(self) -> FrozenMessage:
+        return self
+
+    def __deepcopy__(self, memo) -> FrozenMessage:
+        return self
+
+
+class FrozenSerializer(SerializerInterface):
+    """LCM (de)serializer whose values are :class:`FrozenMessage` of ``lcm_type``."""
+
+    def __init__(self, lcm_type) -> None:
+        SerializerInterface.__init__(self)
+        self._type = lcm_type
+
+    def CreateDefaultValue(self) -> AbstractValue:
+        return AbstractValue.Make(FrozenMessage(self._type()))
+
+    def Deserialize(self, buffer, abstract_value) -> None:
+        abstract_value.set_value(FrozenMessage(self._type.decode(buffer)))
+
+    def Serialize(self, abstract_value) -> bytes:
+        return abstract_value.get_value().msg.encode()
+
+
+def _message(value):
+    """The LCM message of an input value (a FrozenMessage or a plain message)."""
+    return value.msg if isinstance(value, FrozenMessage) else value
+
+
+def _subscriber(channel: str, lcm_type, lcm, wait: float = 0.0) -> LcmSubscriberSystem:
+    return LcmSubscriberSystem(channel, FrozenSerializer(lcm_type), lcm,
+                               wait_for_message_on_initialization_timeout=wait)
+
+
 def _abstract(msg_type) -> AbstractValue:
     return AbstractValue.Make(msg_type())
 
@@ -113,7 +166,7 @@ class ArmStatusReceiver(LeafSystem):
         for i, name in enumerate(("position_measured", "velocity_estimated",
                                   "position_commanded")):
             self.DeclareVectorOutputPort(name, 7, lambda c, out, i=i: out.SetFromVector(
-                arm_status_vectors(self.status_input.Eval(c), self._q0)[i]))
+                arm_status_vectors(_message(self.status_input.Eval(c)), self._q0)[i]))
 
 
 class ArmCommandSender(LeafSystem):
@@ -136,7 +189,7 @@ class WrenchReceiver(LeafSystem):
         self.msg_input = self.DeclareAbstractInputPort("lcmt_force_torque",
                                                        _abstract(lcmt_force_torque))
         self.DeclareVectorOutputPort("wrench", 6, lambda c, out: out.SetFromVector(
-            wrench_vector(self.msg_input.Eval(c))))
+            wrench_vector(_message(self.msg_input.Eval(c)))))
 
 
 class GripperStatusReceiver(LeafSystem):
@@ -148,7 +201,7 @@ class GripperStatusReceiver(LeafSystem):
         self.msg_input = self.DeclareAbstractInputPort("lcmt_df_gripper_status",
                                                        _abstract(lcmt_df_gripper_status))
         self.DeclareVectorOutputPort("state", BasicVector(5), lambda c, out: out.SetFromVector(
-            gripper_state_vector(self.msg_input.Eval(c), self._q0)))
+            gripper_state_vector(_message(self.msg_input.Eval(c)), self._q0)))
 
 
 class GripperCommandSender(LeafSystem):
@@ -172,7 +225,7 @@ class BodyFrameReceiver(LeafSystem):
                                                        _abstract(lcmt_df_kinect_bodies))
         self.DeclareAbstractOutputPort(
             "body_frames", lambda: AbstractValue.Make(empty_body_frame()),
-            lambda c, out: out.set_value(body_frame_of(self.msg_input.Eval(c))))
+            lambda c, out: out.set_value(body_frame_of(_message(self.msg_input.Eval(c)))))
 
 
 def make_hardware_station(scenario: Scenario, hardware_config: HardwareConfig | None = None,
@@ -195,9 +248,8 @@ def make_hardware_station(scenario: Scenario, hardware_config: HardwareConfig | 
     builder = DiagramBuilder()
     builder.AddNamedSystem("lcm", LcmInterfaceSystem(lcm))
 
-    status_sub = builder.AddNamedSystem("lwr_status_subscriber", LcmSubscriberSystem.Make(
-        ch.lwr_status, lcmt_iiwa_status, lcm,
-        wait_for_message_on_initialization_timeout=hw.status_wait))
+    status_sub = builder.AddNamedSystem("lwr_status_subscriber", _subscriber(
+        ch.lwr_status, lcmt_iiwa_status, lcm, hw.status_wait))
     status = builder.AddNamedSystem("lwr_status_receiver", ArmStatusReceiver(q0))
     builder.Connect(status_sub.get_output_port(), status.status_input)
     builder.ExportOutput(status.GetOutputPort("position_measured"), "lwr.position_measured")
@@ -210,13 +262,13 @@ def make_hardware_station(scenario: Scenario, hardware_config: HardwareConfig | 
     builder.Connect(arm_cmd.get_output_port(), arm_pub.get_input_port())
     builder.ExportInput(arm_cmd.position_input, "lwr.position")
 
-    ft_sub = builder.AddNamedSystem("ft_subscriber", LcmSubscriberSystem.Make(
+    ft_sub = builder.AddNamedSystem("ft_subscriber", _subscriber(
         ch.ft, lcmt_force_torque, lcm))
     ft = builder.AddNamedSystem("ft_receiver", WrenchReceiver())
     builder.Connect(ft_sub.get_output_port(), ft.msg_input)
     builder.ExportOutput(ft.get_output_port(), "ft.wrench_measured")
 
-    g_sub = builder.AddNamedSystem("gripper_status_subscriber", LcmSubscriberSystem.Make(
+    g_sub = builder.AddNamedSystem("gripper_status_subscriber", _subscriber(
         ch.gripper_status, lcmt_df_gripper_status, lcm))
     g_state = builder.AddNamedSystem("gripper_status_receiver", GripperStatusReceiver(g0))
     builder.Connect(g_sub.get_output_port(), g_state.msg_input)
@@ -229,7 +281,7 @@ def make_hardware_station(scenario: Scenario, hardware_config: HardwareConfig | 
     builder.Connect(g_cmd.get_output_port(), g_pub.get_input_port())
     builder.ExportInput(g_cmd.position_input, "gripper.command")
 
-    k_sub = builder.AddNamedSystem("kinect_subscriber", LcmSubscriberSystem.Make(
+    k_sub = builder.AddNamedSystem("kinect_subscriber", _subscriber(
         ch.kinect, lcmt_df_kinect_bodies, lcm))
     bodies = builder.AddNamedSystem("kinect_receiver", BodyFrameReceiver())
     builder.Connect(k_sub.get_output_port(), bodies.msg_input)
