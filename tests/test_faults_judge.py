@@ -146,6 +146,11 @@ def test_verdict_abort_outcome_needs_rest_and_deadline():
     assert v["passed"], v["reasons"]
     late = [_ev(2.0, "Grasp", "Collaborate"), _ev(3.5, "Collaborate", "Abort")]
     assert not _verdict(expect, 3.0, _logs(), late, [], final="Abort")["passed"]
+    # the supervisor's abort event counts as the reaction; the task follows a tick later
+    supervisor = [{"t": 3.0, "cause": "ft_overload", "detail": ""},
+                  {"t": 3.0, "cause": "abort", "detail": "ft_overload"}]
+    v = _verdict(expect, 3.0, _logs(), events, supervisor, final="Abort")
+    assert v["passed"] and v["reaction_time_ms"] == pytest.approx(0.0)
     moving = _logs(v_joint0=0.3)
     v = _verdict(expect, 3.0, moving, events, [], final="Abort")
     assert any("not at rest" in r for r in v["reasons"])

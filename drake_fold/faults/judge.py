@@ -255,7 +255,10 @@ def verdict(expect: Expectation, begin: float, logs: dict, task_events: list[dic
     kind, t_react = first_reaction(begin, task_events, safety_events, t, logs.get("mpc_status"))
     t_abort = abort_time(task_events, begin) if math.isfinite(begin) else math.nan
     if expect.reaction == "abort":
-        kind, t_react = ("abort", t_abort) if math.isfinite(t_abort) else (kind, t_react)
+        # the first abort signal: the supervisor's abort event or the task entering Abort
+        aborts = [e["t"] for e in safety_events if e["cause"] == "abort" and e["t"] >= begin - 1e-9]
+        first = min([*aborts, t_abort], default=math.nan) if aborts else t_abort
+        kind, t_react = ("abort", first) if math.isfinite(first) else (kind, t_react)
     react_ms = (t_react - begin) * 1e3 if math.isfinite(t_react) else math.nan
     if expect.reaction == "continue":
         if math.isfinite(t_abort):

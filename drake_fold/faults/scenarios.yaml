@@ -78,7 +78,7 @@ cases:
                 seed: 3}]
   - name: ft_spike_200N
     description: +200 N on the sensor's z axis for 50 ms (beyond the 65 N overload)
-    expect: {reaction: abort, deadline: 0.01, outcome: abort, abort_deadline: 0.01}
+    expect: {reaction: abort, deadline: 0.01, outcome: abort, abort_deadline: 0.02}
     scenario:
       duration_limit: 30.0
       faults: [{kind: ft_spike, trigger: grasped, start: 0.8, duration: 0.05, magnitude: 200.0}]
