@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -216,3 +217,28 @@ def test_a_hand_that_went_away_during_a_hold_does_not_resume_the_fold():
     final = hold_from(away, anchor, ok.t + cfg.hold_timeout + 1.0)
     assert Phase(final.phase) == Phase.Abort
     assert "held for more than" in final.events[-1].reason
+
+
+def test_slip_in_a_short_fold_is_judged_when_the_corner_comes_down():
+    """A window cut short by the corner coming down is judged if it covers half a window."""
+    from drake_fold.config.task import GraspConfig
+    from drake_fold.control.grasp_core import SlipMonitor, update_slip
+
+    cfg = GraspConfig()
+    base = np.zeros(3)
+    high, low = cfg.slip_min_height + 0.02, 0.0
+
+    def run(load, lifted_for):
+        m, t = SlipMonitor(), 0.0
+        while t < lifted_for:
+            m, slipped, _ = update_slip(m, t, np.array([0.0, 0.0, load]), base, high, cfg)
+            assert not slipped
+            t += DT
+        return update_slip(m, t, np.array([0.0, 0.0, load]), base, low, cfg)
+
+    _, slipped, mean = run(0.0, 0.7 * cfg.slip_time)  # nothing held, 0.7 s in the air
+    assert slipped and mean < cfg.slip_force
+    _, slipped, mean = run(0.2, 0.7 * cfg.slip_time)  # the corner's weight: held
+    assert not slipped and mean == pytest.approx(0.2)
+    _, slipped, mean = run(0.0, 0.3 * cfg.slip_time)  # too short to judge
+    assert not slipped and math.isnan(mean)

@@ -239,8 +239,13 @@ def update_slip(m: SlipMonitor, t: float, force_W: np.ndarray, baseline_W: np.nd
     ``slip_force`` means the corner slipped out.
     """
     f = np.asarray(force_W, dtype=float)
-    if cfg.slip_force <= 0.0 or height_above_cloth < cfg.slip_min_height or not np.all(
-            np.isfinite(f)):
+    low = height_above_cloth < cfg.slip_min_height
+    if cfg.slip_force <= 0.0 or low or not np.all(np.isfinite(f)):
+        if cfg.slip_force > 0.0 and low and m.n and t - m.since >= 0.5 * cfg.slip_time:
+            # The corner comes down before the window is full (a short fold): judge what
+            # was measured if it covers at least half a window.
+            mean = float(np.linalg.norm(m.load_sum)) / m.n
+            return SlipMonitor(), mean < cfg.slip_force, mean
         return SlipMonitor(), False, math.nan
     since = m.since if math.isfinite(m.since) else t
     total = np.add(m.load_sum, f - np.asarray(baseline_W, dtype=float))

@@ -93,7 +93,7 @@ cases:
     expect: {reaction: continue, deadline: 0.0, outcome: resume}
     scenario:
       duration_limit: 30.0
-      faults: [{kind: ft_bias_drift, trigger: grasped, start: 0.6, duration: 1.5,
+      faults: [{kind: ft_bias_drift, trigger: grasped, start: 0.8, duration: 1.5,
                 magnitude: 4.0}]
   - name: gripper_slip
     description: the robot's grasp lets go of the cloth mid-fold (the corner falls)
