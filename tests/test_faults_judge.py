@@ -173,3 +173,16 @@ def test_expectation_rejects_bad_values():
         Expectation(reaction="hold", deadline=-1.0, outcome="resume")
     with pytest.raises(ValueError):
         Expectation(reaction="hold", deadline=1.0, outcome="resume", begin="whenever")
+
+
+def test_follower_status_counts_only_while_it_drives():
+    expect = Expectation(reaction="hold", deadline=0.5, outcome="resume", phase="")
+    events = [_ev(2.0, "Grasp", "Collaborate"), _ev(7.0, "Release", "Setup", "fold 1 done")]
+    logs = _logs()
+    k = (logs["t"] >= 3.1) & (logs["t"] < 3.3)
+    logs["mpc_status"][k] = 4
+    v = _verdict(expect, 3.0, logs, events, [])
+    assert v["reaction"] == "hold" and v["reaction_time_ms"] == pytest.approx(100.0, abs=1e-6)
+    idle = _logs(phase_switch=(9.0, 5))  # the follower's output is not used before 9 s
+    idle["mpc_status"][k] = 4
+    assert _verdict(expect, 3.0, idle, events, [])["reaction"] == "none"

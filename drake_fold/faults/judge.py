@@ -33,6 +33,8 @@ OUTCOMES = ("resume", "abort")
 #: How a scenario's fault start is found: the injector's window, the operator's hand opening
 #: mid-fold (ground truth), or the task starting to wait for the operator.
 BEGINS = ("window", "hand_opened", "wait")
+#: Phase code of Collaborate (drake_fold.decision.phases.Phase).
+COLLABORATE = 5
 #: Series that must be finite at every sample (ground truth of the sim station).
 FINITE_SERIES = ("ee_W", "q", "v", "q_cmd", "phase", "safety_status")
 
@@ -252,7 +254,11 @@ def verdict(expect: Expectation, begin: float, logs: dict, task_events: list[dic
         fold = phase_at(t, logs["fold_index"], begin)
         if expect.phase and phase_name != expect.phase:
             reasons.append(f"fault began in {phase_name}, not {expect.phase}")
-    kind, t_react = first_reaction(begin, task_events, safety_events, t, logs.get("mpc_status"))
+    mpc = logs.get("mpc_status")
+    if mpc is not None:  # the follower's status counts only while it drives (Collaborate)
+        collab = np.asarray(logs["phase"]).reshape(-1) == COLLABORATE
+        mpc = np.where(collab, np.asarray(mpc, float).reshape(-1), 0.0)
+    kind, t_react = first_reaction(begin, task_events, safety_events, t, mpc)
     t_abort = abort_time(task_events, begin) if math.isfinite(begin) else math.nan
     if expect.reaction == "abort":
         # the first abort signal: the supervisor's abort event or the task entering Abort
