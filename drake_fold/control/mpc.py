@@ -98,14 +98,16 @@ class MpcFollowerCore:
         ref[:, :2] += adm.offset
         ref_vel = corner_vel.copy()
         ref_vel[:, :2] += adm.velocity
-        warm = state.warm
-        if warm is not None and self.shift_warm_start:
-            warm = self.mpc.shift(warm)
+        # The edge normals are linearised about the one-step-shifted last plan (as always);
+        # osqp is warm-started from the unshifted one when the tick is short (see __init__).
+        shifted = self.mpc.shift(state.warm) if state.warm is not None else None
+        warm = shifted if self.shift_warm_start else state.warm
         if solver_fault:
             v_plan, status = None, MPC_SOLVER_FAILED
         else:
             v_plan, _, status = self.mpc.solve(state.p, state.v, ref, ref_vel, corner,
-                                               geom.held_edge_length + m.edge_margin, warm)
+                                               geom.held_edge_length + m.edge_margin, warm,
+                                               linearize_at=shifted)
         if status == MPC_SOLVER_FAILED:
             held = braking_step(state, self.h, m.max_acceleration, MPC_SOLVER_FAILED)
             return dataclasses.replace(held, admittance=adm, warm=None)

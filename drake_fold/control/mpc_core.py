@@ -350,8 +350,8 @@ class CollaborativeMpcCore:
         self.lower[a:b] = -OSQP_INF
 
     def solve(self, p0: np.ndarray, v0: np.ndarray, ref_pos: np.ndarray, ref_vel: np.ndarray,
-              corner_pos: np.ndarray, edge_limit: float, warm: np.ndarray | None = None
-              ) -> tuple[np.ndarray, np.ndarray, int]:
+              corner_pos: np.ndarray, edge_limit: float, warm: np.ndarray | None = None,
+              linearize_at: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, int]:
         """Plan the horizon.
 
         Args:
@@ -360,6 +360,9 @@ class CollaborativeMpcCore:
             corner_pos: (N, 3) predicted operator corner [m].
             edge_limit: maximum corner distance ``L`` [m] (≤ 0 disables the constraint).
             warm: previous solution (n) to warm-start from (shifted by the caller), or None.
+            linearize_at: solution (n) whose positions set the edge-constraint normals
+                (default ``warm``; the caller passes the one-step-shifted plan when it
+                warm-starts from the unshifted one).
 
         Returns:
             ``(v (N, 3) knot velocities, p (N, 3) positions, status)`` with status
@@ -385,7 +388,8 @@ class CollaborativeMpcCore:
         Ax = None
         a, b = self.row["edge"]
         if edge_limit > 0.0:
-            guess = warm[self.ip:self.isl].reshape(N, 3) if warm is not None else ref_pos
+            base = linearize_at if linearize_at is not None else warm
+            guess = base[self.ip:self.isl].reshape(N, 3) if base is not None else ref_pos
             d = guess - corner_pos
             norms = np.linalg.norm(d, axis=1)
             good = norms > 1e-6
