@@ -12,6 +12,7 @@ import numpy as np
 
 from drake_fold.body import BodyFrame, HandState, JointType, TrackingState
 from drake_fold.config.estimation import HandStateFusionConfig, TrackerConfig
+from drake_fold.estimation.fast_copy import fast_deepcopy
 from drake_fold.estimation.hand_geometry import hand_line, hand_line_angles, select_operator
 from drake_fold.estimation.joint_filter import JointFilter, MeasurementResult
 from drake_fold.perception.hand_state_fusion import HandStateFusion, classifier_vote, kinect_vote
@@ -61,6 +62,10 @@ class HandTrackerCore:
         fusion_config: hand-state fusion configuration (default values when None).
         operator_point_C: where the operator is expected [m], camera frame (None: nearest body).
     """
+
+    def __deepcopy__(self, memo):
+        # Drake copies the state at every update: skip copy.deepcopy's generic machinery.
+        return fast_deepcopy(self, memo)
 
     def __init__(self, config: TrackerConfig, fusion_config: HandStateFusionConfig | None = None,
                  operator_point_C: np.ndarray | None = None) -> None:

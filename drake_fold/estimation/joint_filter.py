@@ -19,6 +19,7 @@ from scipy.stats import chi2
 
 from drake_fold.body import TrackingState
 from drake_fold.config.estimation import TrackerConfig
+from drake_fold.estimation.fast_copy import fast_deepcopy
 
 
 class MeasurementResult(IntEnum):
@@ -85,6 +86,10 @@ class JointFilter:
     _anchor: tuple[np.ndarray, np.ndarray, float] | None = None
     #: The current run of gated measurements: (time, z (3×1), R (3×3), innovation (3,)).
     _pending: list = dataclasses.field(default_factory=list)
+
+    def __deepcopy__(self, memo):
+        # Drake copies the state at every update: skip copy.deepcopy's generic machinery.
+        return fast_deepcopy(self, memo)
 
     def __post_init__(self) -> None:
         self._gate = gate_threshold(self.config.gate_probability)

@@ -20,6 +20,7 @@ from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 from drake_fold import kinematics
 from drake_fold.config.estimation import WrenchFilterConfig
 from drake_fold.config.validation import validate
+from drake_fold.estimation.fast_copy import fast_deepcopy
 
 
 def gravity_wrench_S(R_WS: np.ndarray, masses: list[tuple[float, np.ndarray]],
@@ -47,6 +48,10 @@ def sensor_rotation(q: np.ndarray) -> np.ndarray:
 
 class WrenchFilterCore:
     """Tare + gravity compensation + per-axis random-walk Kalman filter (filterpy)."""
+
+    def __deepcopy__(self, memo):
+        # Drake copies the state at every update: skip copy.deepcopy's generic machinery.
+        return fast_deepcopy(self, memo)
 
     def __init__(self, config: WrenchFilterConfig) -> None:
         self.config = config

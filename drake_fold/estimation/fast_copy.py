@@ -1,0 +1,56 @@
+"""Fast deep copies of the estimators' states (Drake copies abstract state at every update).
+
+Drake clones an abstract state value each time an unrestricted update runs; for a Python object
+that is :func:`copy.deepcopy`, whose generic machinery costs far more than the arrays it copies
+(a filterpy ``KalmanFilter`` holds about twenty small arrays). :func:`fast_deepcopy` copies an
+object's ``__dict__`` directly: arrays by ``ndarray.copy``, containers element by element,
+filterpy filters field by field; configuration dataclasses (``drake_fold.config``), which are
+never changed after loading, are shared.
+"""
+
+from __future__ import annotations
+
+import copy
+import enum
+
+import numpy as np
+from filterpy.kalman import KalmanFilter
+
+_IMMUTABLE = (int, float, bool, str, bytes, type(None), enum.Enum, complex)
+
+
+def _is_config(value: object) -> bool:
+    return type(value).__module__.startswith("drake_fold.config")
+
+
+def copy_value(value, memo: dict):
+    """A deep copy of ``value`` for the estimator states (see the module docstring)."""
+    if isinstance(value, _IMMUTABLE) or _is_config(value) or callable(value) and not hasattr(
+            value, "__dict__"):
+        return value
+    if isinstance(value, np.ndarray):
+        return value.copy()
+    if isinstance(value, np.generic):
+        return value
+    if isinstance(value, dict):
+        return {k: copy_value(v, memo) for k, v in value.items()}
+    if isinstance(value, list):
+        return [copy_value(v, memo) for v in value]
+    if isinstance(value, tuple):
+        return tuple(copy_value(v, memo) for v in value)
+    if isinstance(value, KalmanFilter):
+        return fast_deepcopy(value, memo)
+    return copy.deepcopy(value, memo)
+
+
+def fast_deepcopy(obj, memo: dict | None = None):
+    """A new object of ``type(obj)`` whose attributes are :func:`copy_value` copies."""
+    memo = {} if memo is None else memo
+    if id(obj) in memo:
+        return memo[id(obj)]
+    new = object.__new__(type(obj))
+    memo[id(obj)] = new
+    d = new.__dict__
+    for k, v in obj.__dict__.items():
+        d[k] = copy_value(v, memo)
+    return new

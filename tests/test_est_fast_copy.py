@@ -1,0 +1,64 @@
+"""The estimators' fast deep copies are exact and independent."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+
+from drake_fold.body import NUM_JOINTS, Body, BodyFrame
+from drake_fold.config.estimation import WrenchFilterConfig, tracker_preset
+from drake_fold.estimation.hand_tracker_core import HandTrackerCore
+from drake_fold.estimation.wrench_filter import WrenchFilterCore
+
+
+def _frame(k: int, rng) -> BodyFrame:
+    pos = (np.tile([0.1, 0.2, 1.2], (NUM_JOINTS, 1)) + 0.01 * rng.standard_normal((NUM_JOINTS, 3))
+           + [0.002 * k, 0.0, 0.0])
+    if k == 40:
+        pos[:, 0] += 0.5  # a spike: exercises the gated / manoeuvre book-keeping
+    return BodyFrame(timestamp=k / 30, bodies=[Body(1, pos, np.full(NUM_JOINTS, 2.0), 3, 3)])
+
+
+def _estimate_vector(core: HandTrackerCore) -> np.ndarray:
+    e = core.estimate()
+    return np.r_[e.position, e.velocity, e.covariance.ravel(), e.hand_state]
+
+
+def test_tracker_copy_continues_exactly_like_the_original_and_independently():
+    rng = np.random.default_rng(3)
+    frames = [_frame(k, rng) for k in range(120)]
+    core = HandTrackerCore(tracker_preset("tuned"))
+    for f in frames[:41]:
+        core.process(f)
+    twin = copy.deepcopy(core)
+    assert twin is not core and twin.config is core.config  # configuration is shared
+    for fa, fb in zip(core.filters.values(), twin.filters.values(), strict=True):
+        assert fa.kf is not fb.kf and fa.kf.x is not fb.kf.x
+    np.testing.assert_array_equal(_estimate_vector(twin), _estimate_vector(core))
+    for f in frames[41:]:
+        core.process(f)
+    moved = _estimate_vector(core)
+    assert not np.allclose(_estimate_vector(twin), moved)  # the copy did not move with it
+    for f in frames[41:]:
+        twin.process(f)
+    np.testing.assert_array_equal(_estimate_vector(twin), moved)
+
+
+def test_wrench_filter_copy_is_exact_and_independent():
+    rng = np.random.default_rng(4)
+    core = WrenchFilterCore(WrenchFilterConfig())
+    q = np.deg2rad([0.0, -16.1, 0.0, 70.0, 0.0, -93.9, 0.0])
+    samples = [rng.normal(0.0, 0.2, 6) + [0, 0, -10.5, 0, 0, 0] for _ in range(300)]
+    def feed(c, batch, t0):
+        for k, w in enumerate(batch):
+            c.step(t0 + 0.002 * k, w, q)
+
+    feed(core, samples[:150], 0.0)
+    twin = copy.deepcopy(core)
+    assert twin.kf is not core.kf and twin.bias is not core.bias
+    feed(core, samples[150:], 0.3)
+    assert not np.allclose(twin.wrench_S, core.wrench_S)
+    feed(twin, samples[150:], 0.3)
+    np.testing.assert_array_equal(twin.wrench_S, core.wrench_S)
+    np.testing.assert_array_equal(twin.bias, core.bias)
