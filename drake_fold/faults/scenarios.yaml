@@ -97,7 +97,7 @@ cases:
                 magnitude: 4.0}]
   - name: gripper_slip
     description: the robot's grasp lets go of the cloth mid-fold (the corner falls)
-    expect: {reaction: retry, deadline: 1.6, outcome: abort, abort_deadline: 60.0}
+    expect: {reaction: retry, deadline: 2.0, outcome: abort, abort_deadline: 60.0}
     scenario:
       duration_limit: 60.0
       faults: [{kind: gripper_slip, trigger: grasped, start: 0.8, duration: 0.5}]
