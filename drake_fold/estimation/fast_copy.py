@@ -16,7 +16,7 @@ import enum
 import numpy as np
 from filterpy.kalman import KalmanFilter
 
-_IMMUTABLE = (int, float, bool, str, bytes, type(None), enum.Enum, complex)
+_IMMUTABLE = (int, float, bool, str, bytes, type(None), enum.Enum, complex, np.generic)
 
 
 def _is_config(value: object) -> bool:
@@ -25,12 +25,9 @@ def _is_config(value: object) -> bool:
 
 def copy_value(value, memo: dict):
     """A deep copy of ``value`` for the estimator states (see the module docstring)."""
-    if isinstance(value, _IMMUTABLE) or _is_config(value) or callable(value) and not hasattr(
-            value, "__dict__"):
-        return value
-    if isinstance(value, np.ndarray):
+    if isinstance(value, np.ndarray):  # the common case first
         return value.copy()
-    if isinstance(value, np.generic):
+    if isinstance(value, _IMMUTABLE):
         return value
     if isinstance(value, dict):
         return {k: copy_value(v, memo) for k, v in value.items()}
@@ -39,8 +36,18 @@ def copy_value(value, memo: dict):
     if isinstance(value, tuple):
         return tuple(copy_value(v, memo) for v in value)
     if isinstance(value, KalmanFilter):
-        return fast_deepcopy(value, memo)
+        return copy_kalman(value)
+    if _is_config(value) or (callable(value) and not hasattr(value, "__dict__")):
+        return value
     return copy.deepcopy(value, memo)
+
+
+def copy_kalman(kf: KalmanFilter) -> KalmanFilter:
+    """A filterpy filter with copies of its arrays (its other fields are scalars or functions)."""
+    new = object.__new__(KalmanFilter)
+    new.__dict__.update({k: v.copy() if isinstance(v, np.ndarray) else v
+                         for k, v in kf.__dict__.items()})
+    return new
 
 
 def fast_deepcopy(obj, memo: dict | None = None):
