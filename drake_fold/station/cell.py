@@ -130,6 +130,14 @@ def add_cell_simulation(parts, scenario: Scenario, meshcat: Meshcat | None = Non
     b.Connect(fabric.particles_port, kinect.GetInputPort("cloth_particles_W"))
     b.ExportOutput(kinect.GetOutputPort("body_frames"), "kinect.body_frames")
 
+    # ---- the operator's right forearm and hand as geometry: only for a camera or Meshcat
+    # (SceneGraph pulls its pose, i.e. the body synthesis, at every plant step).
+    if scenario.camera.enabled or meshcat is not None:
+        from drake_fold.sim.hand_geometry import add_operator_arm_geometry
+
+        add_operator_arm_geometry(b, parts.scene_graph, operator.GetOutputPort("body_W"),
+                                  scenario.operator.height, illustration=meshcat is not None)
+
     # ---- RGB-D camera.
     if scenario.camera.enabled:
         from drake_fold.sim.rgbd import add_kinect_rgbd
