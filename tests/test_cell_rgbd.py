@@ -5,10 +5,10 @@ from the sim station itself (``camera.enabled``): plant geometry (arm, gripper, 
 cloth's deformable mesh in one SceneGraph, with the robot on its pre-computed path. Twice:
 with the cloth flat while the robot waits at its corner, and in the middle of fold 1 with the
 flap in the air. The cloth's pixels (its denim colour) must overlap the projection of the
-cloth's particle triangles (IoU ≥ 0.9), where pixels the robot covers (its render labels) are
-taken out of the projection; the depth at the cloth's centre particle (mid-fold: the centre of
-the half still on the table) equals the true distance of its top surface along the optical axis
-within 1 cm.
+cloth's particle triangles (IoU ≥ 0.9), where pixels the robot or the operator's arm covers
+(their render labels) are taken out of the projection; the depth at the cloth's centre
+particle (mid-fold: the centre of the half still on the table) equals the true distance of its
+top surface along the optical axis within 1 cm.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from pydrake.systems.analysis import Simulator
 
 from drake_fold.scenario import load_scenario
 from drake_fold.sim.fabric import CLOTH_RENDER_LABEL
+from drake_fold.sim.hand_geometry import OPERATOR_ARM_RENDER_LABEL
 from drake_fold.sim.rgbd import project_points
 from drake_fold.sim.scripted_cell import build_scripted_cell
 from drake_fold.station.plant_setup import ARM_MODEL, FT_MODEL, GRIPPER_MODEL, kinect_pose
@@ -85,7 +86,7 @@ def test_cell_image_shows_the_cloth_where_its_particles_are(cell):
         x = np.asarray(station.GetOutputPort("truth.cloth_particles").Eval(ctx)).reshape(-1, 3)
         assert (x[:, 2].max() > sc.cell.table_top_height + 0.1) == lifted
         seen = _cloth_coloured(color)
-        covered = np.isin(label, list(robot))
+        covered = np.isin(label, list(robot) + [OPERATOR_ARM_RENDER_LABEL])
         expected = _projected(fabric.grid, x, X_WC, cam_cfg, seen.shape) & ~covered
         iou = (seen & expected).sum() / (seen | expected).sum()
         assert expected.sum() > 1000
@@ -101,4 +102,4 @@ def test_cell_image_shows_the_cloth_where_its_particles_are(cell):
         assert label[r, col] == CLOTH_RENDER_LABEL, (t, "cloth centre hidden")
         assert depth[r, col] == pytest.approx(true, abs=0.01), t
         print(f"t = {t:.2f} s: IoU {iou:.3f}, centre depth {depth[r, col]:.4f} m vs true "
-              f"{true:.4f} m, robot covers {covered.sum()} px")
+              f"{true:.4f} m, robot and arm cover {covered.sum()} px")

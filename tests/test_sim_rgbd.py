@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import json
+from importlib import resources
+from pathlib import Path
+
 import cv2
 import numpy as np
 import pytest
@@ -16,6 +20,7 @@ from pydrake.geometry import (
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import DiagramBuilder
 
+from drake_fold.config.sensors import CameraConfig
 from drake_fold.scenario import Scenario
 from drake_fold.sim.cloth_geometry import default_kinect_pose
 from drake_fold.sim.fabric import add_fabric
@@ -29,6 +34,10 @@ from drake_fold.sim.rgbd import (
 )
 
 TABLE_RGBA = (0.85, 0.75, 0.6, 1.0)
+#: The original calibration file (../shared/data next to the checkout, on the development
+#: machine only).
+SEED_INTRINSICS = (Path(__file__).resolve().parents[2] / "shared" / "data" / "seed_cell"
+                   / "color_intrinsics.json")
 
 
 def test_packaged_intrinsics_are_the_kinect_v2_colour_calibration():
@@ -41,6 +50,20 @@ def test_packaged_intrinsics_are_the_kinect_v2_colour_calibration():
     info = camera_info(kinect_camera_config(scale=0.25))
     assert (info.width(), info.height()) == (480, 270)
     assert info.focal_x() == pytest.approx(1046.32 / 4, abs=0.01)
+
+
+def test_camera_config_defaults_are_the_packaged_kinect_v2_calibration():
+    default, k = CameraConfig(), kinect_v2_color_intrinsics()
+    assert (default.width, default.height) == (k["width"], k["height"])
+    for name in ("fx", "fy", "cx", "cy"):
+        assert getattr(default, name) == pytest.approx(k[name], abs=1e-9), name
+    assert kinect_camera_config(enabled=False) == default
+
+
+@pytest.mark.skipif(not SEED_INTRINSICS.exists(), reason="no ../shared/data/seed_cell here")
+def test_packaged_calibration_is_the_seed_cell_file():
+    packaged = resources.files("drake_fold.sim.data") / "kinect_v2_intrinsics.json"
+    assert json.loads(packaged.read_text()) == json.loads(SEED_INTRINSICS.read_text())
 
 
 def test_drake_camera_frame_is_the_kinect_frame_turned_half_about_z():

@@ -57,16 +57,26 @@ class KinectConfig:
 
 @dataclasses.dataclass
 class CameraConfig:
-    """Simulated Kinect colour/depth camera (VTK renderer)."""
+    """Simulated Kinect colour/depth camera (VTK renderer).
+
+    Defaults: the original cell's Kinect v2 colour calibration at 1920 × 1080 (the raw camera
+    matrix of ``drake_fold/sim/data/kinect_v2_intrinsics.json``, copied from
+    ``seed_cell/color_intrinsics.json``). Depth is rendered registered to the colour image
+    (same intrinsics), as the Kinect SDK's depth-to-colour mapping gives it.
+    """
 
     enabled: bool = spec(False, doc="render colour and depth images")
     rate: float = spec(30.0, lo=0.1, hi=60.0, doc="colour/depth frame rate [Hz]")
     width: int = spec(1920, lo=16, hi=4096, doc="colour width [px]")
     height: int = spec(1080, lo=16, hi=4096, doc="colour height [px]")
-    fx: float = spec(1060.0, lo=1.0, doc="colour focal length x [px]")
-    fy: float = spec(1060.0, lo=1.0, doc="colour focal length y [px]")
-    cx: float = spec(960.0, lo=0.0, doc="colour principal point x [px]")
-    cy: float = spec(540.0, lo=0.0, doc="colour principal point y [px]")
+    fx: float = spec(1046.3203900628178, lo=1.0,
+                     doc="colour focal length x [px] (Kinect v2 calibration)")
+    fy: float = spec(1046.6928310990172, lo=1.0,
+                     doc="colour focal length y [px] (Kinect v2 calibration)")
+    cx: float = spec(959.7490670292583, lo=0.0,
+                     doc="colour principal point x [px] (Kinect v2 calibration)")
+    cy: float = spec(524.2007514843109, lo=0.0,
+                     doc="colour principal point y [px] (Kinect v2 calibration)")
     scale: float = spec(0.25, lo=0.05, hi=1.0, doc="render scale (1 = full Kinect resolution) [-]")
 
 
