@@ -89,6 +89,16 @@ def test_phase_from_events_is_exact_at_a_transition():
     assert phase_from_events(EVENTS, 0.0) == "Setup"
     assert phase_from_events(EVENTS, 2.0) == "Collaborate"
     assert phase_from_events(EVENTS, 1.999) == "Grasp"
+    assert phase_from_events(EVENTS, 2.0, before=True) == "Grasp"
+    assert phase_from_events(EVENTS, 2.001, before=True) == "Collaborate"
+
+
+def test_a_reaction_at_the_fault_tick_does_not_change_the_fault_phase():
+    events = [*EVENTS[:2], _ev(3.0, "Collaborate", "Hold"), _ev(4.0, "Hold", "Collaborate"),
+              *EVENTS[3:]]
+    v = _verdict(HOLD_RESUME, 3.0, _logs(), events, [])
+    assert v["phase_at_fault"] == "Collaborate" and v["reaction_time_ms"] == 0.0
+    assert v["passed"], v["reasons"]
 
 
 def test_log_gaps_and_phase_at():

@@ -168,12 +168,13 @@ def phase_at(t: np.ndarray, phase: np.ndarray, when: float) -> int:
     return int(np.asarray(phase).reshape(-1)[max(k, 0)])
 
 
-def phase_from_events(task_events: list[dict], when: float) -> str:
+def phase_from_events(task_events: list[dict], when: float, before: bool = False) -> str:
     """The task phase name at time ``when`` [s] from its transitions (exact, unlike the 50 Hz
-    log): the target of the last transition at or before it (``Setup`` before any)."""
+    log): the target of the last transition at or before it (``Setup`` before any);
+    ``before``: the phase just before ``when`` (a reaction at that very tick does not count)."""
     name = "Setup"
     for e in task_events:
-        if e["t"] <= when + 1e-9:
+        if e["t"] < when - 1e-9 or (not before and e["t"] <= when + 1e-9):
             name = e["to"]
     return name
 
@@ -250,7 +251,9 @@ def verdict(expect: Expectation, begin: float, logs: dict, task_events: list[dic
     phase_name = ""
     fold = 0
     if math.isfinite(begin) and len(t):
-        phase_name = phase_from_events(task_events, begin)
+        # a fault that begins with a transition (the wait) is in the phase entered; any other
+        # fault is in the phase it found, even if the task reacts at that very tick
+        phase_name = phase_from_events(task_events, begin, before=expect.begin != "wait")
         fold = phase_at(t, logs["fold_index"], begin)
         if expect.phase and phase_name != expect.phase:
             reasons.append(f"fault began in {phase_name}, not {expect.phase}")
