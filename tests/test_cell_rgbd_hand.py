@@ -15,16 +15,23 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import GeometryFrame, SceneGraph
 from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantValueSource
 
-from drake_fold.body import JointType, TrackingState
+from drake_fold.body import Body, JointType, TrackingState
 from drake_fold.scenario import load_scenario
 from drake_fold.sim.fabric import CLOTH_RENDER_LABEL
 from drake_fold.sim.hand_geometry import (
     OPERATOR_ARM_RENDER_LABEL,
     SKIN_RGBA,
     ArmShape,
+    OperatorArmPoses,
     arm_poses,
+    poses_to_vector,
+    vector_to_poses,
 )
 from drake_fold.sim.operator import FORWARD
 from drake_fold.sim.operator_body import synthesize_body
@@ -42,12 +49,13 @@ T_CARRY = 1.0
 
 def _skin(color: np.ndarray, tol: float = 0.02) -> np.ndarray:
     """Pixels whose chromaticity (r, g over r + g + b) is within ``tol`` of the skin colour's
-    and that are bright enough for chromaticity to mean something. Table brown, robot orange /
-    grey, denim and the background are ≥ 0.03 away (measured on these renders)."""
+    and that are bright enough (red > 100) for chromaticity to mean something: lit table
+    brown, robot orange / grey, denim and the background are ≥ 0.03 away on these renders,
+    but the darkest shaded orange (red ≈ 65) comes within 0.011."""
     c = color.astype(float)
     s = c.sum(axis=2) + 1e-9
     k = np.asarray(SKIN_RGBA[:3]) / sum(SKIN_RGBA[:3])
-    return (np.hypot(c[:, :, 0] / s - k[0], c[:, :, 1] / s - k[1]) < tol) & (c[:, :, 0] > 60)
+    return (np.hypot(c[:, :, 0] / s - k[0], c[:, :, 1] / s - k[1]) < tol) & (c[:, :, 0] > 100)
 
 
 def _denim(color: np.ndarray) -> np.ndarray:
@@ -182,6 +190,39 @@ def test_arm_shapes_follow_the_body_joints():
     assert g[2] < lowest < g[2] + 0.01
 
 
+def _body_at(g) -> Body:
+    P = synthesize_body(np.asarray(g, float), np.array([-1.0, 0.0, 0.0]),
+                        np.array([1.22, 0.0, -0.7]), 1.75, FORWARD)
+    return Body(body_id=1, positions=P, tracking=np.full(25, 2))
+
+
+def test_arm_pose_system_samples_the_body_into_state():
+    b0, b1 = _body_at([0.9, 0.15, 0.35]), _body_at([0.7, -0.05, 0.25])
+    sg = SceneGraph()
+    source = sg.RegisterSource("test")
+    frames = [sg.RegisterFrame(source, GeometryFrame(n)) for n in ("forearm", "hand")]
+    builder = DiagramBuilder()
+    body = builder.AddSystem(ConstantValueSource(AbstractValue.Make(b1)))
+    arm = builder.AddSystem(OperatorArmPoses(*frames, initial_body=b0, update_period=0.01))
+    builder.Connect(body.get_output_port(), arm.get_input_port())
+    diagram = builder.Build()
+    ctx = diagram.CreateDefaultContext()
+    actx = arm.GetMyContextFromRoot(ctx)
+
+    def check(expected: Body) -> None:
+        poses = arm.get_output_port().Eval(actx)
+        for fid, X in zip(frames, arm_poses(expected.positions), strict=True):
+            np.testing.assert_allclose(poses.value(fid).GetAsMatrix4(), X.GetAsMatrix4(),
+                                       atol=1e-12)
+
+    check(b0)  # default state: the initial body, before any update
+    Simulator(diagram, ctx).AdvanceTo(0.015)  # the updates at 0 and 10 ms read the input
+    check(b1)
+    v = poses_to_vector(arm_poses(b1.positions))
+    assert v.shape == (24,)
+    np.testing.assert_allclose(poses_to_vector(vector_to_poses(v)), v, atol=1e-15)
+
+
 def test_arm_geometry_is_render_only(carrying):
     _, station, _ = carrying
     inspector = station.GetSubsystemByName("scene_graph").model_inspector()
@@ -242,7 +283,7 @@ def test_hand_over_the_cloth_is_rendered_at_its_distance_in_skin(carrying):
     assert np.all(np.abs(err) < 0.02)
     assert np.all(depth[over[:, 0], over[:, 1]] < cloth_depth)
     assert not np.any(_denim(color)[over[:, 0], over[:, 1]])
-    assert _skin(color)[over[:, 0], over[:, 1]].mean() >= 0.9  # shaded rim pixels may not be
+    assert _skin(color)[over[:, 0], over[:, 1]].mean() >= 0.8  # the darkest rim pixels are not
     # The Kinect body model's occlusion is its own geometry (robot spheres, cloth particles):
     # the rendered hand does not hide the hand joint from it.
     frames = station.GetOutputPort("kinect.body_frames").Eval(ctx)

@@ -73,6 +73,11 @@ class ArmShape:
         return ArmShape(forearm_length=FOREARM * float(height))
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
+
+
 def _unit(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
     n = float(np.linalg.norm(v))
     return v / n if n > 1e-9 else np.asarray(fallback, float)
@@ -85,9 +90,10 @@ def frame_from_axes(origin: np.ndarray, x_axis: np.ndarray,
     x = _unit(np.asarray(x_axis, float), [1.0, 0.0, 0.0])
     y = np.asarray(y_hint, float) - (np.asarray(y_hint, float) @ x) * x
     if np.linalg.norm(y) < 1e-9:
-        y = np.cross([0.0, 0.0, 1.0], x) if abs(x[2]) < 0.9 else np.cross([0.0, 1.0, 0.0], x)
+        y = _cross(np.array([0.0, 0.0, 1.0]) if abs(x[2]) < 0.9 else np.array([0.0, 1.0, 0.0]),
+                   x)
     y = _unit(y, [0.0, 1.0, 0.0])
-    R = np.column_stack([x, y, np.cross(x, y)])
+    R = np.column_stack([x, y, _cross(x, y)])
     return RigidTransform(RotationMatrix(R), np.asarray(origin, float))
 
 
@@ -126,23 +132,61 @@ def arm_poses(positions: np.ndarray) -> tuple[RigidTransform, RigidTransform]:
             hand_pose(P[J.WristRight], P[J.HandTipRight], P[J.ThumbRight]))
 
 
+def poses_to_vector(poses: tuple[RigidTransform, ...]) -> np.ndarray:
+    """Flatten poses to [p (3), R row-major (9)] per pose."""
+    return np.concatenate([np.concatenate([X.translation(), X.rotation().matrix().ravel()])
+                           for X in poses])
+
+
+def vector_to_poses(v: np.ndarray) -> list[RigidTransform]:
+    """Inverse of :func:`poses_to_vector`."""
+    v = np.asarray(v, float).reshape(-1, 12)
+    return [RigidTransform(RotationMatrix(row[3:].reshape(3, 3)), row[:3]) for row in v]
+
+
+#: Default period at which the arm's pose is taken from the body [s] (the operator script's
+#: own update period).
+ARM_UPDATE_PERIOD = 0.01
+
+
 class OperatorArmPoses(LeafSystem):
     """``geometry_pose`` (FramePoseVector of the forearm and hand frames) from ``body_W``
-    (AbstractValue of :class:`drake_fold.body.Body`, joints in W)."""
+    (AbstractValue of :class:`drake_fold.body.Body`, joints in W).
 
-    def __init__(self, forearm_frame, hand_frame):
+    SceneGraph pulls its pose inputs at every geometry query (each plant step, 2 ms), and
+    synthesising the body costs ≈ 0.25 ms; so the poses are taken from the body every
+    ``update_period`` into discrete state (24 numbers, :func:`poses_to_vector`), and the
+    output only reads that state (no direct feedthrough). The rendered arm is then up to one
+    period old (≤ 5 mm at a hand speed of 0.5 m/s, 10 ms).
+
+    Args:
+        forearm_frame, hand_frame: the registered SceneGraph FrameIds.
+        initial_body: the body at t = 0 (the default state's poses).
+        update_period: sampling period [s].
+    """
+
+    def __init__(self, forearm_frame, hand_frame, initial_body: Body,
+                 update_period: float = ARM_UPDATE_PERIOD):
         super().__init__()
         self._frames = (forearm_frame, hand_frame)
-        self._body = self.DeclareAbstractInputPort("body_W", AbstractValue.Make(
-            Body(body_id=0, positions=np.zeros((25, 3)), tracking=np.zeros(25))))
-        self.DeclareAbstractOutputPort("geometry_pose",
-                                       lambda: AbstractValue.Make(FramePoseVector()), self._calc)
+        self._body = self.DeclareAbstractInputPort("body_W", AbstractValue.Make(initial_body))
+        self._state = self.DeclareDiscreteState(poses_to_vector(arm_poses(
+            initial_body.positions)))
+        self.DeclarePeriodicDiscreteUpdateEvent(update_period, 0.0, self._update)
+        self.DeclareAbstractOutputPort(
+            "geometry_pose", lambda: AbstractValue.Make(FramePoseVector()), self._calc,
+            prerequisites_of_calc={self.xd_ticket()})
+
+    def _update(self, context, discrete_state) -> None:
+        body = self._body.Eval(context)
+        discrete_state.set_value(self._state, poses_to_vector(arm_poses(body.positions)))
 
     def _calc(self, context, output) -> None:
         poses = output.get_mutable_value()
         poses.clear()
-        body = self._body.Eval(context)
-        for fid, X in zip(self._frames, arm_poses(body.positions), strict=True):
+        for fid, X in zip(self._frames,
+                          vector_to_poses(context.get_discrete_state(self._state).value()),
+                          strict=True):
             poses.set_value(fid, X)
 
 
@@ -163,7 +207,8 @@ class ArmGeometry:
 
 def add_operator_arm_geometry(builder, scene_graph, body_port, height: float,
                               illustration: bool = False,
-                              rgba: tuple[float, float, float, float] = SKIN_RGBA) -> ArmGeometry:
+                              rgba: tuple[float, float, float, float] = SKIN_RGBA,
+                              update_period: float = ARM_UPDATE_PERIOD) -> ArmGeometry:
     """Register the operator's forearm and hand in SceneGraph and pose them from the body.
 
     Args:
@@ -172,6 +217,7 @@ def add_operator_arm_geometry(builder, scene_graph, body_port, height: float,
         height: the operator's body height [m] (sets the forearm length).
         illustration: also give the shapes the illustration role (Meshcat).
         rgba: skin colour.
+        update_period: how often the shapes' poses are taken from the body [s].
     """
     shape = ArmShape.for_height(height)
     source_id = scene_graph.RegisterSource(SOURCE_NAME)
@@ -188,7 +234,9 @@ def add_operator_arm_geometry(builder, scene_graph, body_port, height: float,
             instance.set_illustration_properties(_properties(IllustrationProperties(), rgba))
         scene_graph.RegisterGeometry(source_id, fid, instance)
         frames.append(fid)
-    poses = builder.AddNamedSystem("operator.arm_geometry_poses", OperatorArmPoses(*frames))
+    initial_body = body_port.Allocate().get_value()  # the Operator allocates its t = 0 body
+    poses = builder.AddNamedSystem("operator.arm_geometry_poses",
+                                   OperatorArmPoses(*frames, initial_body, update_period))
     builder.Connect(body_port, poses.get_input_port())
     builder.Connect(poses.get_output_port(), scene_graph.get_source_pose_port(source_id))
     return ArmGeometry(source_id, frames[0], frames[1], poses)

@@ -9,7 +9,11 @@ D's z (= C's z) [m], valid 0.5–4.5 m (the Kinect v2 range).
 
 Intrinsics: the Kinect v2 colour camera calibration shipped in
 ``drake_fold/sim/data/kinect_v2_intrinsics.json`` (the "Old Camera Matrix", i.e. the raw
-1920×1080 camera before undistortion; the simulated image has no lens distortion).
+1920×1080 camera before undistortion; the simulated image has no lens distortion); they are
+``CameraConfig``'s defaults. The scene is whatever SceneGraph holds with the perception role:
+in the cell, the plant (table, arm, gripper), the cloth's deformable mesh
+(:func:`drake_fold.sim.fabric.register_cloth_geometry`) and the operator's forearm and hand
+(:mod:`drake_fold.sim.hand_geometry`).
 """
 
 from __future__ import annotations
