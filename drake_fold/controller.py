@@ -22,6 +22,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, System
 from pydrake.systems.primitives import ConstantVectorSource
 
 from drake_fold.config.estimation import tracker_preset, wrench_preset
+from drake_fold.config.validation import ConfigError
 from drake_fold.control.diff_ik import DifferentialIK
 from drake_fold.control.mpc import AdmittanceFollower, CollaborativeMpc
 from drake_fold.control.original import OriginalFollower
@@ -60,6 +61,7 @@ class ControllerParts:
     safety: SafetySupervisor
     ee: EePose
     diagram: Diagram | None = None
+    corners: System | None = None  # ClothCornerDetector with task.corners_from = camera
 
 
 def make_follower(preset: ControllerPreset, table_top_height: float) -> System:
@@ -75,6 +77,9 @@ def make_follower(preset: ControllerPreset, table_top_height: float) -> System:
 CONTROLLER_INPUTS = ("kinect.body_frames", "ft.wrench_measured", "lwr.position_measured",
                      "lwr.velocity_estimated", "gripper.state")
 CONTROLLER_OUTPUTS = ("lwr.position", "gripper.command")
+#: Optional station outputs: read (after :data:`CONTROLLER_INPUTS`) only with
+#: ``task.corners_from: camera``; the hardware station has no images today.
+CAMERA_INPUTS = ("kinect.color_image", "kinect.depth_image")
 
 
 #: Internal signals exported by the controller Diagram for logging and plots (name → system
@@ -109,7 +114,9 @@ class _StationPorts:
 
     def connect_output(self, name: str, input_port) -> None:
         """Feed the station output ``name`` to ``input_port`` (a controller system's input)."""
-        self._consumers[name].append(input_port)
+        consumers = self._consumers.setdefault(name, []) if name in CAMERA_INPUTS else \
+            self._consumers[name]
+        consumers.append(input_port)
 
     def connect_input(self, name: str, port) -> None:
         self._builder.ExportOutput(port, name)
@@ -139,6 +146,9 @@ def make_controller(scenario: Scenario, preset: ControllerPreset) -> tuple[Diagr
         system = getattr(parts, attr)
         src = system.get_output(port) if attr == "tracker" else system.GetOutputPort(port)
         builder.ExportOutput(src, name)
+    if parts.corners is not None:
+        for port in ("cloth_corners_W", "corners_valid", "corners_time"):
+            builder.ExportOutput(parts.corners.GetOutputPort(port), f"diag.{port}")
     diagram = builder.Build()
     diagram.set_name("controller")
     parts.diagram = diagram
@@ -162,6 +172,9 @@ def add_controller(builder: DiagramBuilder, station: System, scenario: Scenario,
     builder.AddNamedSystem("controller", diagram)
     for name in CONTROLLER_INPUTS:
         builder.Connect(station.GetOutputPort(name), diagram.GetInputPort(name))
+    for name in CAMERA_INPUTS:
+        if diagram.HasInputPort(name):
+            builder.Connect(station.GetOutputPort(name), diagram.GetInputPort(name))
     for name in CONTROLLER_OUTPUTS:
         builder.Connect(diagram.GetOutputPort(name), station.GetInputPort(name))
     return parts
@@ -198,14 +211,14 @@ def _wire(builder: DiagramBuilder, station: _StationPorts, scenario: Scenario,
     ee = add("ee_pose", EePose())
     station.connect_output("lwr.position_measured", ee.get_input_port())
 
-    corners = add("cloth_corners_layout", ConstantVectorSource(layout_corners_W(scenario)))
+    corners, detector = _add_corner_source(builder, station, scenario, X_WC)
     from drake_fold.controller_signals import ee_pose_from_q
 
     p0, yaw0 = ee_pose_from_q(q0)
     task = add("task_manager", TaskManager(max(period, TASK_PERIOD), X_WC, scenario.task,
                                            initial_ee_position_W=p0, initial_ee_yaw=yaw0))
     tin = task.GetInputPort
-    builder.Connect(corners.get_output_port(), tin("cloth_corners_W"))
+    builder.Connect(corners, tin("cloth_corners_W"))
     builder.Connect(tracker.get_output("hand_tip_W"), tin("hand_tip_W"))
     builder.Connect(tracker.get_output("hand_line_W"), tin("hand_line_W"))
     builder.Connect(tracker.get_output("hand_state"), tin("hand_state"))
@@ -223,6 +236,7 @@ def _wire(builder: DiagramBuilder, station: _StationPorts, scenario: Scenario,
     builder.Connect(ee.GetOutputPort("ee_position_W"), fin("ee_position_W"))
     builder.Connect(wrench.GetOutputPort("force_W"), fin("force_W"))
     builder.Connect(ee.GetOutputPort("ee_yaw_W"), fin("ee_yaw_W"))
+    builder.Connect(tracker.get_output("hand_line_W"), fin("hand_line_W"))
 
     selector = add("target_selector", TargetSelector())
     sin = selector.GetInputPort
@@ -257,4 +271,33 @@ def _wire(builder: DiagramBuilder, station: _StationPorts, scenario: Scenario,
     station.connect_input("lwr.position", safety.GetOutputPort("lwr.position"))
     station.connect_input("gripper.command", task.GetOutputPort("gripper_command"))
     return ControllerParts(tracker=tracker, wrench=wrench, task=task, follower=follower,
-                           selector=selector, diff_ik=diff_ik, safety=safety, ee=ee)
+                           selector=selector, diff_ik=diff_ik, safety=safety, ee=ee,
+                           corners=detector)
+
+
+def _add_corner_source(builder: DiagramBuilder, station: _StationPorts, scenario: Scenario,
+                       X_WC) -> tuple:
+    """The TaskManager's ``cloth_corners_W`` source per ``task.corners_from``: the layout
+    constant, or a :class:`ClothCornerDetector` on the Kinect images at ``camera.rate``.
+
+    Returns:
+        (output port, the detector or None).
+    """
+    if scenario.task.corners_from == "layout":
+        const = builder.AddNamedSystem("cloth_corners_layout",
+                                       ConstantVectorSource(layout_corners_W(scenario)))
+        return const.get_output_port(), None
+    if not scenario.camera.enabled:
+        raise ConfigError("task.corners_from: 'camera' needs camera.enabled: true")
+    from drake_fold.perception.corner_detector import ClothCornerDetector, CornerDetectorParams
+    from drake_fold.perception.fabric_finder import Intrinsics
+    from drake_fold.sim.rgbd import camera_info
+
+    info = camera_info(scenario.camera)
+    K = Intrinsics(info.focal_x(), info.focal_y(), info.center_x(), info.center_y())
+    params = CornerDetectorParams(tuple(scenario.fabric.size), scenario.cell.table_top_height)
+    detector = builder.AddNamedSystem("cloth_corner_detector", ClothCornerDetector(
+        K, X_WC, params, 1.0 / scenario.camera.rate))
+    station.connect_output("kinect.color_image", detector.GetInputPort("color_image"))
+    station.connect_output("kinect.depth_image", detector.GetInputPort("depth_image"))
+    return detector.GetOutputPort("cloth_corners_W"), detector

@@ -93,6 +93,10 @@ class TaskConfig:
     """The task manager: phases, timeouts, end-of-fold test and the nested grab/grasp settings."""
 
     folds: int = spec(2, lo=1, hi=2, doc="folds in a row (the paper: two) [-]")
+    corners_from: str = spec("layout", choices=("layout", "camera"),
+                             doc="cloth corners for the task: the Scenario's layout (a constant) "
+                                 "or detected in the Kinect's colour + depth images (needs "
+                                 "camera.enabled; detection rate = camera.rate)")
     setup_timeout: float = spec(30.0, lo=0.1, hi=600.0, doc="no valid cloth corners → Abort [s]")
     refold_settle_time: float = spec(1.0, lo=0.0, hi=30.0,
                                      doc="wait before reading the folded cloth's corners [s]")
