@@ -155,3 +155,21 @@ def test_follower_system_ports():
         assert s.GetOutputPort("ee_target_W").size() == 7
         assert s.GetOutputPort("ee_velocity_W").size() == 6
         assert s.GetOutputPort("mpc_status").size() == 1
+
+
+def test_grip_offset_turns_with_the_hand_line():
+    import dataclasses
+    import math
+
+    from drake_fold.control.mpc_core import FollowerState, grip_offset, heading
+
+    s = dataclasses.replace(FollowerState(), hand_to_corner=np.array([0.05, 0.0, 0.03]),
+                            hand_yaw0=heading(np.array([1.0, 0.0, -0.2])))
+    turned = grip_offset(s, np.array([0.0, 2.0, 0.1]))  # the hand turned +90° about z
+    np.testing.assert_allclose(turned, [0.0, 0.05, 0.03], atol=1e-12)
+    np.testing.assert_allclose(grip_offset(s, np.array([1.0, 0.0, 0.0])), s.hand_to_corner)
+    # Unknown headings keep the latched offset (a vertical or missing hand line).
+    for line in (None, np.array([0.0, 0.0, 1.0]), np.array([np.nan, 0.0, 0.0])):
+        np.testing.assert_allclose(grip_offset(s, line), s.hand_to_corner)
+    unknown0 = dataclasses.replace(s, hand_yaw0=math.nan)
+    np.testing.assert_allclose(grip_offset(unknown0, np.array([0.0, 1.0, 0.0])), s.hand_to_corner)

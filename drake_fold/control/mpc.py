@@ -37,6 +37,7 @@ from drake_fold.control.mpc_core import (
     FollowerState,
     braking_step,
     finite,
+    grip_offset,
     predict_hand,
     step_plan_and_start,
     with_outputs,
@@ -67,7 +68,7 @@ class MpcFollowerCore:
         self.shift_warm_start = self.h >= 0.5 * H
 
     def step(self, state: FollowerState, hand_p, hand_v, plan, ee_p, force, ee_yaw=None,
-             solver_fault: bool = False) -> FollowerState:
+             solver_fault: bool = False, hand_line=None) -> FollowerState:
         """One controller tick; returns the new state with outputs filled.
 
         ``solver_fault`` (fault injection, :mod:`drake_fold.faults`): the QP is not solved and
@@ -76,7 +77,7 @@ class MpcFollowerCore:
         m = self.preset.mpc
         try:
             state = step_plan_and_start(state, plan, hand_p, ee_p, ee_yaw,
-                                        np.deg2rad(m.yaw_offset_deg))
+                                        np.deg2rad(m.yaw_offset_deg), hand_line)
         except ValueError:
             return braking_step(state, self.h, m.max_acceleration, MPC_BAD_INPUT)
         if not state.started:
@@ -91,7 +92,8 @@ class MpcFollowerCore:
         geom = state.plan
         adm = self.admittance.step(state.admittance or AdmittanceState(),
                                    force if force is not None else np.zeros(3), geom.fold_axis)
-        corner_now = np.asarray(hand_p) - state.hand_to_corner
+        offset = grip_offset(state, hand_line) if m.rotate_grip_offset else state.hand_to_corner
+        corner_now = np.asarray(hand_p) - offset
         corner, corner_vel = predict_hand(corner_now, np.asarray(hand_v), self.times,
                                           m.latency_compensation, m.max_extrapolation)
         ref = corner + state.edge
@@ -142,6 +144,7 @@ class FollowerSystem(LeafSystem):
         self._ee_p = self.DeclareVectorInputPort("ee_position_W", 3)
         self._force = self.DeclareVectorInputPort("force_W", 3)
         self._ee_yaw = self.DeclareVectorInputPort("ee_yaw_W", 1)
+        self._hand_line = self.DeclareVectorInputPort("hand_line_W", 3)
         self._state = self.DeclareAbstractState(AbstractValue.Make(FollowerState()))
         self._solver_faults: tuple = ()
         self.DeclarePeriodicUnrestrictedUpdateEvent(self.period, 0.0, self._update)
@@ -170,10 +173,12 @@ class FollowerSystem(LeafSystem):
                 self._read(self._ee_p, context), self._read(self._force, context),
                 None if yaw is None else float(yaw[0]))
         t = context.get_time()
-        if any(b <= t < e for b, e in self._solver_faults):
-            new = self.core.step(*args, solver_fault=True)
-        else:
-            new = self.core.step(*args)
+        kw = {}
+        if isinstance(self.core, MpcFollowerCore):
+            kw["hand_line"] = self._read(self._hand_line, context)
+            if any(b <= t < e for b, e in self._solver_faults):
+                kw["solver_fault"] = True
+        new = self.core.step(*args, **kw)
         state.get_mutable_abstract_state(self._state).set_value(new)
         return EventStatus.Succeeded()
 

@@ -158,6 +158,7 @@ class FollowerState:
     plan: FoldGeometry | None = None
     plan_key: int = 0
     hand_to_corner: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+    hand_yaw0: float = math.nan
     edge: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
     edge_angle0: float = 0.0
     yaw0: float = 0.0
@@ -191,8 +192,29 @@ def start_state(state: FollowerState, ee_position: np.ndarray, ee_yaw: float | N
                                v=np.zeros(3), yaw=yaw, yaw_rate=0.0)
 
 
+def heading(v) -> float:
+    """Heading [rad] of a vector's table-plane part (NaN when missing or near vertical)."""
+    if v is None or not finite(v):
+        return math.nan
+    if math.hypot(float(v[0]), float(v[1])) < 1e-3:
+        return math.nan
+    return math.atan2(float(v[1]), float(v[0]))
+
+
+def grip_offset(state: FollowerState, hand_line) -> np.ndarray:
+    """The hand-to-corner offset [m] now: the latched one turned about z by the hand line's
+    heading change since the latch (unchanged when either heading is unknown)."""
+    turn = wrap_angle(heading(hand_line) - state.hand_yaw0) if math.isfinite(
+        state.hand_yaw0) else math.nan
+    if not math.isfinite(turn):
+        return state.hand_to_corner
+    c, s = math.cos(turn), math.sin(turn)
+    o = state.hand_to_corner
+    return np.array([c * o[0] - s * o[1], s * o[0] + c * o[1], o[2]])
+
+
 def latch_plan(state: FollowerState, plan, hand: np.ndarray, yaw_offset: float,
-               ee_yaw: float | None) -> FollowerState:
+               ee_yaw: float | None, hand_line=None) -> FollowerState:
     """Latch a new fold plan: edge vector, hand-to-corner offset, yaw references."""
     geom = fold_geometry(plan)
     if geom is None:
@@ -211,7 +233,8 @@ def latch_plan(state: FollowerState, plan, hand: np.ndarray, yaw_offset: float,
     offset = hand - geom.human_corner if finite(hand) else np.zeros(3)
     yaw = state.yaw if state.started and state.plan is not None else yaw0
     return dataclasses.replace(state, plan=geom, plan_key=plan_key(geom), hand_to_corner=offset,
-                               edge=e, edge_angle0=angle0, yaw0=yaw0, yaw=yaw, warm=None)
+                               hand_yaw0=heading(hand_line), edge=e, edge_angle0=angle0,
+                               yaw0=yaw0, yaw=yaw, warm=None)
 
 
 def braking_step(state: FollowerState, h: float, max_accel: float, status: int
@@ -239,7 +262,7 @@ def plan_key(geom: FoldGeometry) -> int:
 
 
 def step_plan_and_start(state: FollowerState, plan, hand, ee_position, ee_yaw,
-                        yaw_offset: float) -> FollowerState:
+                        yaw_offset: float, hand_line=None) -> FollowerState:
     """Start from the measurement and (re-)latch the plan when a new plan object arrives."""
     state = start_state(state, ee_position, ee_yaw)
     if plan is None:
@@ -250,7 +273,7 @@ def step_plan_and_start(state: FollowerState, plan, hand, ee_position, ee_yaw,
         return state  # the very plan object latched before (plans are immutable)
     geom = fold_geometry(plan)
     if state.plan is None or geom is None or state.plan_key != plan_key(geom):
-        state = latch_plan(state, plan, hand, yaw_offset, ee_yaw)
+        state = latch_plan(state, plan, hand, yaw_offset, ee_yaw, hand_line)
     return dataclasses.replace(state, plan_source=plan if state.plan is not None else None)
 
 
