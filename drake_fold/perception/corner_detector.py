@@ -33,9 +33,8 @@ from drake_fold.decision.corners import cloth_corner_problem, label_corners_worl
 from drake_fold.perception.fabric_finder import (
     Intrinsics,
     back_project,
-    cloth_mask,
     depth_at,
-    find_fabric_corners,
+    label_corners,
     plane_edge_lengths,
 )
 
@@ -76,7 +75,46 @@ class CornerDetection:
     shape: tuple[float, float] | None = None
 
 
-def refine_quad(quad_px: np.ndarray, mask: np.ndarray, max_shift: float = 3.0) -> np.ndarray:
+def cloth_pixels(color_rgba: np.ndarray, params: CornerDetectorParams) -> np.ndarray:
+    """Binary (0/255) mask of the cloth-coloured pixels: the hue band, then a small closing.
+
+    Every blob is kept: the robot's arm across a folded strip splits it in two, and the hull
+    of all the pieces is still the cloth's outline (the fabric finder keeps the largest blob).
+    """
+    rgb = np.ascontiguousarray(color_rgba[..., :3], np.uint8)
+    hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
+    lo, hi = params.hue_range
+    mask = cv2.inRange(hsv, np.array([lo, params.min_saturation, 40]), np.array([hi, 255, 255]))
+    return cv2.morphologyEx(cv2.medianBlur(mask, 3), cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+
+
+def quad_from_mask(mask: np.ndarray, min_area_fraction: float = 0.001) -> np.ndarray | None:
+    """Corners (4, 2) [px] in [BR, BL, TL, TR] image order of the largest-area quadrilateral on
+    the convex hull of all blobs larger than ``min_area_fraction`` of the image; None if none."""
+    contours, _ = cv2.findContours(np.ascontiguousarray(mask, np.uint8), cv2.RETR_EXTERNAL,
+                                   cv2.CHAIN_APPROX_NONE)
+    blobs = [c for c in contours if cv2.contourArea(c) >= min_area_fraction * mask.size]
+    if not blobs:
+        return None
+    hull = cv2.convexHull(np.concatenate(blobs))
+    eps = 0.005 * cv2.arcLength(hull, True)
+    pts = cv2.approxPolyDP(hull, eps, True).reshape(-1, 2).astype(float)
+    while len(pts) > 24:
+        eps *= 1.5
+        pts = cv2.approxPolyDP(hull, eps, True).reshape(-1, 2).astype(float)
+    if len(pts) < 4:
+        return None
+    best, best_area = None, 0.0
+    for idx in itertools.combinations(range(len(pts)), 4):
+        q = pts[list(idx)]
+        area = 0.5 * abs(float(np.dot(q[:, 0], np.roll(q[:, 1], -1))
+                               - np.dot(q[:, 1], np.roll(q[:, 0], -1))))
+        if area > best_area:
+            best, best_area = q, area
+    return label_corners(best)
+
+
+def refine_quad(quad_px: np.ndarray, mask: np.ndarray, max_shift: float = 4.0) -> np.ndarray:
     """Sub-pixel corners from the mask outline: a line fitted to each edge's boundary pixels
     (their middle 70 %), moved out by half a pixel (boundary pixel centres lie half a pixel
     inside the true edge), adjacent lines intersected.
@@ -94,7 +132,7 @@ def refine_quad(quad_px: np.ndarray, mask: np.ndarray, max_shift: float = 3.0) -
                                    cv2.CHAIN_APPROX_NONE)
     if not contours:
         return q
-    pts = max(contours, key=cv2.contourArea).reshape(-1, 2).astype(float)
+    pts = np.concatenate(contours).reshape(-1, 2).astype(float)
     centre = q.mean(axis=0)
     lines = []
     for i in range(4):
@@ -104,7 +142,7 @@ def refine_quad(quad_px: np.ndarray, mask: np.ndarray, max_shift: float = 3.0) -
             return q
         s = (pts - a) @ ab / length**2
         dist = np.abs((pts[:, 0] - a[0]) * ab[1] - (pts[:, 1] - a[1]) * ab[0]) / length
-        sel = pts[(s > 0.15) & (s < 0.85) & (dist < max(2.0, 0.03 * length))]
+        sel = pts[(s > 0.15) & (s < 0.85) & (dist < max(4.0, 0.05 * length))]
         if len(sel) < 5:
             lines.append((a, ab / length))
             continue
@@ -124,6 +162,38 @@ def refine_quad(quad_px: np.ndarray, mask: np.ndarray, max_shift: float = 3.0) -
         if np.linalg.norm(cand - q[i]) <= max_shift:
             out[i] = cand
     return out
+
+
+def occluded_edge(px: np.ndarray, depth: np.ndarray, intrinsics: Intrinsics, X_WC: np.ndarray,
+                  params: CornerDetectorParams, offset: float = 3.0,
+                  max_fraction: float = 0.75) -> str | None:
+    """Why the quad's outline is an occluder's, or None: more than ``max_fraction`` of the pixels
+    ``offset`` px outside an edge (its middle 80 %) are higher than ``max_height`` above the
+    table (the robot or the operator's arm lying along it, so the edge is not the cloth's; an
+    arm merely crossing an edge covers a smaller share)."""
+    h, w = depth.shape
+    centre = px.mean(axis=0)
+    for i in range(4):
+        a, b = px[i], px[(i + 1) % 4]
+        d = (b - a) / max(float(np.linalg.norm(b - a)), 1e-9)
+        normal = np.array([-d[1], d[0]])
+        if normal @ (0.5 * (a + b) - centre) < 0:
+            normal = -normal
+        uv = a + np.outer(np.linspace(0.1, 0.9, 25), b - a) + offset * normal
+        inside = (uv[:, 0] >= 0) & (uv[:, 0] < w - 0.5) & (uv[:, 1] >= 0) & (uv[:, 1] < h - 0.5)
+        uv = uv[inside]
+        if len(uv) == 0:
+            continue
+        z = depth[np.round(uv[:, 1]).astype(int), np.round(uv[:, 0]).astype(int)]
+        ok = np.isfinite(z) & (z > 0)
+        if not np.any(ok):
+            continue
+        p = back_project(uv[ok], z[ok], intrinsics) @ X_WC[:3, :3].T + X_WC[:3, 3]
+        high = float(np.mean(p[:, 2] > params.table_height + params.max_height))
+        if high > max_fraction:
+            return (f"edge {i} ({100 * high:.0f} % of its outside) lies along something "
+                    f"above the table: occluded")
+    return None
 
 
 def rectangle_mismatch(corners_W: np.ndarray, shape: tuple[float, float]) -> float:
@@ -172,14 +242,11 @@ def detect_cloth_corners(color_rgba: np.ndarray, depth: np.ndarray, intrinsics: 
         A :class:`CornerDetection`: corners in label order [BR, BL, TL, TR] in W [m] when
         accepted, else None with the reason.
     """
-    bgr = cv2.cvtColor(np.ascontiguousarray(color_rgba[..., :3]), cv2.COLOR_RGB2BGR)
-    try:
-        px = find_fabric_corners(bgr, hue_range=params.hue_range,
-                                 min_saturation=params.min_saturation)
-    except ValueError as e:
-        return CornerDetection(None, f"fabric finder: {e}")
-    px = refine_quad(px, cloth_mask(bgr, hue_range=params.hue_range,
-                                    min_saturation=params.min_saturation))
+    mask = cloth_pixels(color_rgba, params)
+    px = quad_from_mask(mask)
+    if px is None:
+        return CornerDetection(None, "no cloth-coloured quadrilateral in the image")
+    px = refine_quad(px, mask)
     depth = np.asarray(depth, float).reshape(depth.shape[0], depth.shape[1])
     z = np.array([depth_at(depth, u, v) for u, v in px])
     if not np.all(np.isfinite(z)):
@@ -187,6 +254,9 @@ def detect_cloth_corners(color_rgba: np.ndarray, depth: np.ndarray, intrinsics: 
     p_C = back_project(px, z, intrinsics)
     X = X_WC.GetAsMatrix4()
     p_W = p_C @ X[:3, :3].T + X[:3, 3]
+    edge = occluded_edge(px, depth, intrinsics, X, params)
+    if edge is not None:
+        return CornerDetection(None, edge)
     problem, shape = plausibility_problem(p_W, params)
     if problem is not None:
         return CornerDetection(None, problem)
