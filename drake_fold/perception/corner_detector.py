@@ -33,7 +33,6 @@ from drake_fold.decision.corners import cloth_corner_problem, label_corners_worl
 from drake_fold.perception.fabric_finder import (
     Intrinsics,
     back_project,
-    depth_at,
     label_corners,
     plane_edge_lengths,
 )
@@ -86,6 +85,19 @@ def cloth_pixels(color_rgba: np.ndarray, params: CornerDetectorParams) -> np.nda
     lo, hi = params.hue_range
     mask = cv2.inRange(hsv, np.array([lo, params.min_saturation, 40]), np.array([hi, 255, 255]))
     return cv2.morphologyEx(cv2.medianBlur(mask, 3), cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+
+
+def cloth_depth_at(depth: np.ndarray, mask: np.ndarray, u: float, v: float,
+                   window: int = 9) -> float:
+    """Median depth [m] of the cloth pixels (``mask`` > 0, valid depth) in a window around
+    pixel (u, v): a hand or the table next to the corner does not count. NaN if none."""
+    h, w = depth.shape
+    r = window // 2
+    x, y = int(round(u)), int(round(v))
+    rows, cols = slice(max(0, y - r), min(h, y + r + 1)), slice(max(0, x - r), min(w, x + r + 1))
+    patch, cloth = depth[rows, cols], mask[rows, cols] > 0
+    valid = patch[cloth & np.isfinite(patch) & (patch > 0)]
+    return float(np.median(valid)) if valid.size else float("nan")
 
 
 def quad_from_mask(mask: np.ndarray, min_area_fraction: float = 0.001) -> np.ndarray | None:
@@ -248,7 +260,7 @@ def detect_cloth_corners(color_rgba: np.ndarray, depth: np.ndarray, intrinsics: 
         return CornerDetection(None, "no cloth-coloured quadrilateral in the image")
     px = refine_quad(px, mask)
     depth = np.asarray(depth, float).reshape(depth.shape[0], depth.shape[1])
-    z = np.array([depth_at(depth, u, v) for u, v in px])
+    z = np.array([cloth_depth_at(depth, mask, u, v) for u, v in px])
     if not np.all(np.isfinite(z)):
         return CornerDetection(None, f"no valid depth at {int(np.sum(~np.isfinite(z)))} corner(s)")
     p_C = back_project(px, z, intrinsics)
