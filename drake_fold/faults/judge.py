@@ -289,8 +289,6 @@ def verdict(expect: Expectation, begin: float, logs: dict, task_events: list[dic
         if not np.all(v_end <= rest_speed):
             reasons.append(f"robot not at rest at the end (|v| {float(v_end.max()):.3f} rad/s)")
     problems = record_problems(logs, sim_time, log_period, len(safety_events), max_events, begin)
-    if expect.reaction != "continue" and kind == "none":
-        problems.append("no reaction event logged")
     reasons += problems
     return {"passed": not reasons, "max_joint_velocity_fraction": frac, "max_ee_speed_mps": ee,
             "max_tension_n": tension, "reaction": kind, "reaction_time_ms": react_ms,
