@@ -82,9 +82,13 @@ def test_full_and_once_folded_cloth_accepted_within_1cm_in_label_order(size, yaw
 
 def test_hand_on_a_corner_makes_a_bad_hull_that_is_rejected():
     true = _cloth()
-    # A skin-coloured hand on the corner is not cloth and leaves the hull alone ...
+    # A skin-coloured hand over an edge is not cloth and leaves the hull alone ...
+    color, depth = _render(true, blobs=[((0.67, 0.0, 0), 0.03, 0.02, SKIN)])
+    det = detect_cloth_corners(color, depth, K, X_WC, PARAMS)
+    assert det.corners_W is not None and corner_set_error(det.corners_W, true) < 0.01
+    # ... over a corner it hides the corner: the cut hull is 3 cm short, rejected ...
     color, depth = _render(true, blobs=[((0.67, -0.25, 0), 0.03, 0.02, SKIN)])
-    assert detect_cloth_corners(color, depth, K, X_WC, PARAMS).corners_W is not None
+    assert "match no cloth shape" in detect_cloth_corners(color, depth, K, X_WC, PARAMS).reason
     # ... a denim sleeve (cloth-coloured, 2 cm above the table) beyond the corner stretches it.
     color, depth = _render(true, blobs=[((0.72, -0.31, 0), 0.035, 0.02, DENIM)])
     det = detect_cloth_corners(color, depth, K, X_WC, PARAMS)

@@ -54,7 +54,7 @@ class CornerDetectorParams:
 
     cloth_size: tuple[float, float]
     table_height: float
-    edge_tolerance: float = 0.04
+    edge_tolerance: float = 0.03
     max_height: float = 0.05
     hue_range: tuple[int, int] = (100, 130)
     min_saturation: int = 100
