@@ -121,16 +121,37 @@ def _rng(params: ScriptParams, s: ScriptState, stream: int = 0) -> np.random.Gen
     return np.random.default_rng([params.seed, s.entries, stream])
 
 
+def _doubled_side(p_top: np.ndarray, p_bottom: np.ndarray, p0_top: np.ndarray,
+                  p0_bottom: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Outer corner and crease corner of one side of the doubled cloth [m, W].
+
+    ``p_top`` is the corner carried in fold 1 (planned from ``p0_top``), ``p_bottom`` the one
+    it was laid on (planned at ``p0_bottom``). Along the carry direction u the cloth reaches
+    the farther of the two; the side's cloth length 2h splits into the bottom and top layer,
+    so the crease lies h behind their midpoint: ½(p_top + p_bottom) − h·u (exact for two
+    flat layers, whether the flap fell short, overshot or the bottom layer slid).
+    """
+    u = p0_bottom - p0_top
+    u[2] = 0.0
+    h = 0.5 * float(np.linalg.norm(u))
+    u /= 2.0 * h + 1e-12
+    outer = p_top if float((p_top - p_bottom) @ u) > 0.0 else p_bottom
+    crease = 0.5 * (p_top + p_bottom) - h * u
+    crease[2] = min(p_top[2], p_bottom[2])
+    return outer.copy(), crease
+
+
 def second_outline(plan1: FoldPlan, corners: np.ndarray) -> np.ndarray:
-    """Outline of the doubled cloth from fold 1's plan and the cloth corners now."""
+    """Outline of the doubled cloth ``[D side, C side, crease at C, crease at D]`` [m, W],
+    measured from the cloth corners now (4×3, labels order) rather than from fold 1's plan,
+    so the corners a person reaches for in fold 2 are where the cloth actually is.
+    """
     c = np.asarray(corners, float).reshape(4, 3)
+    o = plan1.outline
     A, B, C, D = plan1.human, plan1.robot, plan1.robot_target, plan1.human_target
-    D_now = 0.5 * (c[A] + c[D])
-    C_now = 0.5 * (c[B] + c[C])
-    shift = 0.5 * ((D_now - plan1.outline[D]) + (C_now - plan1.outline[C]))
-    shift[2] = 0.0
-    base = plan1.doubled_outline()
-    return np.array([D_now, C_now, base[2] + shift, base[3] + shift])
+    d_out, d_crease = _doubled_side(c[A], c[D], o[A], o[D])
+    c_out, c_crease = _doubled_side(c[B], c[C], o[B], o[C])
+    return np.array([d_out, c_out, c_crease, d_crease])
 
 
 def _start_reach(params: ScriptParams, s: ScriptState, t: float, plan: FoldPlan,
