@@ -10,9 +10,13 @@ from pydrake.systems.primitives import ConstantVectorSource
 
 from drake_fold.config.estimation import WrenchFilterConfig, wrench_preset
 from drake_fold.estimation.wrench_filter import (
+    PointAccelerationEstimator,
     WrenchFilter,
     WrenchFilterCore,
     gravity_wrench_S,
+    inertial_wrench_S,
+    second_difference,
+    sensor_pose,
     sensor_rotation,
 )
 
@@ -107,3 +111,102 @@ def test_leaf_system_ports_and_step():
     assert np.linalg.norm(wf.get_output("wrench_W").Eval(ctx)) < 1e-6
     assert wf.get_output("contact_force_step").Eval(ctx)[0] < 1e-6
     assert wf.get_output("force_W").Eval(ctx).shape == (3,)
+
+
+# --- inertial compensation -------------------------------------------------------------------
+
+TOOL_COM_S = np.array([0.0, 0.0, 0.06])
+
+
+def test_second_difference_is_exact_for_constant_acceleration_with_uneven_steps():
+    a = np.array([0.3, -1.2, 2.5])
+    p = lambda t: np.array([0.1, 0.2, 0.3]) + np.array([0.5, 0, -0.1]) * t + 0.5 * a * t * t  # noqa: E731
+    np.testing.assert_allclose(second_difference(p(0.0), p(0.004), p(0.010), 0.004, 0.006), a,
+                               atol=1e-9)
+
+
+def test_inertial_wrench_reads_like_extra_weight_when_accelerating_up():
+    R = sensor_rotation(Q_B)
+    up = inertial_wrench_S(R, 1.0, TOOL_COM_S, np.array([0.0, 0.0, 2.0]))
+    heavier = gravity_wrench_S(R, [(1.0, TOOL_COM_S)], 9.81 + 2.0)
+    np.testing.assert_allclose(up + gravity_wrench_S(R, [(1.0, TOOL_COM_S)], 9.81), heavier,
+                               atol=1e-12)
+
+
+def test_acceleration_estimator_tracks_a_sine_and_holds_over_a_jump():
+    est = PointAccelerationEstimator(cutoff_hz=25.0, max_accel=20.0)
+    w, amp, dt = 2 * np.pi * 1.0, 0.1, 0.004  # 1 Hz, 10 cm: peak 3.95 m/s²
+    errors = []
+    for k in range(1000):
+        t = k * dt
+        a = est.update(t, np.array([amp * np.sin(w * t), 0.0, 0.0]))
+        if t > 1.0:
+            errors.append(a[0] + amp * w * w * np.sin(w * t))
+    # Two 25 Hz lags delay a 1 Hz signal by ≈ 13 ms (2π·1 Hz·13 ms ≈ 8 % of 3.95 m/s²).
+    assert 0.2 < np.max(np.abs(errors)) < 0.45
+    before = est.accel.copy()
+    est.update(1000 * dt, np.array([0.5, 0.0, 0.0]))  # a 45 cm jump in one sample
+    np.testing.assert_allclose(est.accel, before)
+    assert est.held == 1
+    with pytest.raises(ValueError):
+        PointAccelerationEstimator(0.0, 20.0)
+
+
+def _com_W(q):
+    R, p = sensor_pose(q)
+    return p + R @ TOOL_COM_S
+
+
+def _swing(t):
+    """Joints swinging the tool at 0.7 Hz through a wide arc (peak COM acceleration ≈ 3 m/s²)."""
+    return Q_B + np.deg2rad([10.0, 6.0, 0.0, 8.0, 0.0, 12.0, 0.0]) * np.sin(2 * np.pi * 0.7 * t)
+
+
+def _accelerating_reading(t, h=1e-4):
+    q = _swing(t)
+    a_W = (_com_W(_swing(t + h)) - 2 * _com_W(q) + _com_W(_swing(t - h))) / (h * h)
+    R = sensor_rotation(q)
+    w = gravity_wrench_S(R, [(1.0, TOOL_COM_S)], 9.81) + BIAS
+    return q, w + inertial_wrench_S(R, 1.0, TOOL_COM_S, a_W), a_W
+
+
+@pytest.mark.parametrize("compensate", [True, False])
+def test_swinging_tool_without_contact_reads_near_zero_only_with_compensation(compensate):
+    cfg = WrenchFilterConfig(tool_mass=1.0, tool_com_S=list(TOOL_COM_S), tare_samples=10,
+                             inertial_compensation=compensate)
+    core = WrenchFilterCore(cfg)
+    for k in range(10):  # tare at rest at the swing's centre
+        core.step(k * 0.004, reading(Q_B, mass=1.0), Q_B)
+    peak_a, peak_f, peak_tau = 0.0, 0.0, 0.0
+    for k in range(1, 1500):
+        t = k * 0.004
+        q, w, a_W = _accelerating_reading(t)
+        assert core.step(0.04 + t, w, q)
+        if t > 1.0:
+            peak_a = max(peak_a, float(np.linalg.norm(a_W)))
+            peak_f = max(peak_f, float(np.linalg.norm(core.wrench_W()[:3])))
+            peak_tau = max(peak_tau, float(np.linalg.norm(core.wrench_W()[3:])))
+    assert 2.0 < peak_a < 5.0
+    if compensate:
+        assert peak_f < 0.1 * peak_a  # lag of the low-pass and the Kalman only
+        assert peak_tau < 0.15 * 0.06 * peak_a
+    else:
+        assert peak_f > 0.7 * peak_a  # the tool's m·a (m = 1 kg) shows up as contact force
+
+
+def test_compensated_contact_force_while_swinging():
+    cfg = WrenchFilterConfig(tool_mass=1.0, tool_com_S=list(TOOL_COM_S), tare_samples=10)
+    core = WrenchFilterCore(cfg)
+    for k in range(10):
+        core.step(k * 0.004, reading(Q_B, mass=1.0), Q_B)
+    pull_W = np.array([0.0, 0.25, -0.1])  # a held corner's pull, ≈ 0.27 N
+    errors = []
+    for k in range(1, 1500):
+        t = k * 0.004
+        q, w, _ = _accelerating_reading(t)
+        w[:3] += sensor_rotation(q).T @ pull_W
+        core.step(0.04 + t, w, q)
+        if t > 1.0:
+            errors.append(np.linalg.norm(core.wrench_W()[:3] - pull_W))
+    # The low-pass lag (≈ 13 ms at 0.7 Hz: 6 % of ≈ 3.7 m/s²) is what is left.
+    assert np.mean(errors) < 0.2 and np.max(errors) < 0.3

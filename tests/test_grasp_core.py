@@ -22,6 +22,7 @@ from drake_fold.control.grasp_core import (
     grasp_point_W,
     grasp_update,
     grasp_yaw,
+    pull_direction_W,
     ramp_toward,
     update_slip,
 )
@@ -161,3 +162,59 @@ def test_slip_monitor():
     assert any(results)
     m, slipped, _ = update_slip(SlipMonitor(), 0.0, [0, 0, 0], base, 0.01, cfg)  # too low
     assert not slipped and m.n == 0
+
+
+def test_pull_direction_is_halfway_between_the_hand_and_down():
+    u = pull_direction_W(np.array([0.0, 0.8, 0.1]))
+    np.testing.assert_allclose(u, [0.0, 1 / math.sqrt(2), -1 / math.sqrt(2)])
+    assert pull_direction_W(None) is None
+    assert pull_direction_W(np.array([0.0, 0.0, 0.3])) is None  # hand straight above: unknown
+    assert pull_direction_W(np.array([np.nan, 0.0, 0.0])) is None
+
+
+def _slip_run(cfg, load_W, residual_W, seconds, rng, t0=0.0, dt=0.004, m=None):
+    """Slip test on a 250 Hz signal: the cloth's pull plus an offset and 0.3 N noise per axis."""
+    toward = np.array([0.0, 0.6, 0.0])  # the hand is at +y of the gripper
+    m, first = m or SlipMonitor(), math.nan
+    n = int(round(seconds / dt))
+    for k in range(n):
+        t = t0 + k * dt
+        f = np.asarray(load_W) + np.asarray(residual_W) + rng.normal(0.0, 0.3, 3)
+        m, slipped, _ = update_slip(m, t, f, np.zeros(3), 0.1, cfg, toward)
+        if slipped and math.isnan(first):
+            first = t
+    return m, first, t0 + n * dt
+
+
+def test_held_light_corner_is_not_a_slip_but_a_lost_one_is_within_a_second():
+    cfg = GraspConfig()
+    rng = np.random.default_rng(7)
+    # A held corner pulling 0.25 N towards the hand and 0.2 N down (its weight), with a
+    # 0.5 N sideways residual of the tool's inertia: never a slip in 5 s.
+    held = np.array([0.0, 0.25, -0.2])
+    m, first, t = _slip_run(cfg, held, [0.5, 0.0, 0.0], 5.0, rng)
+    assert math.isnan(first)
+    # The corner falls at t: the 0.5 N residual stays (and a magnitude test would call it a
+    # load), but along the pull nothing is left: flagged within two windows.
+    _, first, _ = _slip_run(cfg, np.zeros(3), [0.5, 0.0, 0.0], 2.0, rng, t0=t, m=m)
+    assert first - t <= 2 * cfg.slip_time + 1e-9
+    assert first - t <= 1.5
+
+
+def test_without_a_hand_direction_the_slip_test_uses_the_load_magnitude():
+    cfg = GraspConfig()
+    m, t, out = SlipMonitor(), 0.0, []
+    while t < cfg.slip_time + 0.01:
+        m, slipped, mean = update_slip(m, t, np.array([0.3, 0.0, 0.0]), np.zeros(3), 0.1, cfg)
+        out.append((slipped, mean))
+        t += 0.004
+    assert not any(s for s, _ in out)
+    assert [mean for _, mean in out if not math.isnan(mean)] == [pytest.approx(0.3)]
+    # The same sideways 0.3 N is no load along a pull towards +y and down.
+    m, t, out = SlipMonitor(), 0.0, []
+    while t < cfg.slip_time + 0.01:
+        m, slipped, mean = update_slip(m, t, np.array([0.3, 0.0, 0.0]), np.zeros(3), 0.1, cfg,
+                                       np.array([0.0, 1.0, 0.0]))
+        out.append(slipped)
+        t += 0.004
+    assert any(out)

@@ -135,6 +135,15 @@ class WrenchFilterConfig:
                                      doc="random-walk rate of the true torque [N·m/√s]")
     torque_measurement_var: float = spec(1.0e-3, lo=0.0, lo_open=True,
                                          doc="torque measurement variance [(N·m)²]")
+    inertial_compensation: bool = spec(
+        True, doc="subtract the tool's inertial force m·a (COM acceleration from the joints)")
+    accel_cutoff_hz: float = spec(
+        25.0, lo=0.1, hi=200.0,
+        doc="cutoff of the two-pole low-pass on the tool COM's second difference [Hz]")
+    max_tool_accel: float = spec(
+        20.0, lo=0.0, lo_open=True,
+        doc="a second difference beyond this is a frozen or jumping joint reading, not motion: "
+            "the low-pass holds its value [m/s²]")
     max_abs_force: float = spec(65.0, lo=0.0, lo_open=True,
                                 doc="samples beyond this on any axis are rejected [N]")
     max_abs_torque: float = spec(5.0, lo=0.0, lo_open=True,

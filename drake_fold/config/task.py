@@ -75,9 +75,10 @@ class GraspConfig:
     centre_preshape: float = spec(0.9, lo=0.0, hi=1.75, doc="preshape that centres the corner [rad]")
     pinch: list[float] = spec(factory=lambda: [2.25, 2.25, 2.0], lo=0.0, hi=3.75,
                               doc="final pinch f1 f2 f3 (the original's) [rad]")
-    slip_force: float = spec(0.01, lo=0.0, hi=20.0,
-                             doc="mean load below this in the fold means slip; 0 = off [N]")
-    slip_time: float = spec(1.0, lo=0.05, hi=10.0, doc="window of the slip test [s]")
+    slip_force: float = spec(0.03, lo=0.0, hi=20.0,
+                             doc="window mean load along the pull (towards the hand and down) "
+                                 "below this in the fold means slip; 0 = off [N]")
+    slip_time: float = spec(0.5, lo=0.05, hi=10.0, doc="window of the slip test [s]")
     slip_min_height: float = spec(0.05, lo=0.0, hi=1.0, doc="slip only tested this high above the cloth [m]")
     max_attempts: int = spec(2, lo=1, hi=5, doc="grasp attempts before Abort (2 = one retry) [-]")
     retarget_radius: float = spec(0.10, lo=0.0, hi=0.5,

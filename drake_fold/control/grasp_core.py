@@ -221,36 +221,66 @@ def pinch_command(cfg: GraspConfig) -> np.ndarray:
 
 @dataclasses.dataclass(frozen=True)
 class SlipMonitor:
-    """Non-overlapping windows of the vertical force while the held corner is in the air."""
+    """Non-overlapping windows of the held load while the held corner is in the air."""
 
     since: float = math.nan
     load_sum: tuple = (0.0, 0.0, 0.0)  # sum of (f − baseline) samples [N]
+    along_sum: float = 0.0  # sum of the load along the pull [N]
     n: int = 0
 
 
+def pull_direction_W(toward_W: np.ndarray | None) -> np.ndarray | None:
+    """Unit vector along which a held corner pulls the gripper, or None if unknown.
+
+    The held edge runs from the gripper to the person's hand and sags under its weight, so the
+    cloth pulls the grasp towards the hand in the table plane and down: the direction halfway
+    between the horizontal unit vector ``toward_W`` (gripper → hand) and −W z.
+    """
+    if toward_W is None:
+        return None
+    d = np.array([float(toward_W[0]), float(toward_W[1]), 0.0])
+    n = float(np.linalg.norm(d))
+    if not (math.isfinite(n) and n > 1e-6):
+        return None
+    u = d / n + np.array([0.0, 0.0, -1.0])
+    return u / float(np.linalg.norm(u))
+
+
+def _window_load(m: SlipMonitor, along: bool) -> float:
+    if along:
+        return m.along_sum / m.n
+    return float(np.linalg.norm(m.load_sum)) / m.n
+
+
 def update_slip(m: SlipMonitor, t: float, force_W: np.ndarray, baseline_W: np.ndarray,
-                height_above_cloth: float, cfg: GraspConfig) -> tuple[SlipMonitor, bool, float]:
+                height_above_cloth: float, cfg: GraspConfig,
+                toward_hand_W: np.ndarray | None = None) -> tuple[SlipMonitor, bool, float]:
     """One sample of the slip test; returns (monitor, slipped, window mean load [N] or nan).
 
-    Only samples taken ``slip_min_height`` above the cloth count; a window of ``slip_time`` whose
-    mean load change — the magnitude of the window mean of ``force_W − baseline_W``: the held
-    cloth's weight and its tension together, since a corner dragged low across the table pulls
-    sideways more than down; averaging the vector first keeps the noise out — is below
-    ``slip_force`` means the corner slipped out.
+    Only samples taken ``slip_min_height`` above the cloth count. A window of ``slip_time``
+    whose mean load is below ``slip_force`` means the corner slipped out. The load is the
+    window mean of ``force_W − baseline_W`` projected on the pull direction
+    (:func:`pull_direction_W` of ``toward_hand_W``, the gripper → hand vector): a held corner
+    pulls towards the hand and down, while what is left of the tool's inertia and of the
+    offsets once the corner is gone points anywhere, with a mean of either sign. Without a
+    direction (hand not tracked) the magnitude of the window mean vector is used.
     """
     f = np.asarray(force_W, dtype=float)
+    u = pull_direction_W(toward_hand_W)
     low = height_above_cloth < cfg.slip_min_height
     if cfg.slip_force <= 0.0 or low or not np.all(np.isfinite(f)):
         if cfg.slip_force > 0.0 and low and m.n and t - m.since >= 0.5 * cfg.slip_time:
             # The corner comes down before the window is full (a short fold): judge what
             # was measured if it covers at least half a window.
-            mean = float(np.linalg.norm(m.load_sum)) / m.n
+            mean = _window_load(m, u is not None)
             return SlipMonitor(), mean < cfg.slip_force, mean
         return SlipMonitor(), False, math.nan
     since = m.since if math.isfinite(m.since) else t
-    total = np.add(m.load_sum, f - np.asarray(baseline_W, dtype=float))
-    m = SlipMonitor(since, tuple(float(v) for v in total), m.n + 1)
+    load = f - np.asarray(baseline_W, dtype=float)
+    total = np.add(m.load_sum, load)
+    along = m.along_sum + (float(load @ u) if u is not None else 0.0)
+    m = SlipMonitor(since, tuple(float(v) for v in total), along, m.n + 1)
     if t - since < cfg.slip_time:
         return m, False, math.nan
-    mean = float(np.linalg.norm(total)) / m.n
+    mean = _window_load(m, u is not None)
     return SlipMonitor(), mean < cfg.slip_force, mean

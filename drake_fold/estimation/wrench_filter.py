@@ -7,6 +7,14 @@ static tool of mass m with centre of mass c_S, ``f_S = m·g_S`` and ``τ_S = c_S
 samples (or after a request), so ``w_contact = w_S − bias − gravity(q)`` is the wrench due to
 everything else (the person pulling the cloth, contact with the table).
 
+Inertial compensation: while the arm accelerates, the sensor also carries the tool's
+d'Alembert force, ``f_S = m·R_WSᵀ (g_W − a_W)`` and ``τ_S = c_S × f_S``, with ``a_W`` the
+acceleration of the tool's centre of mass. :class:`PointAccelerationEstimator` takes ``a_W`` as
+the second difference of the COM's position (forward kinematics of the measured joints) over the
+filter's own sample times, through a two-pole low-pass. The angular terms ``I·α + ω × I·ω`` are
+neglected: for the ≈ 1 kg gripper (I ≈ 3·10⁻³ kg·m²) at the task's ≲ 3 rad/s² and ≲ 1 rad/s
+they are ≲ 0.01 N·m, below the sensor's torque noise, and the task uses only the force.
+
 :class:`WrenchFilterCore` is the pure core; :class:`WrenchFilter` the Drake LeafSystem.
 """
 
@@ -46,8 +54,94 @@ def sensor_rotation(q: np.ndarray) -> np.ndarray:
     return kinematics.forward_kinematics(q)[:3, :3]
 
 
+def sensor_pose(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(R_WS (3×3), p_WS (3) [m]) of the sensor frame for joints q [rad]."""
+    X = kinematics.forward_kinematics(q)
+    return X[:3, :3], X[:3, 3] + X[:3, :3] @ kinematics.P_F_SENSOR
+
+
+def inertial_wrench_S(R_WS: np.ndarray, mass: float, com_S: np.ndarray,
+                      a_W: np.ndarray) -> np.ndarray:
+    """Wrench [f; τ] (6) a rigid tool's COM acceleration adds to the reading [N, N·m].
+
+    The sensor holds the tool with ``m·(a − g)`` minus the other external forces, so the tool
+    pushes on it with an extra ``−m·a``: ``f_S = −m·R_WSᵀ a_W``, ``τ_S = c_S × f_S`` (the
+    angular terms I·α + ω × I·ω are left out, see the module docstring).
+
+    Args:
+        R_WS: sensor orientation in the world (3×3).
+        mass: tool mass [kg].
+        com_S: tool centre of mass in S [m].
+        a_W: acceleration of the centre of mass in W [m/s²].
+    """
+    f = -float(mass) * (R_WS.T @ np.asarray(a_W, float))
+    return np.concatenate([f, np.cross(np.asarray(com_S, float), f)])
+
+
+def second_difference(p0: np.ndarray, p1: np.ndarray, p2: np.ndarray, dt1: float,
+                      dt2: float) -> np.ndarray:
+    """Acceleration at the middle of three positions spaced dt1, dt2 apart [m/s²].
+
+    Exact for a constant acceleration, also for unequal spacing.
+    """
+    v1 = (np.asarray(p1, float) - p0) / dt1
+    v2 = (np.asarray(p2, float) - p1) / dt2
+    return 2.0 * (v2 - v1) / (dt1 + dt2)
+
+
+class PointAccelerationEstimator:
+    """Low-passed acceleration of a point from its sampled positions (pure, no Drake).
+
+    The raw second difference goes through two cascaded first-order lags of cutoff ``cutoff_hz``
+    (each ``y += (1 − e^(−2π·fc·dt))·(x − y)``, exact for any sample interval). A raw value
+    above ``max_accel`` (a frozen reading that suddenly catches up, a joint glitch) is not fed
+    in: the output holds until plausible samples come back.
+
+    Args:
+        cutoff_hz: cutoff of each lag [Hz].
+        max_accel: largest plausible acceleration magnitude [m/s²].
+    """
+
+    def __deepcopy__(self, memo):
+        return fast_deepcopy(self, memo)
+
+    def __init__(self, cutoff_hz: float, max_accel: float) -> None:
+        if not (cutoff_hz > 0.0 and max_accel > 0.0):
+            raise ValueError(f"cutoff_hz and max_accel must be > 0, got {cutoff_hz}, {max_accel}")
+        self.cutoff_hz = float(cutoff_hz)
+        self.max_accel = float(max_accel)
+        self._t: list[float] = []
+        self._p: list[np.ndarray] = []
+        self._stage1 = np.zeros(3)
+        self.accel = np.zeros(3)
+        self.raw = np.zeros(3)
+        self.held = 0
+
+    def reset(self) -> None:
+        """Forget the samples; the output restarts at zero."""
+        self.__init__(self.cutoff_hz, self.max_accel)
+
+    def update(self, t: float, p: np.ndarray) -> np.ndarray:
+        """Add the position p [m] at time t [s] (strictly increasing); returns the estimate."""
+        self._t.append(float(t))
+        self._p.append(np.asarray(p, float).reshape(3).copy())
+        if len(self._t) > 3:
+            del self._t[0], self._p[0]
+        if len(self._t) < 3:
+            return self.accel
+        dt1, dt2 = self._t[1] - self._t[0], self._t[2] - self._t[1]
+        self.raw = second_difference(self._p[0], self._p[1], self._p[2], dt1, dt2)
+        if float(np.linalg.norm(self.raw)) > self.max_accel:
+            self.held += 1
+            return self.accel
+        alpha = 1.0 - np.exp(-2.0 * np.pi * self.cutoff_hz * dt2)
+        self._stage1 += alpha * (self.raw - self._stage1)
+        self.accel = self.accel + alpha * (self._stage1 - self.accel)
+        return self.accel
+
+
 class WrenchFilterCore:
-    """Tare + gravity compensation + per-axis random-walk Kalman filter (filterpy)."""
+    """Tare + gravity and inertial compensation + per-axis random-walk Kalman filter."""
 
     def __deepcopy__(self, memo):
         # Drake copies the state at every update: skip copy.deepcopy's generic machinery.
@@ -66,6 +160,7 @@ class WrenchFilterCore:
         self.last_force_W = np.zeros(3)
         self.force_step = 0.0
         self.rejected = 0
+        self.accel = PointAccelerationEstimator(config.accel_cutoff_hz, config.max_tool_accel)
 
     def request_tare(self) -> None:
         """Start a new tare over the next ``tare_samples`` samples."""
@@ -119,8 +214,12 @@ class WrenchFilterCore:
             return False
         dt = t - self.time if np.isfinite(self.time) else 0.0
         self.time = t
-        self.R_WS = sensor_rotation(q)
+        self.R_WS, p_WS = sensor_pose(q)
         raw = w - self._gravity(self.R_WS, max(float(held_mass), 0.0))
+        if c.inertial_compensation:
+            com_S = np.asarray(c.tool_com_S, float)
+            a_W = self.accel.update(t, p_WS + self.R_WS @ com_S)
+            raw = raw - inertial_wrench_S(self.R_WS, c.tool_mass, com_S, a_W)
         if not self.tared:
             self._tare_sum += raw
             self._tare_count += 1
