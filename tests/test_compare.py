@@ -40,3 +40,24 @@ def test_summary_means_over_the_folds_that_collaborated():
     assert s["folds_grasp_correct_corner"] == 2  # run 2 fold 2 never grasped
     assert s["max_joint_velocity_fraction"] == 0.7
     assert math.isfinite(s["fold_accuracy_cm_mean"])
+
+
+def test_resume_reuses_finished_runs_and_reports_the_ratio(tmp_path, capsys):
+    import json
+
+    from drake_fold.cli import main
+
+    for name, err in (("original", 6.0), ("default", 1.5)):
+        for seed in (1, 2):
+            d = tmp_path / name / f"seed_{seed}"
+            d.mkdir(parents=True)
+            m = _metrics([err, err], True)
+            m["task_events"] = []
+            d.joinpath("metrics.json").write_text(json.dumps(m))
+    rc = main(["compare", "--controllers", "original,default", "--seeds", "1-2",
+               "--out", str(tmp_path), "--resume"])
+    assert rc == 0
+    report = json.loads((tmp_path / "comparison.json").read_text())
+    assert report["following_error_ratio_vs_baseline"]["default"] == pytest.approx(4.0)
+    assert report["presets"]["original"]["runs"] == 2
+    assert "ratio original / default: 4.00" in capsys.readouterr().out

@@ -38,7 +38,25 @@ def register(subparsers) -> None:
     p.add_argument("--seeds", default="1-10", help="seeds, e.g. 1-10 or 1,4,7")
     p.add_argument("--scenario", default="two_folds", help="shipped scenario name or YAML path")
     p.add_argument("--out", type=Path, default=Path("runs/compare"), help="output folder")
+    p.add_argument("--resume", action="store_true",
+                   help="reuse runs already in --out (PRESET/seed_N/metrics.json) instead of "
+                        "running them again (an interrupted or split comparison)")
+    p.add_argument("--jobs", type=int, default=1,
+                   help="simulations run in parallel processes (default 1)")
     p.set_defaults(handler=run)
+
+
+def _run_one(scenario_name: str, preset_name: str, seed: int) -> tuple[dict, float]:
+    """One simulation (in a worker process when --jobs > 1): (metrics, wall time [s])."""
+    from drake_fold.control.presets import load_preset
+    from drake_fold.report import compute_metrics
+    from drake_fold.scenario import load_scenario
+    from drake_fold.simulation import run_simulation
+
+    scenario = load_scenario(scenario_name)
+    scenario.seed = seed
+    result = run_simulation(scenario, load_preset(preset_name), record=False, progress=False)
+    return compute_metrics(result), float(result.wall_time)
 
 
 def _fold_values(metrics: dict, key: str) -> list[float]:
@@ -78,34 +96,54 @@ def summarise(per_run: list[dict]) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
+    from concurrent.futures import ProcessPoolExecutor
+
     from drake_fold.control.presets import load_preset
-    from drake_fold.report import _json_safe, compute_metrics
-    from drake_fold.scenario import load_scenario
-    from drake_fold.simulation import run_simulation
+    from drake_fold.report import _json_safe
 
     names = [n.strip() for n in args.controllers.split(",") if n.strip()]
     seeds = parse_seeds(args.seeds)
+    if args.jobs < 1:
+        raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
     presets = {n: load_preset(n) for n in names}  # fail early on a bad name
     args.out.mkdir(parents=True, exist_ok=True)
-    runs: dict[str, list[dict]] = {n: [] for n in names}
-    total, k = len(names) * len(seeds), 0
+    results: dict[tuple[str, int], dict] = {}
+    todo = []
     for seed in seeds:
         for name in names:
-            k += 1
-            scenario = load_scenario(args.scenario)
-            scenario.seed = seed
-            print(f"[{k}/{total}] {name} seed {seed} ...", file=sys.stderr, flush=True)
-            result = run_simulation(scenario, presets[name], record=False, progress=False)
-            m = compute_metrics(result)
-            run_dir = args.out / presets[name].name / f"seed_{seed}"
-            run_dir.mkdir(parents=True, exist_ok=True)
-            (run_dir / "metrics.json").write_text(json.dumps(_json_safe(m), indent=2))
+            path = args.out / presets[name].name / f"seed_{seed}" / "metrics.json"
+            if args.resume and path.is_file():
+                results[(name, seed)] = json.loads(path.read_text())
+                print(f"reused {path}", file=sys.stderr, flush=True)
+            else:
+                todo.append((name, seed))
+
+    def record(name: str, seed: int, m: dict, wall: float, k: int) -> None:
+        run_dir = args.out / presets[name].name / f"seed_{seed}"
+        run_dir.mkdir(parents=True, exist_ok=True)
+        (run_dir / "metrics.json").write_text(json.dumps(_json_safe(m), indent=2))
+        results[(name, seed)] = m
+        errs = _fold_values(m, "following_error_cm")
+        print(f"[{k}/{len(todo)}] {name} seed {seed}: completed {m['completed']}, following "
+              f"error RMS per fold {[round(e, 2) for e in errs]} cm, wall {wall:.0f} s",
+              file=sys.stderr, flush=True)
+
+    if args.jobs == 1:
+        for k, (name, seed) in enumerate(todo, 1):
+            print(f"[{k}/{len(todo)}] {name} seed {seed} ...", file=sys.stderr, flush=True)
+            record(name, seed, *_run_one(args.scenario, name, seed), k)
+    elif todo:
+        with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+            futures = {pool.submit(_run_one, args.scenario, n, s): (n, s) for n, s in todo}
+            for k, fut in enumerate(futures, 1):
+                name, seed = futures[fut]
+                record(name, seed, *fut.result(), k)
+    runs: dict[str, list[dict]] = {n: [] for n in names}
+    for seed in seeds:
+        for name in names:
+            m = dict(results[(name, seed)])
             m.pop("task_events", None)
             runs[name].append(m)
-            errs = _fold_values(m, "following_error_cm")
-            print(f"      completed {m['completed']}, following error RMS per fold "
-                  f"{[round(e, 2) for e in errs]} cm, wall {result.wall_time:.0f} s",
-                  file=sys.stderr, flush=True)
     summary = {n: summarise(runs[n]) for n in names}
     base = names[0]
     ratios = {n: summary[base]["following_error_rms_cm_mean"] / summary[n]["following_error_rms_cm_mean"]
