@@ -39,6 +39,7 @@ class Faults:
     no_load: bool = False  # the corner is never lifted
     safety_hold_between: tuple[float, float] = (-1.0, -1.0)
     early_grab: bool = False  # after letting go of fold 1, grab the next corner at once
+    slip_after: float = -1.0  # the held corner falls out of the gripper from this time [s]
 
 
 @dataclasses.dataclass
@@ -80,7 +81,8 @@ class KinematicCell:
         if self.ee[2] <= touch and not self.faults.no_contact:
             f[2] += 1.0 + 200.0 * (touch - self.ee[2])
         held = state.gripper[2] >= 1.9 and self.ee[2] > touch + 0.004
-        if held and not self.faults.no_load:
+        slipped = 0.0 <= self.faults.slip_after <= t
+        if held and not self.faults.no_load and not slipped:
             f[2] -= 0.06
         f += self.rng.normal(0.0, 0.01, 3)
         lo, hi = self.faults.safety_hold_between

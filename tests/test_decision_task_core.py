@@ -100,6 +100,23 @@ def test_a_hand_still_closed_from_fold_one_does_not_start_fold_two():
     assert not waiting.grab.armed
 
 
+@pytest.mark.parametrize("corners_from", ["layout", "camera"])
+def test_a_slip_mid_fold_aborts_unless_the_camera_can_find_the_corner(corners_from):
+    probe = KinematicCell(rectangle(), seed=8)
+    t_collab = next(e.t for e in probe.run(PureTask(), t_end=200.0, dt=DT).events
+                    if e.phase_to == Phase.Collaborate)
+    cell = KinematicCell(rectangle(), seed=8, faults=Faults(slip_after=t_collab + 0.6))
+    final = cell.run(PureTask(TaskConfig(corners_from=corners_from)), t_end=200.0, dt=DT)
+    slip = [e for e in final.events if "slip during the fold" in e.reason]
+    assert slip, [e.reason for e in final.events]
+    assert slip[0].t - (t_collab + 0.6) < 1.5  # noticed within 1.5 s
+    if corners_from == "layout":
+        assert slip[0].phase_to == Phase.Abort and "unknown without the camera" in slip[0].reason
+        assert Phase(final.phase) == Phase.Abort
+    else:
+        assert slip[0].phase_to == Phase.RobotApproach and "retry" in slip[0].reason
+
+
 def test_ee_target_is_pointing_down_with_grasp_yaw():
     cell = KinematicCell(rectangle(), seed=3)
     task = PureTask()

@@ -76,7 +76,13 @@ def collaborate_step(s: TaskState, u: TaskInputs, cfg: TaskConfig,
                                       cfg.grasp, toward)
     s = dataclasses.replace(s, slip=slip)
     if slipped:
-        return retry_or_abort(s, u, cfg, f"slip during the fold (load {load:.3f} N)")
+        why = f"slip during the fold (load {load:.3f} N)"
+        if cfg.corners_from != "camera":
+            # The corner fell somewhere along the fold: without the camera nothing says where, and
+            # re-grasping at the planned corner would reach for cloth that is no longer there.
+            return abort(s, u, f"{why}: the corner's new place is unknown without the camera "
+                               "(task.corners_from: layout)")
+        return retry_or_abort(s, u, cfg, why)
     if t - s.since > cfg.collaborate_timeout:
         return abort(s, u, f"fold not finished within {cfg.collaborate_timeout} s")
     return s

@@ -96,8 +96,10 @@ cases:
       faults: [{kind: ft_bias_drift, trigger: grasped, start: 0.8, duration: 1.5,
                 magnitude: 4.0}]
   - name: gripper_slip
-    description: the robot's grasp lets go of the cloth mid-fold (the corner falls)
-    expect: {reaction: retry, deadline: 2.0, outcome: abort, abort_deadline: 60.0}
+    description: the robot's grasp lets go of the cloth mid-fold (the corner falls); with the
+      corners from the layout nothing can say where it fell, so the task aborts (a re-grasp
+      needs task.corners_from camera)
+    expect: {reaction: abort, deadline: 2.0, outcome: abort}
     scenario:
       duration_limit: 60.0
       faults: [{kind: gripper_slip, trigger: grasped, start: 0.8, duration: 0.5}]
