@@ -79,6 +79,10 @@ class GraspConfig:
                              doc="window mean load along the pull (towards the hand and down) "
                                  "below this in the fold means slip; 0 = off [N]")
     slip_time: float = spec(0.5, lo=0.05, hi=10.0, doc="window of the slip test [s]")
+    slip_along_pull: bool = spec(False, doc="test the load projected on the pull direction "
+                                            "(towards the hand and down) instead of the load "
+                                            "vector's magnitude; off: it caught a real slip but "
+                                            "also flagged held corners in long-side folds")
     slip_min_height: float = spec(0.05, lo=0.0, hi=1.0, doc="slip only tested this high above the cloth [m]")
     max_attempts: int = spec(2, lo=1, hi=5, doc="grasp attempts before Abort (2 = one retry) [-]")
     retarget_radius: float = spec(0.10, lo=0.0, hi=0.5,

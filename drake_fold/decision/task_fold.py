@@ -71,7 +71,8 @@ def collaborate_step(s: TaskState, u: TaskInputs, cfg: TaskConfig,
     else:
         s = dataclasses.replace(s, end_since=math.nan)
     height = float(u.ee_position_W[2]) - float(plan.robot_start_W[2]) - cfg.grasp.touch_height
-    toward = None if u.tracking_lost else np.asarray(u.hand_tip_W) - u.ee_position_W
+    toward = (np.asarray(u.hand_tip_W) - u.ee_position_W
+              if cfg.grasp.slip_along_pull and not u.tracking_lost else None)
     slip, slipped, load = update_slip(s.slip, t, u.force_W, np.asarray(s.baseline_W), height,
                                       cfg.grasp, toward)
     s = dataclasses.replace(s, slip=slip)
