@@ -117,6 +117,28 @@ def test_a_slip_mid_fold_aborts_unless_the_camera_can_find_the_corner(corners_fr
         assert slip[0].phase_to == Phase.RobotApproach and "retry" in slip[0].reason
 
 
+@pytest.mark.parametrize("short_by, finishes", [(0.015, True), (0.06, False)])
+def test_release_rise_accepts_an_arm_that_settles_near_its_goal(short_by, finishes):
+    from drake_fold.decision.task_fold import release_step
+
+    cfg = TaskConfig(park_after_release=False, release_timeout=6.0)
+    goal = np.array([0.39, -0.23, 0.276])
+    s = TaskState(phase=int(Phase.Release), fold_index=1, release_step=2, since=0.0,
+                  waypoints=(tuple(goal),), target_W=tuple(goal), end_since=float("nan"))
+    cell = KinematicCell(rectangle(), seed=9)
+    stuck = goal + [short_by, 0.0, 0.0]  # a wrist at its limit: the arm stops short
+    t = 0.0
+    while Phase(s.phase) == Phase.Release and t < 10.0:
+        u = dataclasses.replace(cell.inputs(t, s), ee_position_W=stuck)
+        s = release_step(s, u, DT, cfg)
+        t += DT
+    if finishes:
+        assert Phase(s.phase) == Phase.Done
+        assert cfg.release_settle_time <= t < cfg.release_settle_time + 0.1
+    else:
+        assert Phase(s.phase) == Phase.Abort and "release not finished" in s.events[-1].reason
+
+
 def test_ee_target_is_pointing_down_with_grasp_yaw():
     cell = KinematicCell(rectangle(), seed=3)
     task = PureTask()

@@ -126,6 +126,11 @@ class TaskConfig:
                                  doc="grasp point above the end corner when the gripper opens [m]")
     open_time: float = spec(0.8, lo=0.0, hi=10.0, doc="gripper opening time [s]")
     retreat_height: float = spec(0.06, lo=0.0, hi=0.5, doc="rise after opening (the original's 60 mm) [m]")
+    release_settle_radius: float = spec(0.03, lo=0.0, hi=0.2,
+                                        doc="the rise and the park count as done when the arm "
+                                            "has settled within this of their goal [m]")
+    release_settle_time: float = spec(1.5, lo=0.0, hi=30.0,
+                                      doc="... after this long with the goal commanded [s]")
     park_after_release: bool = spec(True, doc="after the rise, take the gripper back to where it "
                                               "was when the task started (clear of the cloth, the "
                                               "Kinect's view and the operator's next reach)")

@@ -139,7 +139,7 @@ class MpcPreset:
     max_yaw_rate: float = spec(0.6, lo=0.0, lo_open=True, doc="yaw rate bound [rad/s]")
     max_yaw_acceleration: float = spec(3.0, lo=0.0, lo_open=True,
                                        doc="yaw acceleration bound [rad/s^2]")
-    rotate_grip_offset: bool = spec(True, doc="turn the latched hand-to-corner offset with the "
+    rotate_grip_offset: bool = spec(False, doc="turn the latched hand-to-corner offset with the "
                                                 "hand line's heading (the corner is held rigidly "
                                                 "in the hand, so it turns with it)")
     resync_distance: float = spec(0.05, lo=0.001, hi=1.0,

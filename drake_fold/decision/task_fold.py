@@ -104,16 +104,25 @@ def release_step(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig) -> Tas
         if t - s.end_since < cfg.open_time:
             return s
         goal = np.asarray(s.target_W) + [0.0, 0.0, cfg.retreat_height]
-        return dataclasses.replace(s, release_step=2, waypoints=(tuple(goal),))
+        return dataclasses.replace(s, release_step=2, waypoints=(tuple(goal),), end_since=math.nan)
     goal = np.asarray(s.waypoints[0])
     target = ramp_toward(np.asarray(s.target_W), goal, cfg.grasp.travel_speed * dt)
     s = dataclasses.replace(s, target_W=tuple(target))
-    if not (np.allclose(target, goal) and np.linalg.norm(u.ee_position_W - goal) <= tol):
+    ramped = bool(np.allclose(target, goal))
+    miss = float(np.linalg.norm(u.ee_position_W - goal))
+    if s.release_step >= 2 and ramped and not math.isfinite(s.end_since):
+        s = dataclasses.replace(s, end_since=t)  # the rise/park target has arrived
+    # The rise and the park need no precision: an arm that settles near them (e.g. a wrist at its
+    # joint limit a centimetre off) counts once it has had ``release_settle_time`` to get there.
+    settled = (s.release_step >= 2 and ramped and miss <= cfg.release_settle_radius
+               and t - s.end_since >= cfg.release_settle_time)
+    if not (ramped and miss <= tol) and not settled:
         return s
     if s.release_step == 0:
         return dataclasses.replace(s, release_step=1, end_since=t, gripper=tuple(GRIPPER_OPEN))
     if s.release_step == 2 and cfg.park_after_release and np.all(np.isfinite(s.home_W)):
-        return dataclasses.replace(s, release_step=3, waypoints=(tuple(s.home_W),))
+        return dataclasses.replace(s, release_step=3, waypoints=(tuple(s.home_W),),
+                                   end_since=math.nan)
     if s.fold_index + 1 < cfg.folds:
         return transition(s, t, Phase.Setup, f"fold {s.fold_index + 1} done",
                           fold_index=s.fold_index + 1, mode=int(ControlMode.HOLD))
