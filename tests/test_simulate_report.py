@@ -73,7 +73,7 @@ def test_both_folds_completed(metrics, run_dir):
         assert 0.0 < fold["fold_accuracy_cm"] < 3.0
     events = [json.loads(line) for line in (run_dir / "events.jsonl").read_text().splitlines()]
     phases = [e["to"] for e in events if e["kind"] == "phase"]
-    fold_sequence = ["Decide", "ApproachGrasp", "Grasp", "Collaborate", "Release"]
+    fold_sequence = ["Decide", "RobotApproach", "Grasp", "Collaborate", "Release"]
     for _ in range(2):
         for name in fold_sequence:
             assert name in phases, f"{name} missing from {phases}"
