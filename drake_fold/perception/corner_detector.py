@@ -33,6 +33,7 @@ from drake_fold.decision.corners import cloth_corner_problem, label_corners_worl
 from drake_fold.perception.fabric_finder import (
     Intrinsics,
     back_project,
+    corners_from_edge_lines,
     label_corners,
     plane_edge_lengths,
 )
@@ -164,16 +165,7 @@ def refine_quad(quad_px: np.ndarray, mask: np.ndarray, max_shift: float = 4.0) -
         if normal @ (p0 - centre) < 0:
             normal = -normal
         lines.append((p0 + 0.5 * normal, d))
-    out = q.copy()
-    for i in range(4):
-        (p1, d1), (p2, d2) = lines[i - 1], lines[i]
-        A = np.column_stack([d1, -d2])
-        if abs(np.linalg.det(A)) < 1e-6:
-            continue
-        cand = p1 + np.linalg.solve(A, p2 - p1)[0] * d1
-        if np.linalg.norm(cand - q[i]) <= max_shift:
-            out[i] = cand
-    return out
+    return corners_from_edge_lines(q, lines, lambda i: max_shift + 1e-9)
 
 
 def occluded_edge(px: np.ndarray, depth: np.ndarray, intrinsics: Intrinsics, X_WC: np.ndarray,

@@ -143,16 +143,23 @@ def _refine_corners(quad: np.ndarray, contour: np.ndarray) -> np.ndarray:
             continue
         vx, vy, x0, y0 = cv2.fitLine(sel.astype(np.float32), cv2.DIST_HUBER, 0, 0.01, 0.01).ravel()
         lines.append((np.array([x0, y0]), np.array([vx, vy])))
-    out = quad.copy()
+    # Keep the hull vertex when the edges are ragged and the fit wanders off.
+    return corners_from_edge_lines(quad, lines,
+                                   lambda i: 0.01 * np.linalg.norm(quad[i] - quad[(i + 2) % 4]))
+
+
+def corners_from_edge_lines(quad: np.ndarray, lines: list, max_shift) -> np.ndarray:
+    """Corner ``i`` = intersection of edge lines ``i − 1`` and ``i`` (each (point, direction),
+    pixels), kept only if it moves the corner by less than ``max_shift(i)`` [px]; parallel
+    lines keep the input corner."""
+    out = np.array(quad, dtype=float)
     for i in range(4):
         (p1, d1), (p2, d2) = lines[i - 1], lines[i]
         A = np.column_stack([d1, -d2])
         if abs(np.linalg.det(A)) < 1e-6:
             continue
-        t = np.linalg.solve(A, p2 - p1)
-        cand = p1 + t[0] * d1
-        # Keep the hull vertex when the edges are ragged and the fit wanders off.
-        if np.linalg.norm(cand - quad[i]) < 0.01 * np.linalg.norm(quad[i] - quad[(i + 2) % 4]):
+        cand = p1 + np.linalg.solve(A, p2 - p1)[0] * d1
+        if np.linalg.norm(cand - quad[i]) < max_shift(i):
             out[i] = cand
     return out
 
