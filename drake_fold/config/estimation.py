@@ -63,6 +63,19 @@ class TrackerConfig:
         0.9995, lo=0.5, hi=0.999999,
         doc="χ²(3) probability of the test that the innovation change across the gated run is "
             "beyond the measurement noise (a plateau spike changes only by noise) [-]")
+    onset_confirmation: bool = spec(
+        True, doc="confirm a manoeuvre from the second gated frame on when the measurement "
+                  "kept advancing along the first gated innovation (a move onset); False: the "
+                  "growth/spread/χ² test of manoeuvre_growth etc.")
+    onset_min_advance: float = spec(
+        0.021, lo=0.0,
+        doc="least advance of the latest gated measurement beyond the first one, along the "
+            "first gated innovation, that confirms a move onset (≈ 2.5 σ of the difference of "
+            "two frames with 6 mm white noise) [filter units]")
+    onset_max_speed: float = spec(
+        8.0, lo=0.0, lo_open=True,
+        doc="a first gated jump faster than this (jump / time since the last accepted state) "
+            "is never confirmed as a move: no hand moves that fast [filter units/s]")
     manoeuvre_exit_speed: float = spec(0.5, lo=0.0,
                                        doc="below this speed the manoeuvre ends [filter units/s]")
     manoeuvre_max_duration: float = spec(0.4, lo=0.0, hi=10.0,

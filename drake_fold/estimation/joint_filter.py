@@ -210,6 +210,34 @@ class JointFilter:
             self.manoeuvring = False
 
     def _is_manoeuvre(self) -> bool:
+        """Is the current run of gated measurements a real move rather than a spike?"""
+        if self.config.onset_confirmation:
+            return self._is_onset()
+        return self._is_growing()
+
+    def _is_onset(self) -> bool:
+        """Did the measurement keep going in the direction of the first gated jump?
+
+        The decision is made from the second gated frame on (a one-frame delay; the run is then
+        replayed from the state before it, so the estimate catches up at once). With y₁ the
+        innovation of the first gated frame and y_k the latest one, both against the coasting
+        prediction, a move onset advances: ``(y_k − y₁)·ŷ₁ ≥ onset_min_advance`` (the hand went
+        on beyond the first gated position). A spike does not: a plateau (jump, stay, return)
+        leaves y_k − y₁ at the noise of two frames, and a spike that returns makes it point
+        back. A first jump faster than ``onset_max_speed`` is a spike whatever follows.
+        """
+        if len(self._pending) < 2:
+            return False
+        c = self.config
+        t1, y1 = self._pending[0][0], self._pending[0][3]
+        n1 = float(np.linalg.norm(y1))
+        elapsed = t1 - self._anchor[2]
+        if n1 <= 0.0 or elapsed <= 0.0 or n1 / elapsed > c.onset_max_speed:
+            return False
+        advance = float((self._pending[-1][3] - y1) @ y1) / n1
+        return advance >= c.onset_min_advance
+
+    def _is_growing(self) -> bool:
         """Do the gated measurements so far keep moving away from the coasting prediction?
 
         A spike (a joint jumping to a wrong place for 1–3 frames) leaves the innovation of the

@@ -1,0 +1,117 @@
+"""Onset confirmation of the joint filter: a move that keeps going is caught up on its second
+gated frame; spikes (plateaus, returns, impossible jumps) stay rejected (seeded noise)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from drake_fold.config.estimation import tracker_preset
+from drake_fold.estimation.joint_filter import JointFilter, MeasurementResult
+from drake_fold.estimation.tracker_eval import spike_effect
+
+RATE = 30.0
+NOISE = 0.006  # m, per axis
+REST = np.array([0.0, 0.0, 1.5])
+
+
+def run(config, path: np.ndarray, lost: slice | None = None
+        ) -> tuple[list[MeasurementResult], np.ndarray]:
+    """Feed (n, 3) positions [m] at 30 Hz (the frames in ``lost`` as NaN: no measurement);
+    return the results and the (n, 3) estimates [m]."""
+    path = np.array(path, dtype=float)
+    if lost is not None:
+        path[lost] = np.nan
+    f = JointFilter(config)
+    results, est = [], []
+    for k, p in enumerate(path):
+        results.append(f.step(k / RATE, p))
+        est.append(f.position())
+    return results, np.array(est)
+
+
+def influence(config, meas: np.ndarray, spiked: slice) -> float:
+    """Largest distance [m] between the estimate with the spiked frames and without them."""
+    return float(np.linalg.norm(run(config, meas)[1] - run(config, meas, spiked)[1],
+                                axis=1).max())
+
+
+def onset_path(seed: int, jump: float, then: float, frames_before: int = 40,
+               frames_after: int = 10) -> tuple[np.ndarray, np.ndarray]:
+    """Rest, then a jump of ``jump`` [m] along x in one frame, then ``then`` [m] per frame.
+
+    Returns:
+        (truth, measured), both (n, 3) [m]; measured adds seeded 6 mm white noise.
+    """
+    rng = np.random.default_rng(seed)
+    x = np.concatenate([np.zeros(frames_before), jump + then * np.arange(frames_after)])
+    truth = REST + np.outer(x, [1.0, 0.0, 0.0])
+    return truth, truth + rng.normal(0.0, NOISE, truth.shape)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_slowing_onset_is_caught_on_its_second_frame(seed):
+    # 2.4 m/s in the first frame, then 1.2 m/s: like CTK's onsets (frames 33-35, 72-74). The
+    # innovation grows by only ≈ 40 mm, under the old rule's χ² change test (≈ 59 mm with
+    # R = 1e-4 m²), so that rule waits for a third gated frame.
+    truth, meas = onset_path(seed, jump=0.08, then=0.04)
+    k0 = 40
+    results, est = run(tracker_preset("tuned"), meas)
+    assert results[k0] == MeasurementResult.GATED
+    assert results[k0 + 1] == MeasurementResult.MANOEUVRE
+    assert np.linalg.norm(est[k0 + 1] - truth[k0 + 1]) < 0.03  # raw noise: 6 mm per axis
+    old = dataclasses.replace(tracker_preset("tuned"), onset_confirmation=False)
+    old_results, old_est = run(old, meas)
+    assert old_results[k0 + 1] == MeasurementResult.GATED
+    assert np.linalg.norm(old_est[k0 + 1] - truth[k0 + 1]) > 0.08
+
+
+@pytest.mark.parametrize("seed", range(5))
+@pytest.mark.parametrize("frames", [1, 2, 3])
+def test_plausible_plateau_spike_stays_rejected(seed, frames):
+    # A 10 cm jump (3 m/s in one frame: under onset_max_speed) that stays, then returns.
+    rng = np.random.default_rng(100 + seed)
+    truth = np.tile(REST, (60, 1))
+    meas = truth + rng.normal(0.0, NOISE, truth.shape)
+    direction = rng.normal(size=3)
+    meas[40:40 + frames] += 0.10 * direction / np.linalg.norm(direction)
+    c = tracker_preset("tuned")
+    results, _ = run(c, meas)
+    assert MeasurementResult.MANOEUVRE not in results
+    assert all(r == MeasurementResult.GATED for r in results[40:40 + frames])
+    assert influence(c, meas, slice(40, 40 + frames)) < 1e-9
+
+
+def test_returning_spike_is_not_an_onset():
+    # Out by 12 cm, then 3 cm back (still outside the gate): the innovation shrinks.
+    rng = np.random.default_rng(3)
+    truth = np.tile(REST, (50, 1))
+    meas = truth + rng.normal(0.0, NOISE, truth.shape)
+    meas[40, 0] += 0.12
+    meas[41, 0] += 0.09
+    c = tracker_preset("tuned")
+    results, _ = run(c, meas)
+    assert results[40:42] == [MeasurementResult.GATED] * 2
+    assert MeasurementResult.MANOEUVRE not in results
+    assert influence(c, meas, slice(40, 42)) < 1e-9
+
+
+def test_jump_faster_than_a_hand_is_never_confirmed():
+    # 40 cm in one frame (12 m/s > onset_max_speed = 8 m/s), then it keeps going by 3 cm per
+    # frame: not confirmed as an onset; the filter only restarts after reacquire_after frames.
+    c = tracker_preset("tuned")
+    _, meas = onset_path(4, jump=0.40, then=0.03)
+    results, _ = run(c, meas)
+    assert results[40:40 + c.reacquire_after - 1] == [MeasurementResult.GATED] * (
+        c.reacquire_after - 1)
+    assert results[40 + c.reacquire_after - 1] == MeasurementResult.REACQUIRED
+    faster = dataclasses.replace(c, onset_max_speed=20.0)
+    assert run(faster, meas)[0][41] == MeasurementResult.MANOEUVRE
+
+
+def test_two_frame_fifty_cm_spike_still_moves_estimate_less_than_1cm():
+    s = spike_effect(tracker_preset("tuned"))
+    assert s.positions >= 10
+    assert s.influence_max < 0.01
