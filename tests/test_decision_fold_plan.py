@@ -13,6 +13,7 @@ from drake_fold.decision.corners import camera_pose_from_rpy, label_corners_worl
 from drake_fold.decision.fold_plan import (
     choose_refold_corners,
     corner_set_distance,
+    corner_set_shape_distance,
     folded_corners,
     folded_outline,
     line_angle,
@@ -101,6 +102,20 @@ def test_second_fold_from_geometry_and_from_detection():
     assert used is F and "unchanged" in why
     used, why = choose_refold_corners(F + [0.2, 0.0, 0.0], F, C, 0.06)
     assert used is F and "differ" in why
+    # The cloth slid 12 cm: a detection of the predicted shape there is believed (max_slide),
+    # unless its shape is wrong or it lies farther than max_slide.
+    slid = F + [0.0, -0.12, 0.0] + np.random.default_rng(2).normal(0.0, 0.005, F.shape)
+    used, why = choose_refold_corners(slid, F, C, 0.06, max_slide=0.25)
+    assert used is slid and "slid" in why
+    assert choose_refold_corners(slid, F, C, 0.06)[0] is F  # max_slide 0: never
+    bent = slid.copy()
+    bent[0, :2] += [0.08, -0.05]
+    used, why = choose_refold_corners(bent, F, C, 0.06, max_slide=0.25)
+    assert used is F and "shape" in why
+    used, _ = choose_refold_corners(F + [0.0, -0.3, 0.0], F, C, 0.06, max_slide=0.25)
+    assert used is F
+    assert corner_set_shape_distance(np.roll(F, 2, axis=0) + [0.1, 0.2, 0.0], F) == \
+        pytest.approx(0.0, abs=1e-12)
     assert choose_refold_corners(None, F, C, 0.06)[0] is F
     assert corner_set_distance(F, np.roll(F, 1, axis=0)) == pytest.approx(0.0)
 

@@ -139,6 +139,29 @@ def test_release_rise_accepts_an_arm_that_settles_near_its_goal(short_by, finish
         assert Phase(s.phase) == Phase.Abort and "release not finished" in s.events[-1].reason
 
 
+@pytest.mark.parametrize("short_by, opens", [(0.015, True), (0.06, False)])
+def test_release_place_opens_where_a_blocked_arm_settles(short_by, opens):
+    from drake_fold.control.grasp_core import GRIPPER_OPEN
+    from drake_fold.decision.task_fold import release_step
+
+    cfg = TaskConfig(release_timeout=6.0)
+    goal = np.array([0.388, -0.232, 0.216])
+    s = TaskState(phase=int(Phase.Release), fold_index=1, release_step=0, since=0.0,
+                  waypoints=(tuple(goal),), target_W=tuple(goal), end_since=float("nan"))
+    cell = KinematicCell(rectangle(), seed=9)
+    stuck = goal + [0.0, short_by, 0.0]  # a wrist at its limit short of the place point
+    t = 0.0
+    while s.release_step == 0 and Phase(s.phase) == Phase.Release and t < 10.0:
+        u = dataclasses.replace(cell.inputs(t, s), ee_position_W=stuck)
+        s = release_step(s, u, DT, cfg)
+        t += DT
+    if opens:
+        assert s.release_step == 1 and np.allclose(s.gripper, GRIPPER_OPEN)
+        assert cfg.release_settle_time <= t < cfg.release_settle_time + 0.1
+    else:
+        assert Phase(s.phase) == Phase.Abort and "release not finished" in s.events[-1].reason
+
+
 def test_ee_target_is_pointing_down_with_grasp_yaw():
     cell = KinematicCell(rectangle(), seed=3)
     task = PureTask()

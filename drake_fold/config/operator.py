@@ -26,7 +26,12 @@ class OperatorConfig:
     reach_duration: float = spec(1.5, lo=0.2, hi=20.0, doc="mean time to reach a corner [s]")
     dwell: float = spec(1.0, lo=0.0, hi=20.0, doc="stillness after closing the hand [s]")
     fold_speed: float = spec(0.15, lo=0.01, lo_open=True, hi=1.0, doc="mean carry speed [m/s]")
-    lift_height: float = spec(0.15, lo=0.0, hi=0.6, doc="hand lift above the table mid-fold [m]")
+    lift_height: float = spec(0.15, lo=0.0, hi=0.6,
+                              doc="least hand lift above the table mid-fold [m]")
+    lift_per_flap: float = spec(1.2, lo=0.0, hi=3.0,
+                                doc="mid-fold lift per metre of flap (the folded-over part): "
+                                    "the flap hangs free while carried; the lift is the larger "
+                                    "of this × flap length and lift_height [-]")
     speed_variability: float = spec(0.15, lo=0.0, hi=1.0, doc="relative std of durations [-]")
     path_variability: float = spec(0.01, lo=0.0, hi=0.2, doc="std of path deviations [m]")
     hesitation_probability: float = spec(0.2, lo=0.0, hi=1.0, doc="chance of a pause mid-fold [-]")

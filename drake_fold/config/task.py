@@ -107,6 +107,11 @@ class TaskConfig:
                                      doc="wait before reading the folded cloth's corners [s]")
     redetect_tolerance: float = spec(0.06, lo=0.005, hi=0.5,
                                      doc="re-detected corners within this of the fold geometry are used [m]")
+    redetect_max_slide: float = spec(0.25, lo=0.0, hi=1.0,
+                                     doc="a re-detection of the predicted shape (sides and "
+                                         "diagonals within redetect_tolerance) up to this far "
+                                         "from the fold geometry means the cloth slid: it is used "
+                                         "[m]")
     wait_timeout: float = spec(120.0, lo=0.1, hi=3600.0, doc="operator never grabs → Abort [s]")
     decide_timeout: float = spec(2.0, lo=0.0, hi=60.0, doc="no usable hand line → Abort [s]")
     approach_timeout: float = spec(30.0, lo=0.1, hi=600.0, doc="pre-grasp pose not reached → Abort [s]")
@@ -127,8 +132,9 @@ class TaskConfig:
     open_time: float = spec(0.8, lo=0.0, hi=10.0, doc="gripper opening time [s]")
     retreat_height: float = spec(0.06, lo=0.0, hi=0.5, doc="rise after opening (the original's 60 mm) [m]")
     release_settle_radius: float = spec(0.03, lo=0.0, hi=0.2,
-                                        doc="the rise and the park count as done when the arm "
-                                            "has settled within this of their goal [m]")
+                                        doc="the place, the rise and the park count as done "
+                                            "when the arm has settled within this of their goal "
+                                            "[m]")
     release_settle_time: float = spec(1.5, lo=0.0, hi=30.0,
                                       doc="... after this long with the goal commanded [s]")
     park_after_release: bool = spec(True, doc="after the rise, take the gripper back to where it "

@@ -213,15 +213,40 @@ def corner_set_distance(a: np.ndarray, b: np.ndarray) -> float:
                for k in range(len(b)))
 
 
+def corner_set_shape_distance(a: np.ndarray, b: np.ndarray) -> float:
+    """Largest difference of the four side lengths and two diagonals of two quadrilaterals
+    (table plane) after the best cyclic match [m]: zero for the same shape anywhere on the table.
+    """
+    a, b = np.asarray(a, dtype=float)[:, :2], np.asarray(b, dtype=float)[:, :2]
+    if a.shape != b.shape or len(a) != 4:
+        return float("inf")
+
+    def lengths(c: np.ndarray) -> np.ndarray:
+        sides = np.linalg.norm(np.roll(c, -1, axis=0) - c, axis=1)
+        diagonals = np.linalg.norm(c[2:] - c[:2], axis=1)
+        return np.concatenate([sides, diagonals])
+
+    la = lengths(a)
+    return min(float(np.max(np.abs(lengths(np.roll(b, k, axis=0)) - la))) for k in range(4))
+
+
 def choose_refold_corners(detected_W: np.ndarray | None, predicted_W: np.ndarray,
-                          previous_W: np.ndarray, tolerance: float) -> tuple[np.ndarray, str]:
-    """Corners to plan the next fold on: re-detected by the camera if they agree, else geometry.
+                          previous_W: np.ndarray, tolerance: float,
+                          max_slide: float = 0.0) -> tuple[np.ndarray, str]:
+    """Corners to plan the next fold on: re-detected by the camera if they are credible, else
+    the fold geometry.
+
+    A detection is credible when it lies within ``tolerance`` of the fold geometry, or when the
+    cloth slid during the fold: the detected quadrilateral has the predicted shape (sides and
+    diagonals within ``tolerance``) and lies at most ``max_slide`` away.
 
     Args:
         detected_W: the camera's current labelled corners (or None / invalid).
         predicted_W: the corners computed from the fold geometry (:func:`folded_corners`).
         previous_W: the corners before the fold (an unchanged detection is stale).
         tolerance: re-detected corners must match the prediction within this [m].
+        max_slide: largest slide of a correctly shaped detection that is still believed [m]
+            (0: never believe a detection away from the geometry).
 
     Returns:
         (corners, reason) — reason says which source was used and why.
@@ -234,5 +259,9 @@ def choose_refold_corners(detected_W: np.ndarray | None, predicted_W: np.ndarray
     err = corner_set_distance(det, predicted_W)
     if err <= tolerance:
         return det, f"re-detected corners agree with the fold geometry ({err:.3f} m); using them"
-    return predicted_W, (f"re-detected corners differ from the fold geometry by {err:.3f} m; "
-                         "using the fold geometry")
+    shape_err = corner_set_shape_distance(det, predicted_W)
+    if err <= max_slide and shape_err <= tolerance:
+        return det, (f"the cloth slid {err:.3f} m during the fold (re-detected shape matches "
+                     f"within {shape_err:.3f} m); using the re-detected corners")
+    return predicted_W, (f"re-detected corners differ from the fold geometry by {err:.3f} m "
+                         f"(shape by {shape_err:.3f} m); using the fold geometry")

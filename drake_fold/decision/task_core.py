@@ -75,7 +75,8 @@ def _setup(s: TaskState, u: TaskInputs, cfg: TaskConfig, X_WC: object) -> TaskSt
         return s
     predicted = folded_corners(s.plan, X_WC)
     detected, _ = labelled_corners(u, X_WC)
-    corners, why = choose_refold_corners(detected, predicted, s.corners_W, cfg.redetect_tolerance)
+    corners, why = choose_refold_corners(detected, predicted, s.corners_W, cfg.redetect_tolerance,
+                                       cfg.redetect_max_slide)
     # Keep the arming seen since fold 1's release: an operator who let go of the first corner and
     # already holds the next one when the wait begins has shown an open hand and counts.
     return transition(s, t, Phase.WaitForOperator, f"fold {s.fold_index + 1}: {why}",

@@ -110,11 +110,12 @@ def release_step(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig) -> Tas
     s = dataclasses.replace(s, target_W=tuple(target))
     ramped = bool(np.allclose(target, goal))
     miss = float(np.linalg.norm(u.ee_position_W - goal))
-    if s.release_step >= 2 and ramped and not math.isfinite(s.end_since):
-        s = dataclasses.replace(s, end_since=t)  # the rise/park target has arrived
-    # The rise and the park need no precision: an arm that settles near them (e.g. a wrist at its
-    # joint limit a centimetre off) counts once it has had ``release_settle_time`` to get there.
-    settled = (s.release_step >= 2 and ramped and miss <= cfg.release_settle_radius
+    if s.release_step != 1 and ramped and not math.isfinite(s.end_since):
+        s = dataclasses.replace(s, end_since=t)  # the place/rise/park target has arrived
+    # No move of the release needs more precision than the cloth does: an arm that settles near
+    # its goal (e.g. a wrist at its joint limit a centimetre or two off) counts once it has had
+    # ``release_settle_time`` to get there; the corner is then laid where the arm stopped.
+    settled = (s.release_step != 1 and ramped and miss <= cfg.release_settle_radius
                and t - s.end_since >= cfg.release_settle_time)
     if not (ramped and miss <= tol) and not settled:
         return s

@@ -60,6 +60,7 @@ def script_params(config: OperatorConfig, seed: int, table_height: float) -> Scr
         operator_xy=feet[:2].copy(), first_corner=first, fold_direction=config.fold_direction,
         start_delay=config.start_delay, reach_duration=config.reach_duration,
         dwell=config.dwell, fold_speed=config.fold_speed, lift_height=config.lift_height,
+        lift_per_flap=config.lift_per_flap,
         speed_variability=config.speed_variability, path_variability=config.path_variability,
         hesitation_probability=config.hesitation_probability,
         release_early_at=config.release_early_at, never_grab=config.never_grab)

@@ -52,6 +52,7 @@ class ScriptParams:
     hesitation_probability: float
     release_early_at: float
     never_grab: bool
+    lift_per_flap: float = 0.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -97,6 +98,16 @@ def _inset(plan: FoldPlan, i: int) -> np.ndarray:
 def grasp_goal(plan: FoldPlan) -> np.ndarray:
     """Where the pinch point goes to grab A (just inside the corner)."""
     return plan.p_A + _inset(plan, plan.human)
+
+
+def fold_lift(params: ScriptParams, plan: FoldPlan) -> float:
+    """Peak hand lift [m] above the table for carrying A onto D.
+
+    A person lets the flap hang free while carrying it: at least ``lift_height``, and
+    ``lift_per_flap`` times the flap's length (half the A→D distance in the table plane).
+    """
+    flap = 0.5 * float(np.linalg.norm((plan.p_D - plan.p_A)[:2]))
+    return max(params.lift_height, params.lift_per_flap * flap)
 
 
 def lay_goal(plan: FoldPlan) -> np.ndarray:
@@ -192,7 +203,7 @@ def step(params: ScriptParams, s: ScriptState, t: float, corners: np.ndarray,
     if ph == Phase.WAIT_ROBOT and robot_holding and s.robot_released:
         rng = _rng(params, s)
         goal = lay_goal(s.plan)
-        length = float(np.linalg.norm((goal - s.p1)[:2])) + 2.0 * params.lift_height
+        length = float(np.linalg.norm((goal - s.p1)[:2])) + 2.0 * fold_lift(params, s.plan)
         T = _vary(rng, length / params.fold_speed, params.speed_variability)
         pause = None
         if rng.random() < params.hesitation_probability:
@@ -246,7 +257,7 @@ def pinch(params: ScriptParams, s: ScriptState, t: float) -> np.ndarray:
         return s.p0 + sp * d + arc * (APPROACH_ARC * np.array([0, 0, 1.0]) + s.lateral * n)
     if ph in (Phase.LIFT, Phase.CARRY, Phase.LAY):
         prog = progress_with_pause(elapsed, s.T, s.pause)
-        return fold_path(s.p0, s.p1, prog, params.lift_height, s.lateral)
+        return fold_path(s.p0, s.p1, prog, fold_lift(params, s.plan), s.lateral)
     if ph in (Phase.CLOSE, Phase.WAIT_ROBOT, Phase.HOVER):
         return s.p1.copy() if ph != Phase.HOVER else s.p0.copy()
     return s.p0.copy()

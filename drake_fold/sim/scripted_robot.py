@@ -27,7 +27,13 @@ from drake_fold.decision.fold_plan import folded_corners, second_fold_plan
 from drake_fold.decision.fold_plan import plan_fold as decision_plan_fold
 from drake_fold.kinematics import Q_MAX, Q_MIN, grasp_point_jacobian, grasp_point_pose
 from drake_fold.sim.operator_core import Phase, fold_path, min_jerk, progress_with_pause
-from drake_fold.sim.operator_script import ScriptParams, ScriptState, initial_state, step
+from drake_fold.sim.operator_script import (
+    ScriptParams,
+    ScriptState,
+    fold_lift,
+    initial_state,
+    step,
+)
 from drake_fold.station.cell import ROBOT_LIFT_SEEN
 from drake_fold.station.cell_signals import GRIPPER_CLOSED_MOTOR_ANGLE
 
@@ -300,7 +306,7 @@ def _approach(segs: list[Segment], gripper: list, start: np.ndarray, t_free: flo
 
 
 def _fold_motion(segs: list[Segment], gripper: list, ev: list, fold: int, start: np.ndarray,
-                 end: np.ndarray, lift_height: float, table: float) -> float:
+                 end: np.ndarray, params: ScriptParams, table: float) -> float:
     """Append the fold carried with the person's timing, the release and the rise; returns
     the time the person opens the hand [s]."""
     t_f, s = first_entry(ev, Phase.LIFT, fold)
@@ -308,7 +314,7 @@ def _fold_motion(segs: list[Segment], gripper: list, ev: list, fold: int, start:
     T, pause, lateral = s.T, s.pause, s.lateral
     # The held corner peaks as high as the person's and bows sideways as the person's hand
     # does (the held edge moves as a whole instead of being stretched or slackened).
-    peak = 0.5 * (s.p0[2] + s.p1[2]) + lift_height + GRASP_HEIGHT
+    peak = 0.5 * (s.p0[2] + s.p1[2]) + fold_lift(params, s.plan) + GRASP_HEIGHT
     lift = peak - 0.5 * (start[2] + end[2])
     # If the robot is still lifting when the person starts (it was late), it joins the
     # person's clock where its lift ends.
@@ -366,7 +372,7 @@ def plan_scripted_folds(params: ScriptParams, x0: np.ndarray, corner_indices: np
                          plan1.robot_start_W, z1 + GRASP_HEIGHT, table + HOLD_LIFT, table)
     lift1 = np.array([*plan1.robot_start_W[:2], table + HOLD_LIFT])
     lay1 = np.array([*plan1.robot_end_W[:2], table + 1.5 * thickness + GRASP_HEIGHT])
-    _fold_motion(segs, gripper, replay(), 0, lift1, lay1, params.lift_height, table)
+    _fold_motion(segs, gripper, replay(), 0, lift1, lay1, params, table)
     corners_after_1[op1.human] = [*plan1.human_end_W[:2], table + 1.5 * thickness]
     corners_after_1[op1.robot] = [*plan1.robot_end_W[:2], table + 1.5 * thickness]
 
@@ -383,7 +389,7 @@ def plan_scripted_folds(params: ScriptParams, x0: np.ndarray, corner_indices: np
               table + HOLD_LIFT + thickness, table)
     lift2 = np.array([*plan2.robot_start_W[:2], table + HOLD_LIFT + thickness])
     lay2 = np.array([*plan2.robot_end_W[:2], table + 3.5 * thickness + GRASP_HEIGHT])
-    t_open2 = _fold_motion(segs, gripper, replay(), 1, lift2, lay2, params.lift_height, table)
+    t_open2 = _fold_motion(segs, gripper, replay(), 1, lift2, lay2, params, table)
     end = t_open2 + RELEASE_WAIT + LIFT_TIME + settle
     rest = segs[-1].fn(segs[-1].t1)
     segs.append(Segment(segs[-1].t1, end, lambda t: rest))
