@@ -31,11 +31,15 @@ import osqp
 import scipy.sparse as sp
 
 from drake_fold import kinematics as kin
+from drake_fold.control.wrist_yaw import joint_aware_rotation_error
 
 _D = [float(d) for d in kin.DH_D]
 _CA = [float(round(math.cos(a))) for a in kin.DH_ALPHA]
 _SA = [float(round(math.sin(a))) for a in kin.DH_ALPHA]
 _GX, _GY, _GZ = (float(v) for v in kin.P_F_GRASP)
+
+#: A turn about the tool axis must leave joint 7 this far inside its (margined) limits [rad].
+WRIST_TURN_MARGIN = math.radians(7.0)
 
 #: Status codes of a diff-IK tick.
 STATUS_OK, STATUS_INACCURATE, STATUS_SOLVER_FAILED, STATUS_BAD_INPUT = 0, 1, 2, 3
@@ -247,12 +251,20 @@ class DiffIkCore:
         return lo, hi
 
     def desired_twist(self, R: np.ndarray, p: np.ndarray, target: np.ndarray | None,
-                      twist_ff: np.ndarray) -> np.ndarray:
-        """Desired grasp-point twist [ω; v] (6) [rad/s, m/s]: feed-forward + pose feedback."""
+                      twist_ff: np.ndarray, q_last: float | None = None) -> np.ndarray:
+        """Desired grasp-point twist [ω; v] (6) [rad/s, m/s]: feed-forward + pose feedback.
+
+        With ``q_last`` (joint 7 [rad]) the orientation error's turn about the tool axis goes
+        the way that keeps joint 7 inside its limits (:mod:`drake_fold.control.wrist_yaw`).
+        """
         V = np.array(twist_ff, dtype=float)
         if target is not None:
             R_target = quaternion_to_rotation(target[3:7])
-            V[:3] += self.preset.orientation_gain * rotation_error(R_target, R)
+            err = rotation_error(R_target, R)
+            if q_last is not None:
+                err = joint_aware_rotation_error(err, R[:, 2], q_last, self.q_min[6],
+                                                 self.q_max[6], WRIST_TURN_MARGIN)
+            V[:3] += self.preset.orientation_gain * err
             V[3:] += self.preset.position_gain * (np.asarray(target[:3]) - p)
         w_norm = math.sqrt(V[0] ** 2 + V[1] ** 2 + V[2] ** 2)
         if w_norm > self.preset.angular_speed_limit:
@@ -325,6 +337,6 @@ class DiffIkCore:
             v = self.braking_velocity(q, v_prev)
             return q + self.h * v, v, STATUS_BAD_INPUT
         R, p, J = grasp_kinematics(q)
-        V = self.desired_twist(R, p, target, twist_ff)
+        V = self.desired_twist(R, p, target, twist_ff, float(q[6]))
         v, status = self.solve_velocity(q, v_prev, J, V)
         return q + self.h * v, v, status
