@@ -28,7 +28,7 @@ class OperatorConfig:
     fold_speed: float = spec(0.15, lo=0.01, lo_open=True, hi=1.0, doc="mean carry speed [m/s]")
     lift_height: float = spec(0.15, lo=0.0, hi=0.6,
                               doc="least hand lift above the table mid-fold [m]")
-    lift_per_flap: float = spec(1.2, lo=0.0, hi=3.0,
+    lift_per_flap: float = spec(1.0, lo=0.0, hi=3.0,
                                 doc="mid-fold lift per metre of flap (the folded-over part): "
                                     "the flap hangs free while carried; the lift is the larger "
                                     "of this × flap length and lift_height [-]")
