@@ -26,4 +26,5 @@ def test_eval_tracker_prints_table_and_writes_json(tmp_path, capsys):
 def test_eval_tracker_rejects_bad_arguments(tmp_path, capsys):
     assert main(["eval-tracker", "--seeds", "0"]) == 2
     assert main(["eval-tracker", "--keraal", str(tmp_path / "missing")]) == 2
+    assert main(["eval-tracker", "--seeds", "1", "--fit"]) == 2
     assert "not a folder" in capsys.readouterr().err

@@ -15,6 +15,7 @@ from drake_fold.estimation.keraal_eval import (
     score_trial,
     trial_paths,
 )
+from drake_fold.estimation.keraal_fit import fit_tracker
 
 #: The trimmed registration's inlier RMS of every trial is below this (hand joint vs a target
 #: on the back of the hand); ELK's plain least-squares fit had failed at 0.42 m.
@@ -63,6 +64,23 @@ def test_keraal_scores(trial):
     # The original preset lags and is far worse than raw on these fast motions (median: ELK's
     # RMS is dominated by a 1.3 s whole-arm Kinect failure that every preset carries).
     assert scores["original"].filtered_median > 2.0 * s.raw_median
-    # Tuned: within 10 % of raw on every trial (better on ELK and RTK; see docs/estimation.md).
-    assert s.filtered_rms < 1.1 * s.raw_rms
+    # Tuned (σ_a, R and the onset prior fitted on these trials): below raw on every trial.
+    assert s.filtered_rms < s.raw_rms
     assert scores["keraal_fit"].filtered_rms < 1.02 * s.raw_rms
+
+
+def test_fit_on_a_sub_grid_picks_the_tuned_defaults():
+    # The full grid (drake-fold eval-tracker --keraal DIR --fit) chose σ_a 4 m/s², R 1.5e-4 m²,
+    # p 0.15; on a sub-grid holding that point it must be chosen again, and it must meet the
+    # simulated criteria.
+    tuned = tracker_preset("tuned")
+    r = fit_tracker(shared_data("kinect_vicon_keraal"), accel_stds=(2.0, 4.0),
+                    measurement_vars=(1.0e-4, 1.5e-4), onset_priors=(0.0, 0.15))
+    best = r.best
+    assert (best.accel_std, best.measurement_var, best.onset_prior) == (
+        tuned.accel_std, tuned.measurement_var, tuned.onset_prior)
+    assert best.sim_vs_raw <= 0.5 and best.sim_vs_original <= 0.5 and best.spike < 0.01
+    assert all(best.rms_ratio(t) < 1.0 for t in TRIALS)
+    # Leaving out any one trial, the point chosen on the other two is below raw on it.
+    for trial, g in r.leave_one_out.items():
+        assert g.rms_ratio(trial) < 1.0, trial

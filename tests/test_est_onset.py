@@ -17,10 +17,11 @@ NOISE = 0.006  # m, per axis
 REST = np.array([0.0, 0.0, 1.5])
 
 
-def run(config, path: np.ndarray, lost: slice | None = None
+def run(config, path: np.ndarray, lost: slice | None = None, weights: list | None = None
         ) -> tuple[list[MeasurementResult], np.ndarray]:
     """Feed (n, 3) positions [m] at 30 Hz (the frames in ``lost`` as NaN: no measurement);
-    return the results and the (n, 3) estimates [m]."""
+    return the results and the (n, 3) estimates [m] (``weights``: filled with the onset
+    mixture weight of every frame)."""
     path = np.array(path, dtype=float)
     if lost is not None:
         path[lost] = np.nan
@@ -29,13 +30,22 @@ def run(config, path: np.ndarray, lost: slice | None = None
     for k, p in enumerate(path):
         results.append(f.step(k / RATE, p))
         est.append(f.position())
+        if weights is not None:
+            weights.append(f.onset_weight)
     return results, np.array(est)
 
 
 def influence(config, meas: np.ndarray, spiked: slice) -> float:
-    """Largest distance [m] between the estimate with the spiked frames and without them."""
-    return float(np.linalg.norm(run(config, meas)[1] - run(config, meas, spiked)[1],
-                                axis=1).max())
+    """Largest distance [m] between the estimate with the spiked frames and without them,
+    except the onset mixture's share on the first spiked frame (checked to be exactly w of the
+    innovation against the prediction, which is the estimate with the frame lost)."""
+    w: list[float] = []
+    with_spike = run(config, meas, weights=w)[1]
+    lost = run(config, meas, spiked)[1]
+    k = spiked.start
+    np.testing.assert_allclose(with_spike[k] - lost[k], w[k] * (meas[k] - lost[k]), atol=1e-12)
+    with_spike[k] = lost[k]
+    return float(np.linalg.norm(with_spike - lost, axis=1).max())
 
 
 def onset_path(seed: int, jump: float, then: float, frames_before: int = 40,
@@ -53,10 +63,10 @@ def onset_path(seed: int, jump: float, then: float, frames_before: int = 40,
 
 @pytest.mark.parametrize("seed", range(5))
 def test_slowing_onset_is_caught_on_its_second_frame(seed):
-    # 2.4 m/s in the first frame, then 1.2 m/s: like CTK's onsets (frames 33-35, 72-74). The
-    # innovation grows by only ≈ 40 mm, under the old rule's χ² change test (≈ 59 mm with
-    # R = 1e-4 m²), so that rule waits for a third gated frame.
-    truth, meas = onset_path(seed, jump=0.08, then=0.04)
+    # 3 m/s in the first frame, then 1.5 m/s: like CTK's onsets (frames 33-35, 72-74). The
+    # innovation grows by only ≈ 50 mm, under the old rule's χ² change test (≈ 73 mm with
+    # R = 1.5e-4 m²), so that rule waits for a third gated frame.
+    truth, meas = onset_path(seed, jump=0.10, then=0.05)
     k0 = 40
     results, est = run(tracker_preset("tuned"), meas)
     assert results[k0] == MeasurementResult.GATED
@@ -71,12 +81,14 @@ def test_slowing_onset_is_caught_on_its_second_frame(seed):
 @pytest.mark.parametrize("seed", range(5))
 @pytest.mark.parametrize("frames", [1, 2, 3])
 def test_plausible_plateau_spike_stays_rejected(seed, frames):
-    # A 10 cm jump (3 m/s in one frame: under onset_max_speed) that stays, then returns.
+    # A 15 cm jump (4.5 m/s in one frame: under onset_max_speed) that stays, then returns.
+    # (With the Keraal-fitted σ_a = 4 m/s² and R = 1.5e-4 m² the gate has widened: the third
+    # frame of a 12 cm plateau falls inside it on most seeds; docs/estimation.md.)
     rng = np.random.default_rng(100 + seed)
     truth = np.tile(REST, (60, 1))
     meas = truth + rng.normal(0.0, NOISE, truth.shape)
     direction = rng.normal(size=3)
-    meas[40:40 + frames] += 0.10 * direction / np.linalg.norm(direction)
+    meas[40:40 + frames] += 0.15 * direction / np.linalg.norm(direction)
     c = tracker_preset("tuned")
     results, _ = run(c, meas)
     assert MeasurementResult.MANOEUVRE not in results
@@ -85,12 +97,13 @@ def test_plausible_plateau_spike_stays_rejected(seed, frames):
 
 
 def test_returning_spike_is_not_an_onset():
-    # Out by 12 cm, then 3 cm back (still outside the gate): the innovation shrinks.
+    # Out by 15 cm, then 4 cm back (still outside the gate): the innovation shrinks. (A 12 cm
+    # spike returning to 9 cm: that frame is inside the fitted filter's gate.)
     rng = np.random.default_rng(3)
     truth = np.tile(REST, (50, 1))
     meas = truth + rng.normal(0.0, NOISE, truth.shape)
-    meas[40, 0] += 0.12
-    meas[41, 0] += 0.09
+    meas[40, 0] += 0.15
+    meas[41, 0] += 0.11
     c = tracker_preset("tuned")
     results, _ = run(c, meas)
     assert results[40:42] == [MeasurementResult.GATED] * 2

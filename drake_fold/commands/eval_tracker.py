@@ -1,4 +1,4 @@
-"""``drake-fold eval-tracker [--keraal DIR] [--seeds N] [--json FILE]``.
+"""``drake-fold eval-tracker [--keraal DIR [--fit]] [--seeds N] [--json FILE]``.
 
 Prints the hand tracker's scores (issue 4's Done-when):
 
@@ -7,7 +7,10 @@ Prints the hand tracker's scores (issue 4's Done-when):
   of a 50 cm spike lasting two frames on the tuned estimate;
 * with ``--keraal DIR`` (the Keraal Kinect/Vicon folder, e.g. ``../shared/data/
   kinect_vicon_keraal``): raw and filtered HandRight error against Vicon [mm], RMS and median,
-  and the lags [ms] (see :mod:`drake_fold.estimation.keraal_eval` for the protocol).
+  and the lags [ms] (see :mod:`drake_fold.estimation.keraal_eval` for the protocol);
+* with ``--fit`` as well: the grid fit of σ_a, R and the onset prior on the three Keraal trials
+  under the simulated criteria, and its leave-one-trial-out check
+  (:mod:`drake_fold.estimation.keraal_fit`; a few minutes).
 """
 
 from __future__ import annotations
@@ -61,9 +64,41 @@ def _keraal(folder: Path) -> dict:
     return out
 
 
+def _row(g) -> str:
+    from drake_fold.estimation.keraal_eval import TRIALS
+
+    ratios = " ".join(f"{t} {g.rms_ratio(t):.4f}" for t in TRIALS)
+    return (f"σ_a {g.accel_std:g} m/s², R {g.measurement_var:g} m², p {g.onset_prior:g}: "
+            f"J {g.objective():.4f}; tuned/raw RMS {ratios}; simulated worst tuned/raw "
+            f"{g.sim_vs_raw:.3f}, tuned/original {g.sim_vs_original:.3f}")
+
+
+def _fit(folder: Path) -> dict:
+    from drake_fold.estimation.keraal_fit import fit_tracker
+
+    r = fit_tracker(folder)
+    print(f"\nfit on CTK+ELK+RTK ({len(r.grid)} grid points; J = Σ SSE_tuned/SSE_raw)")
+    print("fitted (feasible, least J): " + (_row(r.best) if r.best else "none feasible"))
+    if r.best is not None:
+        print(f"  50 cm two-frame spike influence {1000 * r.best.spike:.2f} mm")
+    print("least J, simulated criteria ignored: " + _row(r.unconstrained))
+    out = {"best": r.best.__dict__ if r.best else None, "unconstrained": r.unconstrained.__dict__}
+    for trial, g in r.leave_one_out.items():
+        if g is None:
+            print(f"leave out {trial}: none feasible")
+            continue
+        print(f"leave out {trial}: chosen {_row(g)}")
+        print(f"  held-out {trial} tuned/raw RMS {g.rms_ratio(trial):.4f}")
+        out[f"leave_out_{trial}"] = g.__dict__
+    return out
+
+
 def run(args) -> int:
     if args.seeds < 1:
         print("drake-fold eval-tracker: --seeds must be ≥ 1", file=sys.stderr)
+        return 2
+    if args.fit and args.keraal is None:
+        print("drake-fold eval-tracker: --fit needs --keraal DIR", file=sys.stderr)
         return 2
     result = {"simulated": _simulated(args.seeds)}
     if args.keraal is not None:
@@ -72,6 +107,8 @@ def run(args) -> int:
                   file=sys.stderr)
             return 2
         result["keraal"] = _keraal(args.keraal)
+        if args.fit:
+            result["fit"] = _fit(args.keraal)
     if args.json is not None:
         args.json.write_text(json.dumps(result, indent=1))
     return 0
@@ -82,6 +119,8 @@ def register(sub) -> None:
                        description=__doc__.split("\n\n", 1)[1])
     p.add_argument("--keraal", type=Path, default=None,
                    help="Keraal Kinect/Vicon folder (e.g. ../shared/data/kinect_vicon_keraal)")
+    p.add_argument("--fit", action="store_true",
+                   help="with --keraal: grid-fit σ_a, R and the onset prior (a few minutes)")
     p.add_argument("--seeds", type=int, default=4, help="simulated streams (seeds 0..N-1)")
     p.add_argument("--json", type=Path, default=None, help="also write the figures as JSON")
     p.set_defaults(handler=run)

@@ -7,9 +7,10 @@ Two hand-tracker presets exist (:func:`tracker_preset`):
   adds the constant input u = 0.008 through B = [dt²/2, dt], starts from P₀ = Q and has no gating
   or tracking-state handling (seed-system-facts §1.1).
 * ``tuned`` (the default) works in metres with the frames' own timestamps, Mahalanobis gating,
-  manoeuvre detection and tracking-state handling; R = 1e-4 m² was chosen on the Keraal
-  Kinect/Vicon recordings and σ_a = 2 m/s² on the simulated folding streams
-  (docs/estimation.md, "Tuning").
+  manoeuvre detection, an onset mixture output and tracking-state handling; σ_a = 4 m/s²,
+  R = 1.5e-4 m² and the onset prior p = 0.15 are a grid fit on the three Keraal Kinect/Vicon
+  recordings under the simulated criteria (:mod:`drake_fold.estimation.keraal_fit`,
+  ``drake-fold eval-tracker --keraal DIR --fit``; docs/estimation.md, "Tuning").
 """
 
 from __future__ import annotations
@@ -30,9 +31,9 @@ class TrackerConfig:
     unit_scale: float = spec(1.0, lo=0.0, lo_open=True, doc="filter length unit per metre [-]")
     fixed_dt: float = spec(0.0, lo=0.0, hi=10.0,
                            doc="assumed step [s]; 0 = use the frames' timestamps")
-    accel_std: float = spec(2.0, lo=0.0, lo_open=True,
+    accel_std: float = spec(4.0, lo=0.0, lo_open=True,
                             doc="white-noise acceleration std σ_a [filter units/s²]")
-    measurement_var: float = spec(1.0e-4, lo=0.0, lo_open=True,
+    measurement_var: float = spec(1.5e-4, lo=0.0, lo_open=True,
                                   doc="measurement variance R per axis, Tracked [filter units²]")
     constant_input: float = spec(0.0, doc="constant acceleration input u through B [filter units/s²]")
     initial_covariance: str = spec("diagonal", choices=("process_noise", "diagonal"),
@@ -76,6 +77,17 @@ class TrackerConfig:
         8.0, lo=0.0, lo_open=True,
         doc="a first gated jump faster than this (jump / time since the last accepted state) "
             "is never confirmed as a move: no hand moves that fast [filter units/s]")
+    onset_prior: float = spec(
+        0.15, lo=0.0, hi=1.0,
+        doc="prior probability p that a gated measurement with a plausible jump (under "
+            "onset_max_speed) is a real move onset rather than a spike; on the first gated "
+            "frame the output is then prediction + w·innovation (two-hypothesis posterior "
+            "mean, filter state untouched); 0 = output the prediction [-]")
+    onset_mixture: str = spec(
+        "likelihood", choices=("likelihood", "constant"),
+        doc="weight w of the onset mixture: 'likelihood' = Bayes with a Gaussian move "
+            "hypothesis (manoeuvre process noise) and a uniform spike hypothesis (ball of "
+            "radius onset_max_speed·Δt); 'constant' = w = onset_prior")
     manoeuvre_exit_speed: float = spec(0.5, lo=0.0,
                                        doc="below this speed the manoeuvre ends [filter units/s]")
     manoeuvre_max_duration: float = spec(0.4, lo=0.0, hi=10.0,

@@ -86,6 +86,11 @@ class JointFilter:
     _anchor: tuple[np.ndarray, np.ndarray, float] | None = None
     #: The current run of gated measurements: (time, z (3×1), R (3×3), innovation (3,)).
     _pending: list = dataclasses.field(default_factory=list)
+    #: Weight w of the last frame's measurement in the output (onset mixture), 0 otherwise.
+    onset_weight: float = 0.0
+    #: Output offset w·y from the filter state and the mixture's extra position covariance
+    #: (filter units); None when the output is the filter state.
+    _output_shift: tuple[np.ndarray, np.ndarray] | None = None
 
     def __deepcopy__(self, memo):
         # Drake copies the state at every update: skip copy.deepcopy's generic machinery.
@@ -153,6 +158,7 @@ class JointFilter:
         """
         c = self.config
         p_C = np.asarray(p_C, dtype=float).reshape(3)
+        self.onset_weight, self._output_shift = 0.0, None
         usable = bool(np.all(np.isfinite(p_C)))
         if c.use_tracking_state and tracking == TrackingState.NotTracked:
             usable = False
@@ -195,6 +201,8 @@ class JointFilter:
                 if self.rejections >= c.reacquire_after:
                     self._initialise(z.ravel(), t)
                     return MeasurementResult.REACQUIRED
+                if c.onset_prior > 0.0 and len(self._pending) == 1:
+                    self._mix_output(y.ravel(), S, R)
                 return MeasurementResult.GATED
         self.kf.update(z, R=R)
         self._accepted(t)
@@ -208,6 +216,59 @@ class JointFilter:
         if self.manoeuvring and (np.linalg.norm(self.kf.x[3:, 0]) < c.manoeuvre_exit_speed
                                  or t - self.manoeuvre_start > c.manoeuvre_max_duration):
             self.manoeuvring = False
+
+    def onset_mixture_weight(self, y: np.ndarray, S: np.ndarray) -> float:
+        """Posterior probability w [-] that a first gated innovation is a real move onset.
+
+        Two hypotheses for a measurement outside the gate whose jump is physically plausible
+        (``|y| / Δt ≤ onset_max_speed``, Δt the time since the state before it):
+
+        * move (prior ``onset_prior`` = p): the hand accelerated; the innovation is Gaussian with
+          the covariance the prediction would have had under the manoeuvre process noise,
+          ``S_move = S + H (Q(Δt, manoeuvre_accel_std) − Q(Δt, accel_std)) Hᵀ``;
+        * spike (prior 1 − p): the Kinect put the joint somewhere wrong; the innovation is
+          uniform over the ball of plausible jumps, radius ``onset_max_speed·Δt``.
+
+        ``onset_mixture = "likelihood"`` gives ``w = p·L_move / (p·L_move + (1 − p)·L_spike)``;
+        ``"constant"`` gives ``w = p`` (the likelihoods ignored). An implausible jump gives 0.
+
+        Args:
+            y: innovation against the coasting prediction (3,) [filter units].
+            S: innovation covariance of the coasting prediction (3×3) [filter units²].
+        """
+        c = self.config
+        elapsed = self.time - self._anchor[2]
+        radius = c.onset_max_speed * elapsed
+        if elapsed <= 0.0 or float(np.linalg.norm(y)) > radius:
+            return 0.0
+        p = c.onset_prior
+        if c.onset_mixture == "constant":
+            return p
+        dQ = process_noise(elapsed, c.manoeuvre_accel_std) - process_noise(elapsed, c.accel_std)
+        S_move = S + dQ[:3, :3]
+        d2 = float(y @ np.linalg.solve(S_move, y))
+        log_move = -0.5 * (d2 + np.log(np.linalg.det(2.0 * np.pi * S_move)))
+        log_spike = -np.log(4.0 / 3.0 * np.pi * radius**3)
+        # w = 1 / (1 + (1 − p)/p · L_spike/L_move), in logs (L_move underflows for big jumps).
+        if p >= 1.0:
+            return 1.0
+        log_odds = np.log(p / (1.0 - p)) + log_move - log_spike
+        return float(1.0 / (1.0 + np.exp(-np.clip(log_odds, -700.0, 700.0))))
+
+    def _mix_output(self, y: np.ndarray, S: np.ndarray, R: np.ndarray) -> None:
+        """Output the two-hypothesis posterior mean on a first gated frame (state untouched).
+
+        Under "move" the position is the measurement (covariance R), under "spike" the
+        prediction (covariance P): the mean is ``prediction + w·y`` and the covariance
+        ``(1 − w) P + w R + w (1 − w) y yᵀ``. The filter state stays the prediction; if the
+        next frames confirm the onset, the run is replayed from the state before it.
+        """
+        w = self.onset_mixture_weight(y, S)
+        if w <= 0.0:
+            return
+        P = self.kf.P[:3, :3]
+        self.onset_weight = w
+        self._output_shift = (w * y, -w * P + w * R + w * (1.0 - w) * np.outer(y, y))
 
     def _is_manoeuvre(self) -> bool:
         """Is the current run of gated measurements a real move rather than a spike?"""
@@ -279,7 +340,10 @@ class JointFilter:
         """Filtered position [m] (camera frame); NaN before the first measurement."""
         if self.kf is None:
             return np.full(3, np.nan)
-        return self.kf.x[:3, 0] / self.config.unit_scale
+        p = self.kf.x[:3, 0]
+        if self._output_shift is not None:
+            p = p + self._output_shift[0]
+        return p / self.config.unit_scale
 
     def velocity(self) -> np.ndarray:
         """Filtered velocity [m/s] (camera frame); NaN before the first measurement."""
@@ -291,7 +355,10 @@ class JointFilter:
         """Position covariance (3×3) [m²]; NaN before the first measurement."""
         if self.kf is None:
             return np.full((3, 3), np.nan)
-        return self.kf.P[:3, :3] / self.config.unit_scale**2
+        P = self.kf.P[:3, :3]
+        if self._output_shift is not None:
+            P = P + self._output_shift[1]
+        return P / self.config.unit_scale**2
 
     def predict_position(self, horizon: float) -> np.ndarray:
         """Position [m] extrapolated ``horizon`` seconds past the filter time (constant velocity)."""
