@@ -1,6 +1,6 @@
 """Cloth layers in a fold along the cloth's long side (W y, 0.5 m).
 
-The grasps lift the +y edge only 15 cm (the operator's lift, less than the 25 cm flap), so the
+The grasps lift the +y edge only 15 cm (less than the 25 cm flap; the operator lifts it 25 cm), so the
 crease first forms ~7 cm from the middle and has to roll back while the flap is laid down. Real
 cloth rolls its crease and the table holds the bottom layer; the model's 2.5 cm grid cannot
 roll a hairpin crease, so the flap pushes the bottom layer over the table (docs/cloth_model.md,
@@ -22,7 +22,7 @@ from drake_fold.sim.operator_core import FoldPlan, fold_path, min_jerk
 from drake_fold.sim.operator_script import second_outline
 
 INSET = 0.008  # pinch point inside the corner [m]
-LIFT = 0.15  # the operator's default lift_height [m]
+LIFT = 0.15  # the operator's least lift (lift_height; it lifts this 25 cm flap 0.25 m) [m]
 T_FOLD = 5.2  # (0.48 m carry + 2 × lift) / 0.15 m/s, the operator's default pace [s]
 
 
