@@ -46,7 +46,7 @@ def ee_pose_from_q(q: np.ndarray) -> tuple[np.ndarray, float]:
 
 def ee_pose_vector(q: np.ndarray) -> np.ndarray:
     """[grasp-point position (3) [m], yaw [rad]] for joints q; NaN when q is not finite."""
-    if not np.all(np.isfinite(q)):
+    if not np.isfinite(q).all():
         return np.full(4, np.nan)
     p, yaw = ee_pose_from_q(q)
     return np.array([p[0], p[1], p[2], yaw])
@@ -99,9 +99,9 @@ def sample_changed(previous: np.ndarray, current: np.ndarray) -> bool:
     """True when a sampled sensor vector differs from the previous one (a new sample)."""
     cur = np.asarray(current, float)
     prev = np.asarray(previous, float)
-    if not np.all(np.isfinite(cur)):
+    if not np.isfinite(cur).all():
         return False
-    return bool(np.any(cur != prev))
+    return bool((cur != prev).any())
 
 
 class SampleClock(LeafSystem):
@@ -147,7 +147,10 @@ def select_target(mode: int, task_target: np.ndarray, follower_target: np.ndarra
 
 
 class TargetSelector(LeafSystem):
-    """Chooses the IK target by ``control_mode`` (see :func:`select_target`)."""
+    """Chooses the IK target by ``control_mode`` (see :func:`select_target`).
+
+    The selection runs once per new input (a cache entry both outputs read).
+    """
 
     def __init__(self):
         super().__init__()
@@ -155,17 +158,22 @@ class TargetSelector(LeafSystem):
         self._task = self.DeclareVectorInputPort("task_target_W", 7)
         self._ft = self.DeclareVectorInputPort("follower_target_W", 7)
         self._fv = self.DeclareVectorInputPort("follower_velocity_W", 6)
-        self.DeclareVectorOutputPort("ee_target_W", BasicVector(7), self._calc_target)
-        self.DeclareVectorOutputPort("ee_velocity_W", BasicVector(6), self._calc_velocity)
+        self._selection = self.DeclareCacheEntry(
+            "selection", ValueProducer(allocate=lambda: AbstractValue.Make(object()),
+                                       calc=self._select),
+            {p.ticket() for p in (self._mode, self._task, self._ft, self._fv)})
+        deps = {self._selection.ticket()}
+        self.DeclareVectorOutputPort("ee_target_W", BasicVector(7), self._calc_target, deps)
+        self.DeclareVectorOutputPort("ee_velocity_W", BasicVector(6), self._calc_velocity, deps)
 
-    def _select(self, context):
+    def _select(self, context, value) -> None:
         mode = self._mode.Eval(context)[0]
         mode = int(mode) if np.isfinite(mode) else MODE_HOLD
-        return select_target(mode, self._task.Eval(context), self._ft.Eval(context),
-                             self._fv.Eval(context))
+        value.set_value(select_target(mode, self._task.Eval(context), self._ft.Eval(context),
+                                      self._fv.Eval(context)))
 
     def _calc_target(self, context, output) -> None:
-        output.SetFromVector(self._select(context)[0])
+        output.SetFromVector(self._selection.Eval(context)[0])
 
     def _calc_velocity(self, context, output) -> None:
-        output.SetFromVector(self._select(context)[1])
+        output.SetFromVector(self._selection.Eval(context)[1])

@@ -10,6 +10,8 @@ flange ``lwr_flange``.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 #: DH link offsets d_i [m].
@@ -56,6 +58,53 @@ def link_frames(q: np.ndarray) -> list[np.ndarray]:
 def forward_kinematics(q: np.ndarray) -> np.ndarray:
     """Flange pose X_0F (4×4) in the base frame for joints q [rad]; translation in metres."""
     return link_frames(q)[-1]
+
+
+_D = [float(d) for d in DH_D]
+_CA = [float(round(np.cos(a))) for a in DH_ALPHA]
+_SA = [float(round(np.sin(a))) for a in DH_ALPHA]
+
+
+def scalar_chain(q) -> tuple[tuple[float, ...], tuple[float, float, float], list[tuple]]:
+    """The DH chain with scalar math (~10× faster than :func:`link_frames` for one q).
+
+    Uses that every ``a_i`` is zero and every ``alpha_i`` a multiple of π/2.
+
+    Args:
+        q: joint angles (7) [rad].
+
+    Returns:
+        ``(R, p, axes)``: the flange rotation row-major (9 floats), the flange origin (3) [m],
+        and for each joint i the base-frame ``(z_i, o_i)`` of DH frame i (6 floats: its z axis
+        and origin [m]), as the Jacobian needs them.
+    """
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
+    px = py = pz = 0.0
+    axes = []
+    for i in range(NUM_JOINTS):
+        axes.append((r02, r12, r22, px, py, pz))
+        c, s = math.cos(q[i]), math.sin(q[i])
+        d, ca, sa = _D[i], _CA[i], _SA[i]
+        px += d * r02
+        py += d * r12
+        pz += d * r22
+        # R ← R · Rz(q): new columns 0, 1; column 2 unchanged.
+        a0, a1 = r00 * c + r01 * s, r01 * c - r00 * s
+        b0, b1 = r10 * c + r11 * s, r11 * c - r10 * s
+        e0, e1 = r20 * c + r21 * s, r21 * c - r20 * s
+        # R ← R · Rx(alpha): col1' = ca col1 + sa col2, col2' = ca col2 − sa col1.
+        r00, r10, r20 = a0, b0, e0
+        r01, r02 = ca * a1 + sa * r02, ca * r02 - sa * a1
+        r11, r12 = ca * b1 + sa * r12, ca * r12 - sa * b1
+        r21, r22 = ca * e1 + sa * r22, ca * r22 - sa * e1
+    return (r00, r01, r02, r10, r11, r12, r20, r21, r22), (px, py, pz), axes
+
+
+def flange_pose(q) -> tuple[np.ndarray, np.ndarray]:
+    """Flange rotation R_0F (3×3) and origin p_0F (3) [m] for joints q [rad] (scalar math;
+    equal to :func:`forward_kinematics`)."""
+    R, p, _ = scalar_chain(q)
+    return np.array(R).reshape(3, 3), np.array(p)
 
 
 def geometric_jacobian(q: np.ndarray) -> np.ndarray:

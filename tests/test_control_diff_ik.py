@@ -37,6 +37,16 @@ def test_scalar_kinematics_equal_the_reference_dh_chain():
         np.testing.assert_allclose(J, kin.grasp_point_jacobian(q), atol=1e-12)
 
 
+def test_scalar_flange_pose_equals_the_dh_chain():
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        q = rng.uniform(kin.Q_MIN, kin.Q_MAX)
+        R, p = kin.flange_pose(q)
+        X = kin.forward_kinematics(q)
+        np.testing.assert_allclose(R, X[:3, :3], atol=1e-12)
+        np.testing.assert_allclose(p, X[:3, 3], atol=1e-12)
+
+
 def test_rotation_error_recovers_rotation_vectors():
     rng = np.random.default_rng(2)
     for _ in range(20):

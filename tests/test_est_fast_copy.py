@@ -8,6 +8,7 @@ import numpy as np
 
 from drake_fold.body import NUM_JOINTS, Body, BodyFrame
 from drake_fold.config.estimation import WrenchFilterConfig, tracker_preset
+from drake_fold.estimation.fast_copy import Snapshot
 from drake_fold.estimation.hand_tracker_core import HandTrackerCore
 from drake_fold.estimation.wrench_filter import WrenchFilterCore
 
@@ -62,3 +63,14 @@ def test_wrench_filter_copy_is_exact_and_independent():
     feed(twin, samples[150:], 0.3)
     np.testing.assert_array_equal(twin.wrench_S, core.wrench_S)
     np.testing.assert_array_equal(twin.bias, core.bias)
+
+
+def test_snapshot_copies_are_shared_and_thaw_is_independent():
+    core = WrenchFilterCore(WrenchFilterConfig())
+    snap = Snapshot((core, 0.0))
+    assert copy.deepcopy(snap) is snap  # Drake's copies of the Context state cost nothing
+    thawed, request = snap.thaw()
+    assert thawed is not core and request == 0.0
+    q = np.deg2rad([0.0, -16.1, 0.0, 70.0, 0.0, -93.9, 0.0])
+    thawed.step(0.0, np.array([0.0, 0.0, -10.5, 0.0, 0.0, 0.0]), q)
+    assert thawed._tare_count == 1 and core._tare_count == 0

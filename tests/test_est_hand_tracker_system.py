@@ -67,6 +67,32 @@ def test_world_outputs_and_context_state():
     assert tracker.get_output("tracking_lost").Eval(fresh)[0] == 1.0
 
 
+def test_a_cloned_context_keeps_its_tracker_state_while_the_original_runs_on():
+    """The snapshot state is shared between copies of a Context but never changed in place."""
+    X_WC = RigidTransform(RollPitchYaw(np.deg2rad([180.0, 0.0, 90.0])), [0.635, 0.0, 1.5])
+    builder = DiagramBuilder()
+    src = builder.AddSystem(FrameSource())
+    cfg = TrackerConfig(operator_point_W=[0.635, 0.0, 0.1], operator_max_distance=2.0)
+    tracker = builder.AddSystem(HandTracker(cfg, X_WC, period=1.0 / 60.0))
+    builder.Connect(src.get_output_port(), tracker.get_body_frames_input_port())
+    sim = Simulator(builder.Build())
+    sim.AdvanceTo(1.0)
+    saved = sim.get_context().Clone()
+    saved_ctx = tracker.GetMyContextFromRoot(saved)
+    p_saved = tracker.get_output("hand_position_C").Eval(saved_ctx).copy()
+    t_saved = tracker.tracker_core(saved_ctx).time
+    sim.AdvanceTo(2.0)
+    ctx = tracker.GetMyContextFromRoot(sim.get_context())
+    assert tracker.tracker_core(ctx).time > t_saved + 0.9
+    assert tracker.tracker_core(saved_ctx).time == t_saved
+    np.testing.assert_array_equal(tracker.get_output("hand_position_C").Eval(saved_ctx), p_saved)
+    # Advancing the copy from its own state gives the original's result.
+    replay = Simulator(sim.get_system(), saved)
+    replay.AdvanceTo(2.0)
+    np.testing.assert_allclose(tracker.get_output("hand_position_C").Eval(saved_ctx),
+                               tracker.get_output("hand_position_C").Eval(ctx), atol=1e-12)
+
+
 def test_bad_period_is_rejected():
     with pytest.raises(ValueError, match="period"):
         HandTracker(TrackerConfig(), RigidTransform(), period=0.0)

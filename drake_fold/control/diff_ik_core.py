@@ -33,9 +33,6 @@ import scipy.sparse as sp
 from drake_fold import kinematics as kin
 from drake_fold.control.wrist_yaw import joint_aware_rotation_error
 
-_D = [float(d) for d in kin.DH_D]
-_CA = [float(round(math.cos(a))) for a in kin.DH_ALPHA]
-_SA = [float(round(math.sin(a))) for a in kin.DH_ALPHA]
 _GX, _GY, _GZ = (float(v) for v in kin.P_F_GRASP)
 
 #: A turn about the tool axis must leave joint 7 this far inside its (margined) limits [rad].
@@ -63,25 +60,7 @@ def grasp_kinematics(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]
         ``(R_WG (3×3), p_WG (3) [m], J (6×7) rows [ω; v] in W)``; equal to
         :func:`drake_fold.kinematics.grasp_point_pose` / ``grasp_point_jacobian``.
     """
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
-    px = py = pz = 0.0
-    axes = []
-    for i in range(7):
-        axes.append((r02, r12, r22, px, py, pz))
-        c, s = math.cos(q[i]), math.sin(q[i])
-        d, ca, sa = _D[i], _CA[i], _SA[i]
-        px += d * r02
-        py += d * r12
-        pz += d * r22
-        # R ← R · Rz(q): new columns 0, 1; column 2 unchanged.
-        a0, a1 = r00 * c + r01 * s, r01 * c - r00 * s
-        b0, b1 = r10 * c + r11 * s, r11 * c - r10 * s
-        e0, e1 = r20 * c + r21 * s, r21 * c - r20 * s
-        # R ← R · Rx(alpha): col1' = ca col1 + sa col2, col2' = ca col2 − sa col1.
-        r00, r10, r20 = a0, b0, e0
-        r01, r02 = ca * a1 + sa * r02, ca * r02 - sa * a1
-        r11, r12 = ca * b1 + sa * r12, ca * r12 - sa * b1
-        r21, r22 = ca * e1 + sa * r22, ca * r22 - sa * e1
+    (r00, r01, r02, r10, r11, r12, r20, r21, r22), (px, py, pz), axes = kin.scalar_chain(q)
     gx = px + r00 * _GX + r01 * _GY + r02 * _GZ
     gy = py + r10 * _GX + r11 * _GY + r12 * _GZ
     gz = pz + r20 * _GX + r21 * _GY + r22 * _GZ
@@ -244,7 +223,7 @@ class DiffIkCore:
         # Guard against a state outside the invariant (e.g. a measured start beyond a margin):
         # keep the box non-empty, position limits first.
         bad = lo > hi
-        if np.any(bad):
+        if bad.any():
             mid = np.clip(v_prev, -self.v_max, self.v_max)
             lo = np.where(bad, np.minimum(mid, hi), lo)
             hi = np.where(bad, np.maximum(mid, lo), hi)
@@ -300,11 +279,11 @@ class DiffIkCore:
             q=qvec, lower=self._l, upper=self._u, Px=P[self._P_rows, self._P_cols],
             Ax=self._A_full[self._A_rows, self._A_cols] if self.use_speed_cap else None,
             x0=np.minimum(np.maximum(v_prev, lo), hi))
-        if status_val == SOLVED and np.all(np.isfinite(x)):
+        if status_val == SOLVED and np.isfinite(x).all():
             return np.minimum(np.maximum(x, lo), hi), STATUS_OK
-        if x is not None and np.all(np.isfinite(x)) and status_val in (INACCURATE, MAX_ITER):
+        if x is not None and np.isfinite(x).all() and status_val in (INACCURATE, MAX_ITER):
             v = np.minimum(np.maximum(x, lo), hi)
-            if not self.use_speed_cap or np.max(_SPEED_DIRECTIONS @ (J[3:] @ v)) <= (
+            if not self.use_speed_cap or (_SPEED_DIRECTIONS @ (J[3:] @ v)).max() <= (
                     self.speed_rhs * 1.001):
                 return v, STATUS_INACCURATE
         return self.braking_velocity(q, v_prev), STATUS_SOLVER_FAILED
@@ -330,7 +309,7 @@ class DiffIkCore:
         """
         q = np.asarray(q, dtype=float)
         v_prev = np.asarray(v_prev, dtype=float)
-        ok = np.all(np.isfinite(twist_ff)) and (target is None or np.all(np.isfinite(target)))
+        ok = np.isfinite(twist_ff).all() and (target is None or np.isfinite(target).all())
         if ok and target is not None:
             ok = float(np.dot(target[3:7], target[3:7])) > 1e-12
         if not ok:

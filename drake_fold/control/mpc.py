@@ -121,9 +121,9 @@ class MpcFollowerCore:
         yaw_ref = state.yaw0 + wrap_angle(np.arctan2(d[1], d[0]) - state.edge_angle0)
         yaw, yaw_rate = yaw_track_step(state.yaw, state.yaw_rate, yaw_ref, self.h,
                                        m.max_yaw_rate, m.max_yaw_acceleration)
-        new = dataclasses.replace(state, p=p_new, v=v_new, yaw=yaw, yaw_rate=yaw_rate,
-                                  admittance=adm, warm=self.mpc.last_solution())
-        return with_outputs(new, MPC_OK if status == MPC_OK else MPC_INACCURATE)
+        return with_outputs(state, MPC_OK if status == MPC_OK else MPC_INACCURATE, p=p_new,
+                            v=v_new, yaw=yaw, yaw_rate=yaw_rate, admittance=adm,
+                            warm=self.mpc.last_solution())
 
 
 class FollowerSystem(LeafSystem):

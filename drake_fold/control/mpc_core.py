@@ -75,7 +75,7 @@ def fold_geometry(plan) -> FoldGeometry | None:
     axis = fields["fold_axis"]
     if axis.size == 2:
         axis = np.r_[axis, 0.0]
-    if not all(np.all(np.isfinite(v)) for v in fields.values()) or not math.isfinite(length):
+    if not all(np.isfinite(v).all() for v in fields.values()) or not math.isfinite(length):
         raise ValueError("fold plan has non-finite values")
     n = float(np.linalg.norm(axis[:2]))
     if n < 1e-9 or not length > 0.0:
@@ -179,7 +179,7 @@ class FollowerState:
 
 def finite(*arrays) -> bool:
     """All given arrays are finite (None counts as not finite)."""
-    return all(a is not None and bool(np.all(np.isfinite(a))) for a in arrays)
+    return all(a is not None and bool(np.isfinite(a).all()) for a in arrays)
 
 
 def start_state(state: FollowerState, ee_position: np.ndarray, ee_yaw: float | None
@@ -243,15 +243,17 @@ def braking_step(state: FollowerState, h: float, max_accel: float, status: int
     dv = np.clip(-state.v, -max_accel * h, max_accel * h)
     v = state.v + dv
     p = state.p + 0.5 * h * (state.v + v)
-    return with_outputs(dataclasses.replace(state, p=p, v=v, yaw_rate=0.0), status)
+    return with_outputs(state, status, p=p, v=v, yaw_rate=0.0)
 
 
-def with_outputs(state: FollowerState, status: int) -> FollowerState:
-    """Fill the outputs from the commanded position/velocity/yaw."""
-    p, v, half = state.p, state.v, 0.5 * state.yaw
+def with_outputs(state: FollowerState, status: int, **changes) -> FollowerState:
+    """Fill the outputs from the commanded position/velocity/yaw, after the field ``changes``
+    (one copy of the state for both)."""
+    p, v = changes.get("p", state.p), changes.get("v", state.v)
+    half = 0.5 * changes.get("yaw", state.yaw)
     target = np.array([p[0], p[1], p[2], 0.0, math.cos(half), math.sin(half), 0.0])
-    twist = np.array([0.0, 0.0, state.yaw_rate, v[0], v[1], v[2]])
-    return dataclasses.replace(state, target=target, twist=twist, status=int(status))
+    twist = np.array([0.0, 0.0, changes.get("yaw_rate", state.yaw_rate), v[0], v[1], v[2]])
+    return dataclasses.replace(state, target=target, twist=twist, status=int(status), **changes)
 
 
 def plan_key(geom: FoldGeometry) -> int:
@@ -293,7 +295,7 @@ class CollaborativeMpcCore:
         self.box_lo = np.array(pr.workspace_min, dtype=float)
         self.box_lo[2] = max(self.box_lo[2], table_top_height + pr.min_height_over_table)
         self.box_hi = np.array(pr.workspace_max, dtype=float)
-        if not np.all(self.box_lo < self.box_hi):
+        if not (self.box_lo < self.box_hi).all():
             raise ValueError("workspace box is empty above the table's minimum height")
         vxy = math.sqrt(pr.max_speed ** 2 - pr.max_vertical_speed ** 2)
         ang = (np.arange(S) + 0.5) * 2.0 * math.pi / S
@@ -417,7 +419,7 @@ class CollaborativeMpcCore:
             norms = np.linalg.norm(d, axis=1)
             good = norms > 1e-6
             new = np.where(good[:, None], d / np.maximum(norms, 1e-6)[:, None], self.normals)
-            if np.max(np.arccos(np.clip(np.sum(new * self.normals, axis=1), -1, 1))) > \
+            if np.arccos(np.clip(np.sum(new * self.normals, axis=1), -1, 1)).max() > \
                     NORMAL_UPDATE_ANGLE:
                 self.normals = new
                 self.A.data[self._edge_data_idx.reshape(-1)] = new.reshape(-1)
@@ -435,7 +437,7 @@ class CollaborativeMpcCore:
         # tracking: any slack costs at least edge_slack_weight/10 per metre
         q[self.isl:] = 0.1 * pr.edge_slack_weight
         x, status_val = self.qp.solve(q=q, lower=self.lower, upper=self.upper, Ax=Ax, x0=warm)
-        if x is not None and np.all(np.isfinite(x)) and status_val in (SOLVED, INACCURATE,
+        if x is not None and np.isfinite(x).all() and status_val in (SOLVED, INACCURATE,
                                                                          MAX_ITER):
             v = x[:3 * N].reshape(N, 3)
             p = x[self.ip:self.isl].reshape(N, 3)
@@ -448,12 +450,12 @@ class CollaborativeMpcCore:
     def _feasible(self, v: np.ndarray, v0: np.ndarray, tol: float = 1e-3) -> bool:
         """Speed and acceleration constraints hold (for an inaccurate solution)."""
         pr = self.preset
-        if np.max(v[:, :2] @ self.sides.T) > self.side_rhs + tol:
+        if (v[:, :2] @ self.sides.T).max() > self.side_rhs + tol:
             return False
-        if np.max(np.abs(v[:, 2])) > pr.max_vertical_speed + tol:
+        if np.abs(v[:, 2]).max() > pr.max_vertical_speed + tol:
             return False
         dv = np.diff(np.vstack([v0, v]), axis=0)
-        return bool(np.max(np.abs(dv)) <= pr.max_acceleration * self.h + tol)
+        return bool(np.abs(dv).max() <= pr.max_acceleration * self.h + tol)
 
     def shift(self, x: np.ndarray) -> np.ndarray:
         """A solution shifted one horizon step (for warm starts; last step repeated)."""

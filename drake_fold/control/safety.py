@@ -59,7 +59,7 @@ class SafetySupervisor(LeafSystem):
         values = {}
         for name, port in self._inputs.items():
             if port.HasValue(context):
-                v = np.array(port.Eval(context), dtype=float)
+                v = port.Eval(context)  # a new float array (pydrake copies the value)
                 values[name] = float(v[0]) if v.size == 1 else v
             else:
                 values[name] = None

@@ -86,6 +86,13 @@ class SafetyState:
         return self
 
 
+def _finite(v) -> bool:
+    """A scalar or array has only finite values (``np.all(np.isfinite(v))``, cheaper)."""
+    if isinstance(v, float):
+        return math.isfinite(v)
+    return bool(np.isfinite(v).all())
+
+
 def _vec(x) -> np.ndarray | None:
     return None if x is None else np.asarray(x, dtype=float).reshape(-1)
 
@@ -113,7 +120,7 @@ class SafetyCore:
         self._positions: dict[bytes, np.ndarray] = {}
 
     def _outside(self, pos: np.ndarray) -> float:
-        return max(0.0, float(np.max(np.maximum(self.box_lo - pos, pos - self.box_hi))))
+        return max(0.0, float(np.maximum(self.box_lo - pos, pos - self.box_hi).max()))
 
     def _grasp_position(self, q: np.ndarray) -> np.ndarray:
         """Grasp-point position [m] of joints q; memoised for the last few q (the previous
@@ -135,7 +142,7 @@ class SafetyCore:
                  "force_W": x.force_W, "kinect_timestamp": x.kinect_timestamp,
                  "ft_timestamp": x.ft_timestamp, "tracking_lost": x.tracking_lost,
                  "task_phase": x.task_phase}
-        bad = [k for k, v in named.items() if v is not None and not np.all(np.isfinite(v))]
+        bad = [k for k, v in named.items() if v is not None and not _finite(v)]
         if x.q_command is None or x.q_measured is None:
             bad += [k for k in ("q_command", "q_measured") if named[k] is None]
         if bad:
@@ -143,26 +150,26 @@ class SafetyCore:
         ok = lambda k: k not in bad and named[k] is not None  # noqa: E731
         if ok("q_command"):
             qc = x.q_command
-            if np.any(qc < self.q_min) or np.any(qc > self.q_max):
+            if (qc < self.q_min).any() or (qc > self.q_max).any():
                 j = int(np.argmax(np.maximum(self.q_min - qc, qc - self.q_max)))
                 found["joint_position"] = f"q_command[{j}] = {qc[j]:.4f} rad beyond its limit"
         if ok("q_measured"):
             qm = x.q_measured
-            if np.any(qm < kin.Q_MIN) or np.any(qm > kin.Q_MAX):
+            if (qm < kin.Q_MIN).any() or (qm > kin.Q_MAX).any():
                 found.setdefault("joint_position", "q_measured beyond a joint limit")
         if ok("q_measured") and state.started:
             err = np.abs(state.q_out - x.q_measured)
             # hysteresis: once raised, it clears below half the limit
             limit = self.tracking_limit * (0.5 if "tracking_error" in state.active else 1.0)
-            if np.any(err > limit):
+            if (err > limit).any():
                 j = int(np.argmax(err))
                 found["tracking_error"] = f"|q_sent - q_measured|[{j}] = {err[j]:.4f} rad"
-        if ok("v_estimated") and np.any(np.abs(x.v_estimated) > self.v_max):
+        if ok("v_estimated") and (np.abs(x.v_estimated) > self.v_max).any():
             j = int(np.argmax(np.abs(x.v_estimated) / self.v_max))
             found["joint_velocity"] = f"v[{j}] = {x.v_estimated[j]:.3f} rad/s"
         if ok("q_command") and state.status == STATUS_OK:
             step = np.abs(x.q_command - state.q_out)
-            if np.any(step > self.v_max * h * (1.0 + 1e-6)):
+            if (step > self.v_max * h * (1.0 + 1e-6)).any():
                 j = int(np.argmax(step / self.v_max))
                 found["joint_step"] = f"step[{j}] = {step[j]:.4f} rad in one tick"
         if ok("q_measured") and ok("v_estimated"):
@@ -186,8 +193,8 @@ class SafetyCore:
                 found["tension"] = f"|force_W| = {f:.1f} N"
         if ok("wrench_measured"):
             w = x.wrench_measured
-            if np.any(np.abs(w[:3]) > p.force_overload) or np.any(np.abs(w[3:]) >
-                                                                    p.torque_overload):
+            if (np.abs(w[:3]) > p.force_overload).any() or (np.abs(w[3:]) >
+                                                              p.torque_overload).any():
                 found["ft_overload"] = f"wrench {np.round(w, 2).tolist()}"
         vision = ok("task_phase") and int(round(float(x.task_phase))) in self.vision_phases
         if t >= p.startup_grace:

@@ -6,6 +6,9 @@ that is :func:`copy.deepcopy`, whose generic machinery costs far more than the a
 object's ``__dict__`` directly: arrays by ``ndarray.copy``, containers element by element,
 filterpy filters field by field; configuration dataclasses (``drake_fold.config``), which are
 never changed after loading, are shared.
+
+:class:`Snapshot` avoids most copies instead: a state value that is never changed once stored
+(copy on write), so Drake's copies of it are free and an update copies only what it changes.
 """
 
 from __future__ import annotations
@@ -61,3 +64,28 @@ def fast_deepcopy(obj, memo: dict | None = None):
     for k, v in obj.__dict__.items():
         d[k] = copy_value(v, memo)
     return new
+
+
+class Snapshot:
+    """An abstract-state value frozen by contract: copy on write for a Drake Context.
+
+    Drake copies a system's abstract state around every unrestricted update (into the scratch
+    state before the handler, and back after it). A Snapshot's copy is the Snapshot itself,
+    which is sound because no code changes a stored snapshot's value: an update takes
+    :meth:`thaw` (a deep copy), changes that, and stores ``Snapshot(new)``.
+
+    Args:
+        value: the state; the snapshot owns it from now on.
+    """
+
+    __slots__ = ("value",)
+
+    def __init__(self, value) -> None:
+        self.value = value
+
+    def __deepcopy__(self, memo) -> Snapshot:
+        return self
+
+    def thaw(self):
+        """A private deep copy of the value, to change and store in a new Snapshot."""
+        return copy.deepcopy(self.value)

@@ -16,6 +16,11 @@ Output ports (world frame W unless the name says C; SI units):
 Before the first measurement the vectors are zero, the covariance is 1 m²·I and
 ``tracking_lost`` is 1. The filter state lives in the Context (abstract state) and is advanced
 by a periodic unrestricted-update event; each new frame (by timestamp) is processed once.
+
+The abstract state is a :class:`~drake_fold.estimation.fast_copy.Snapshot` of the core: Drake
+copies the state around every unrestricted update (also on the polls that find no new frame,
+half of them at 60 Hz for 30 Hz frames); a snapshot's copy is itself, and the update copies
+the core once, only when it processes a frame (copy on write).
 """
 
 from __future__ import annotations
@@ -25,11 +30,12 @@ import dataclasses
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
-from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
+from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem, ValueProducer
 
 from drake_fold.body import BodyFrame, HandState, empty_body_frame
 from drake_fold.config.estimation import HandStateFusionConfig, TrackerConfig
 from drake_fold.config.validation import validate
+from drake_fold.estimation.fast_copy import Snapshot
 from drake_fold.estimation.hand_tracker_core import HandEstimate, HandTrackerCore
 
 UNKNOWN_COVARIANCE = 1.0  # [m²] reported per axis before the first measurement
@@ -62,11 +68,24 @@ class HandTracker(LeafSystem):
         self._R_WC = self._X_WC.rotation().matrix()
         point_C = self._X_WC.inverse().multiply(np.asarray(self._config.operator_point_W, float))
         core = HandTrackerCore(self._config, fusion_config, operator_point_C=point_C)
-        self._state_index = self.DeclareAbstractState(AbstractValue.Make(core))
+        self._state_index = self.DeclareAbstractState(AbstractValue.Make(Snapshot(core)))
         self._frames = self.DeclareAbstractInputPort(
             "body_frames", AbstractValue.Make(empty_body_frame()))
         self._classified = self.DeclareVectorInputPort("hand_state_classified", 2)
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
+        # One estimate per state, shared by every output (the controller reads five of them,
+        # and the estimate is most of an output's cost). Only ``tracking_lost`` and
+        # ``hand_state`` also depend on the time (the stream-stopped timeout): the others are
+        # recomputed per processed frame, not per tick.
+        self._estimate = self.DeclareCacheEntry(
+            "estimate", ValueProducer(allocate=lambda: AbstractValue.Make(object()),
+                                      calc=self._calc_estimate),
+            {self.abstract_state_ticket(self._state_index)})
+        self._estimate_now = self.DeclareCacheEntry(
+            "estimate_now", ValueProducer(allocate=lambda: AbstractValue.Make(object()),
+                                          calc=self._calc_estimate_now),
+            {self._estimate.ticket(), self.time_ticket()})
+        timed = ("tracking_lost", "hand_state")
         self._ports = {}
         for name, size, fn in (
             ("hand_position_W", 3, lambda e: self._point_W(e.position)),
@@ -81,10 +100,9 @@ class HandTracker(LeafSystem):
             ("hand_state", 1, lambda e: np.array([float(e.hand_state)])),
             ("hand_position_C", 3, lambda e: _finite_or_zero(e.position)),
         ):
+            source = self._estimate_now if name in timed else self._estimate
             self._ports[name] = self.DeclareVectorOutputPort(
-                name, size, self._make_calc(fn),
-                prerequisites_of_calc={self.abstract_state_ticket(self._state_index),
-                                       self.time_ticket()})
+                name, size, self._make_calc(fn, source), prerequisites_of_calc={source.ticket()})
 
     # -- port accessors ---------------------------------------------------------------------
     def get_body_frames_input_port(self):
@@ -99,7 +117,7 @@ class HandTracker(LeafSystem):
 
     # -- internals ----------------------------------------------------------------------------
     def _point_W(self, p_C: np.ndarray) -> np.ndarray:
-        if not np.all(np.isfinite(p_C)):
+        if not np.isfinite(p_C).all():
             return np.zeros(3)
         return self._X_WC.multiply(np.asarray(p_C, float))
 
@@ -107,33 +125,43 @@ class HandTracker(LeafSystem):
         return _finite_or_zero(self._R_WC @ _finite_or_zero(v_C))
 
     def _covariance_W(self, e: HandEstimate) -> np.ndarray:
-        if not np.all(np.isfinite(e.covariance)):
+        if not np.isfinite(e.covariance).all():
             return (UNKNOWN_COVARIANCE * np.eye(3)).ravel()
         return (self._R_WC @ e.covariance @ self._R_WC.T).ravel()
 
-    def _make_calc(self, fn):
+    def tracker_core(self, context) -> HandTrackerCore:
+        """The current :class:`HandTrackerCore` in this system's context (read only)."""
+        return context.get_abstract_state(self._state_index).get_value().value
+
+    def _calc_estimate(self, context, value) -> None:
+        value.set_value(self.tracker_core(context).estimate())
+
+    def _calc_estimate_now(self, context, value) -> None:
+        e = self._estimate.Eval(context)
+        # No new frame for tracking_lost_after (the stream stopped): lost, whatever the frame
+        # time of the last estimate says.
+        if not e.tracking_lost and context.get_time() - e.time > \
+                self._config.tracking_lost_after:
+            e = dataclasses.replace(e, tracking_lost=True, hand_state=int(HandState.Unknown))
+        value.set_value(e)
+
+    def _make_calc(self, fn, source):
         def calc(context, output: BasicVector) -> None:
-            core = context.get_abstract_state(self._state_index).get_value()
-            e = core.estimate()
-            # No new frame for tracking_lost_after (the stream stopped): lost, whatever the
-            # frame time of the last estimate says.
-            if not e.tracking_lost and context.get_time() - core.time > \
-                    self._config.tracking_lost_after:
-                e = dataclasses.replace(e, tracking_lost=True, hand_state=int(HandState.Unknown))
-            output.SetFromVector(fn(e))
+            output.SetFromVector(fn(source.Eval(context)))
         return calc
 
     def _update(self, context, state) -> EventStatus:
         frame = self._frames.Eval(context) if self._frames.HasValue(context) else None
         if not isinstance(frame, BodyFrame):
             return EventStatus.DidNothing()
-        core = state.get_mutable_abstract_state(self._state_index).get_mutable_value()
-        if not frame.timestamp > core.time:
+        if not frame.timestamp > self.tracker_core(context).time:
             return EventStatus.DidNothing()
         classified = None
         if self._classified.HasValue(context):
             c = self._classified.Eval(context)
-            if np.all(np.isfinite(c)):
+            if np.isfinite(c).all():
                 classified = (int(round(c[0])), float(c[1]))
+        core = context.get_abstract_state(self._state_index).get_value().thaw()
         core.process(frame, classified)
+        state.get_mutable_abstract_state(self._state_index).set_value(Snapshot(core))
         return EventStatus.Succeeded()

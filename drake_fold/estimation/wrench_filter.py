@@ -15,20 +15,23 @@ filter's own sample times, through a two-pole low-pass. The angular terms ``I·�
 neglected: for the ≈ 1 kg gripper (I ≈ 3·10⁻³ kg·m²) at the task's ≲ 3 rad/s² and ≲ 1 rad/s
 they are ≲ 0.01 N·m, below the sensor's torque noise, and the task uses only the force.
 
+Smoothing: a random walk per axis (F = H = I, diagonal Q and R, diagonal initial P), so the
+6-D Kalman filter is six independent scalar filters; :class:`AxisKalman` runs them as arrays
+(the same equations as a full-matrix filter, Joseph-form covariance update).
+
 :class:`WrenchFilterCore` is the pure core; :class:`WrenchFilter` the Drake LeafSystem.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from filterpy.kalman import KalmanFilter
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from drake_fold import kinematics
 from drake_fold.config.estimation import WrenchFilterConfig
 from drake_fold.config.validation import validate
-from drake_fold.estimation.fast_copy import fast_deepcopy
+from drake_fold.estimation.fast_copy import Snapshot, fast_deepcopy
 
 
 def gravity_wrench_S(R_WS: np.ndarray, masses: list[tuple[float, np.ndarray]],
@@ -40,24 +43,31 @@ def gravity_wrench_S(R_WS: np.ndarray, masses: list[tuple[float, np.ndarray]],
         masses: (mass [kg], position in S [m]) pairs.
         g: gravity magnitude [m/s²] (world −z).
     """
-    g_S = R_WS.T @ np.array([0.0, 0.0, -g])
+    g_S = -g * R_WS[2]  # R_WSᵀ [0, 0, −g]
     w = np.zeros(6)
     for m, c in masses:
         f = m * g_S
         w[:3] += f
-        w[3:] += np.cross(np.asarray(c, float), f)
+        w[3:] += cross3(c, f)
     return w
+
+
+def cross3(a, b) -> np.ndarray:
+    """a × b for two 3-vectors (``np.cross`` costs ~10× more for one pair)."""
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
 def sensor_rotation(q: np.ndarray) -> np.ndarray:
     """R_WS (3×3): the sensor has the flange orientation."""
-    return kinematics.forward_kinematics(q)[:3, :3]
+    return kinematics.flange_pose(q)[0]
 
 
 def sensor_pose(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(R_WS (3×3), p_WS (3) [m]) of the sensor frame for joints q [rad]."""
-    X = kinematics.forward_kinematics(q)
-    return X[:3, :3], X[:3, 3] + X[:3, :3] @ kinematics.P_F_SENSOR
+    R, p = kinematics.flange_pose(q)
+    return R, p + R @ kinematics.P_F_SENSOR
 
 
 def inertial_wrench_S(R_WS: np.ndarray, mass: float, com_S: np.ndarray,
@@ -75,7 +85,7 @@ def inertial_wrench_S(R_WS: np.ndarray, mass: float, com_S: np.ndarray,
         a_W: acceleration of the centre of mass in W [m/s²].
     """
     f = -float(mass) * (R_WS.T @ np.asarray(a_W, float))
-    return np.concatenate([f, np.cross(np.asarray(com_S, float), f)])
+    return np.concatenate([f, cross3(com_S, f)])
 
 
 def second_difference(p0: np.ndarray, p1: np.ndarray, p2: np.ndarray, dt1: float,
@@ -140,6 +150,34 @@ class PointAccelerationEstimator:
         return self.accel
 
 
+class AxisKalman:
+    """Independent scalar random-walk Kalman filters, one per axis (pure, no Drake).
+
+    Args:
+        x: initial estimates (n) [the measured quantity's units: N, N·m here].
+        p: initial variances (n) [units²].
+        r: measurement variances (n) [units²].
+    """
+
+    def __deepcopy__(self, memo):
+        return fast_deepcopy(self, memo)
+
+    def __init__(self, x: np.ndarray, p: np.ndarray, r: np.ndarray) -> None:
+        self.x = np.array(x, dtype=float)
+        self.p = np.array(p, dtype=float)
+        self.r = np.array(r, dtype=float)
+
+    def predict(self, q: np.ndarray) -> None:
+        """Random-walk prediction with process variances q (n)."""
+        self.p = self.p + q
+
+    def update(self, z: np.ndarray) -> None:
+        """Measurement update with z (n); Joseph form ``(1 − k)² p + k² r``."""
+        k = self.p / (self.p + self.r)
+        self.x = self.x + k * (z - self.x)
+        self.p = (1.0 - k) ** 2 * self.p + k * k * self.r
+
+
 class WrenchFilterCore:
     """Tare + gravity and inertial compensation + per-axis random-walk Kalman filter."""
 
@@ -154,7 +192,7 @@ class WrenchFilterCore:
         self._tare_count = 0
         self.tared = config.tare_samples == 0
         self.time = float("nan")
-        self.kf: KalmanFilter | None = None
+        self.kf: AxisKalman | None = None
         self.wrench_S = np.zeros(6)  # compensated, smoothed, sensor frame
         self.R_WS = np.eye(3)
         self.last_force_W = np.zeros(3)
@@ -179,22 +217,18 @@ class WrenchFilterCore:
         return gravity_wrench_S(R_WS, masses, c.gravity)
 
     def _process_noise(self, dt: float) -> np.ndarray:
+        """Per-axis process variances (6) over dt [s] (N², N²·m²)."""
         c = self.config
-        return np.diag([c.force_process_std**2 * dt] * 3 + [c.torque_process_std**2 * dt] * 3)
+        return np.array([c.force_process_std**2 * dt] * 3 + [c.torque_process_std**2 * dt] * 3)
 
-    def _make_filter(self, z: np.ndarray, dt: float) -> KalmanFilter:
+    def _make_filter(self, z: np.ndarray, dt: float) -> AxisKalman:
         c = self.config
-        kf = KalmanFilter(dim_x=6, dim_z=6)
-        kf.x = z.reshape(6, 1).copy()
-        kf.F = np.eye(6)
-        kf.H = np.eye(6)
-        kf.R = np.diag([c.force_measurement_var] * 3 + [c.torque_measurement_var] * 3)
+        r = np.array([c.force_measurement_var] * 3 + [c.torque_measurement_var] * 3)
         # Start at the steady-state posterior of the random walk for this sample period, so
         # the filter does not behave like a running mean over its first samples.
-        q, r = np.diag(self._process_noise(max(dt, 1e-4))), np.diag(kf.R)
+        q = self._process_noise(max(dt, 1e-4))
         prior = (q + np.sqrt(q * q + 4.0 * q * r)) / 2.0
-        kf.P = np.diag(prior * r / (prior + r))
-        return kf
+        return AxisKalman(z, prior * r / (prior + r), r)
 
     def step(self, t: float, wrench_measured_S: np.ndarray, q: np.ndarray,
              held_mass: float = 0.0) -> bool:
@@ -206,9 +240,9 @@ class WrenchFilterCore:
         c = self.config
         w = np.asarray(wrench_measured_S, float).reshape(6)
         q = np.asarray(q, float).reshape(7)
-        if (not np.all(np.isfinite(w)) or not np.all(np.isfinite(q))
-                or np.any(np.abs(w[:3]) > c.max_abs_force)
-                or np.any(np.abs(w[3:]) > c.max_abs_torque)
+        if (not np.isfinite(w).all() or not np.isfinite(q).all()
+                or (np.abs(w[:3]) > c.max_abs_force).any()
+                or (np.abs(w[3:]) > c.max_abs_torque).any()
                 or (np.isfinite(self.time) and not t > self.time)):
             self.rejected += 1
             return False
@@ -234,9 +268,9 @@ class WrenchFilterCore:
             if self.kf is None:
                 self.kf = self._make_filter(z, dt)
             else:
-                self.kf.predict(Q=self._process_noise(dt))
-                self.kf.update(z.reshape(6, 1))
-            self.wrench_S = self.kf.x[:, 0].copy()
+                self.kf.predict(self._process_noise(dt))
+                self.kf.update(z)
+            self.wrench_S = self.kf.x.copy()
         f_W = self.R_WS @ self.wrench_S[:3]
         self.force_step = float(np.linalg.norm(f_W - self.last_force_W))
         self.last_force_W = f_W
@@ -269,8 +303,9 @@ class WrenchFilter(LeafSystem):
             raise ValueError(f"period must be > 0, got {period}")
         self._config = config or WrenchFilterConfig()
         validate(self._config)
+        # State: Snapshot((core, last tare request)), copied once per update (copy on write).
         self._state = self.DeclareAbstractState(AbstractValue.Make(
-            [WrenchFilterCore(self._config), 0.0]))
+            Snapshot((WrenchFilterCore(self._config), 0.0))))
         self._wrench = self.DeclareVectorInputPort("wrench_measured", 6)
         self._q = self.DeclareVectorInputPort("lwr_position", 7)
         self._held = self.DeclareVectorInputPort("held_mass", 1)
@@ -296,19 +331,18 @@ class WrenchFilter(LeafSystem):
 
     def _calc(self, fn):
         def calc(context, output: BasicVector) -> None:
-            core = context.get_abstract_state(self._state).get_value()[0]
+            core = context.get_abstract_state(self._state).get_value().value[0]
             output.SetFromVector(fn(core))
         return calc
 
     def _update(self, context, state) -> EventStatus:
-        value = state.get_mutable_abstract_state(self._state).get_mutable_value()
-        core, last_request = value
+        core, request = context.get_abstract_state(self._state).get_value().thaw()
         if self._tare.HasValue(context):
-            request = float(self._tare.Eval(context)[0])
+            last_request, request = request, float(self._tare.Eval(context)[0])
             if request > 0.5 >= last_request:
                 core.request_tare()
-            value[1] = request
         held = float(self._held.Eval(context)[0]) if self._held.HasValue(context) else 0.0
         core.step(context.get_time(), self._wrench.Eval(context), self._q.Eval(context),
                   held if np.isfinite(held) else 0.0)
+        state.get_mutable_abstract_state(self._state).set_value(Snapshot((core, request)))
         return EventStatus.Succeeded()

@@ -18,6 +18,7 @@ import dataclasses
 
 from drake_fold.body import Confidence, HandState
 from drake_fold.config.estimation import HandStateFusionConfig
+from drake_fold.estimation.fast_copy import fast_deepcopy
 
 
 def kinect_vote(state: int, confidence: int, config: HandStateFusionConfig) -> float:
@@ -48,6 +49,11 @@ class HandStateFusion:
     evidence: float = 0.0
     state: int = HandState.Unknown
     last_vote_time: float = float("-inf")
+
+    def __deepcopy__(self, memo) -> HandStateFusion:
+        # Part of the hand tracker's state, copied at each processed frame (the config is
+        # shared, the rest are scalars).
+        return fast_deepcopy(self, memo)
 
     def update(self, t: float, votes: list[float]) -> int:
         """Add the votes (see :func:`kinect_vote`, :func:`classifier_vote`) cast at time t [s].
