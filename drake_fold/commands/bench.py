@@ -8,19 +8,27 @@ Times, with the real cores and ``time.perf_counter``:
 * ``controller_tick_ms`` — one control period of the controller Diagram itself (see
   :func:`bench_diagram_tick`): Kalman update, task manager, follower/MPC, diff-IK QP, safety,
   with the Drake event dispatch, port evaluation and Context copies they cost;
+  ``controller_tick_unpreempted_ms`` the same over the periods in which the OS did not
+  preempt the thread (no involuntary context switch), ``controller_tick_preempted`` the share
+  of periods it did: on a shared host another process's time slice (4 ms here) lands in a
+  period now and then, which the first figure includes and the second shows without;
 * ``core_chain_tick_ms`` — the same chain of pure cores without Drake: HandTrackerCore (a
   Kinect body frame every 1/30 s, as the sensor delivers them, so p99 includes frame ticks) →
   WrenchFilterCore → the decision's ``task_step`` → MPC follower → diff-IK → SafetyCore. Parts
   whose modules are missing are skipped and listed under ``tick_parts_missing``.
 
-Each as ``{"p50", "p99", "max"}`` in ms, written to ``DIR/bench.json``.
+Each as ``{"p50", "p99", "max"}`` in ms, written to ``DIR/bench.json``. Before each timed loop
+the heap is collected and frozen (:func:`settle_heap`), as the hardware run does before its
+loop, so a full collection of the start-up objects (~40 ms here) is not timed as a tick.
 """
 
 from __future__ import annotations
 
+import gc
 import json
 import os
 import platform
+import resource
 import time
 import types
 from pathlib import Path
@@ -34,6 +42,19 @@ from drake_fold.control.presets import load_preset
 from drake_fold.control.safety_core import SafetyCore, SafetyInputs
 
 Q_START = np.deg2rad([0.0, -30.0, 0.0, 70.0, 0.0, -80.0, 0.0])
+
+
+def settle_heap() -> None:
+    """Collect, then move every live object out of the collector's generations (gc.freeze):
+    what was built before a control loop is never scanned again, so no long pause in it."""
+    gc.collect()
+    gc.freeze()
+
+
+def involuntary_switches() -> int:
+    """Involuntary context switches of this thread so far (preemptions by the OS)."""
+    who = getattr(resource, "RUSAGE_THREAD", resource.RUSAGE_SELF)
+    return resource.getrusage(who).ru_nivcsw
 
 
 def stats_ms(samples: list[float]) -> dict[str, float]:
@@ -66,6 +87,7 @@ def bench_diff_ik(preset, ticks: int) -> list[float]:
     q, v = Q_START.copy(), np.zeros(7)
     _, p0, _ = grasp_kinematics(q)
     out = []
+    settle_heap()
     for i in range(ticks):
         t = i * preset.period
         target = np.r_[p0 + 0.05 * np.array([np.sin(t), np.sin(0.7 * t), 0.5 * np.sin(1.3 * t)]),
@@ -79,6 +101,7 @@ def bench_diff_ik(preset, ticks: int) -> list[float]:
 def bench_mpc(preset, ticks: int) -> list[float]:
     core = MpcFollowerCore(preset, preset.period)
     st, plan, out = FollowerState(), demo_plan(), []
+    settle_heap()
     for i in range(ticks):
         hp, hv = hand_motion(i * preset.period)
         ee = st.p if st.started else np.array([0.485, 0.25, 0.22])
@@ -150,6 +173,7 @@ def bench_tick(preset, ticks: int) -> tuple[list[float], list[str], list[str]]:
     q, v = Q_START.copy(), np.zeros(7)
     sst = safety.start(q)
     out = []
+    settle_heap()
     for i in range(ticks):
         t = 1.0 + i * h
         hand_true, hv_true = hand_motion(i * h)
@@ -176,6 +200,10 @@ def bench_diagram_tick(preset, ticks: int, scenario_name: str = "two_folds"
                        ) -> tuple[list[float], dict]:
     """Wall time [s] of each control period of the controller Diagram, mid-fold.
 
+    Returns:
+        ``(durations [s], info)``; ``info["preempted"]`` flags the periods with an involuntary
+        context switch.
+
     The Diagram is :func:`drake_fold.controller.make_controller`'s (the one the simulation and
     the hardware station run); :mod:`drake_fold.control.bench_cell` feeds it a kinematic arm,
     30 Hz Kinect frames of a hand carrying the corner, and F/T samples. One sample is one
@@ -186,16 +214,20 @@ def bench_diagram_tick(preset, ticks: int, scenario_name: str = "two_folds"
     from drake_fold.scenario import load_scenario
 
     cell = bench_cell.make_bench_cell(load_scenario(scenario_name), preset)
-    out, phases = [], set()
+    out, preempted, phases = [], [], set()
+    settle_heap()
     for _ in range(ticks):
+        n0 = involuntary_switches()
         t0 = time.perf_counter()
         bench_cell.advance(cell)
         out.append(time.perf_counter() - t0)
+        preempted.append(involuntary_switches() > n0)
         bench_cell.follow(cell)
         phases.add(bench_cell.phase(cell))
     status = cell.parts.follower.GetOutputPort("mpc_status").Eval(
         cell.parts.follower.GetMyContextFromRoot(cell.context))
-    return out, {"phases": sorted(phases), "final_mpc_status": int(status[0])}
+    return out, {"phases": sorted(phases), "final_mpc_status": int(status[0]),
+                 "preempted": preempted}
 
 
 def run_bench(out_dir: Path, preset_name: str = "default", ticks: int = 5000) -> dict:
@@ -206,7 +238,11 @@ def run_bench(out_dir: Path, preset_name: str = "default", ticks: int = 5000) ->
         "mpc_ms": stats_ms(bench_mpc(preset, ticks)),
     }
     tick, info = bench_diagram_tick(preset, ticks)
+    preempted = info.pop("preempted")
     result["controller_tick_ms"] = stats_ms(tick)
+    calm = [dt for dt, p in zip(tick, preempted, strict=True) if not p]
+    result["controller_tick_unpreempted_ms"] = stats_ms(calm) if calm else None
+    result["controller_tick_preempted"] = float(np.mean(preempted))
     result["controller_tick"] = {"what": "controller Diagram, one control period", **info}
     chain, parts, missing = bench_tick(preset, ticks)
     result["core_chain_tick_ms"] = stats_ms(chain)
@@ -225,9 +261,12 @@ def run_bench(out_dir: Path, preset_name: str = "default", ticks: int = 5000) ->
 
 def _handler(args) -> int:
     result = run_bench(Path(args.out), args.preset, args.ticks)
-    for key in ("diff_ik_ms", "mpc_ms", "controller_tick_ms", "core_chain_tick_ms"):
+    for key in ("diff_ik_ms", "mpc_ms", "controller_tick_ms", "controller_tick_unpreempted_ms",
+                "core_chain_tick_ms"):
         s = result[key]
-        print(f"{key:20s} p50 {s['p50']:.3f}  p99 {s['p99']:.3f}  max {s['max']:.3f}")
+        if s is not None:
+            print(f"{key:30s} p50 {s['p50']:.3f}  p99 {s['p99']:.3f}  max {s['max']:.3f}")
+    print(f"controller periods preempted by the OS: {100 * result['controller_tick_preempted']:.1f}%")
     print("controller_tick: the controller Diagram over one period (phases "
           f"{result['controller_tick']['phases']}); core_chain_tick: the pure cores only ("
           + ", ".join(result["tick_parts"]) + ")")

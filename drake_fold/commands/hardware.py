@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import sys
 import threading
@@ -100,6 +101,10 @@ def run_run(args: argparse.Namespace) -> int:
           file=sys.stderr)
     sim.Initialize()
     sim.ResetStatistics()
+    # Everything built so far lives as long as the run: freeze it out of the collector, so
+    # no full collection (~40 ms on the bench machine, ten 250 Hz ticks) stalls the loop.
+    gc.collect()
+    gc.freeze()
     duration = args.duration or scenario.duration_limit
     try:
         sim.AdvanceTo(duration)
