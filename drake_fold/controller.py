@@ -237,6 +237,8 @@ def _wire(builder: DiagramBuilder, station: _StationPorts, scenario: Scenario,
     builder.Connect(wrench.GetOutputPort("force_W"), fin("force_W"))
     builder.Connect(ee.GetOutputPort("ee_yaw_W"), fin("ee_yaw_W"))
     builder.Connect(tracker.get_output("hand_line_W"), fin("hand_line_W"))
+    if follower.HasInputPort("hand_time"):
+        builder.Connect(tracker.get_output("hand_time"), fin("hand_time"))
 
     selector = add("target_selector", TargetSelector())
     sin = selector.GetInputPort

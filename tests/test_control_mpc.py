@@ -173,3 +173,44 @@ def test_grip_offset_turns_with_the_hand_line():
         np.testing.assert_allclose(grip_offset(s, line), s.hand_to_corner)
     unknown0 = dataclasses.replace(s, hand_yaw0=math.nan)
     np.testing.assert_allclose(grip_offset(unknown0, np.array([0.0, 1.0, 0.0])), s.hand_to_corner)
+
+
+def test_frame_age_compensation_removes_the_30hz_staircase():
+    """Hand at 0.1 m/s along −y seen through 30 Hz frames (the estimate holds between them):
+    with the estimate's age added to the lead the commanded motion is smooth; without it the
+    reference jumps by v/30 at every frame and the robot's acceleration is much rougher."""
+    import dataclasses
+
+    from drake_fold.control.mpc import estimate_age
+
+    base = load_preset("default")
+    rough = {}
+    for on in (False, True):
+        preset = dataclasses.replace(base, mpc=dataclasses.replace(
+            base.mpc, frame_age_compensation=on, latency_compensation=0.05))
+        core = MpcFollowerCore(preset, 0.004)
+        st, plan, acc = FollowerState(), plan_along_minus_y(), []
+        v_hand = np.array([0.0, -0.1, 0.0])
+        for i in range(500):
+            t = i * 0.004
+            stamp = np.floor(t * 30.0) / 30.0  # last frame's capture time
+            hp = np.array([0.785, 0.25, 0.22]) + v_hand * stamp
+            age = estimate_age(t, np.array([stamp]), preset.mpc.max_extrapolation)
+            v_old = st.v.copy()
+            st = core.step(st, hp, v_hand, plan, st.p if st.started else
+                           np.array([0.485, 0.25, 0.22]), np.zeros(3), hand_age=age)
+            if i > 200:  # steady following (0.8–2 s)
+                acc.append(np.linalg.norm(st.v - v_old) / 0.004)
+        rough[on] = float(np.sqrt(np.mean(np.square(acc))))
+    # Measured: 0.166 m/s² rms in steps, 0.004 with the age (0.002 for a continuous stream).
+    assert rough[False] > 0.1 and rough[True] < 0.1 * rough[False], rough
+
+
+def test_estimate_age_is_bounded_and_zero_when_unknown():
+    from drake_fold.control.mpc import estimate_age
+
+    assert estimate_age(2.0, np.array([1.9]), 0.4) == pytest.approx(0.1)
+    assert estimate_age(2.0, np.array([0.0]), 0.4) == 0.4
+    assert estimate_age(2.0, np.array([np.nan]), 0.4) == 0.0
+    assert estimate_age(2.0, np.array([2.5]), 0.4) == 0.0
+    assert estimate_age(2.0, None, 0.4) == 0.0

@@ -7,7 +7,8 @@ Every follower has the same ports, so a preset can swap one for another:
             :class:`drake_fold.decision.fold_plan.FoldPlan` or None, or any object with its
             fields); ``ee_position_W`` (3 [m], measured grasp point); ``force_W`` (3 [N], the
             force the cloth exerts on the gripper, in W); optional ``ee_yaw_W`` (1 [rad],
-            measured gripper yaw; if unconnected the yaw starts from the held-edge heading).
+            measured gripper yaw; if unconnected the yaw starts from the held-edge heading);
+            optional ``hand_time`` (1 [s], capture time of the frame behind the estimate).
     outputs ``ee_target_W`` (7: grasp-point position + quaternion wxyz, gripper pointing down),
             ``ee_velocity_W`` (6: feed-forward twist [ω; v]), ``mpc_status`` (1: 0 ok,
             1 inaccurate solve used, 2 no plan → hold, 3 bad input → hold, 4 solver failed →
@@ -68,11 +69,13 @@ class MpcFollowerCore:
         self.shift_warm_start = self.h >= 0.5 * H
 
     def step(self, state: FollowerState, hand_p, hand_v, plan, ee_p, force, ee_yaw=None,
-             solver_fault: bool = False, hand_line=None) -> FollowerState:
+             solver_fault: bool = False, hand_line=None, hand_age: float = 0.0
+             ) -> FollowerState:
         """One controller tick; returns the new state with outputs filled.
 
         ``solver_fault`` (fault injection, :mod:`drake_fold.faults`): the QP is not solved and
-        reports failure, exactly as when osqp fails.
+        reports failure, exactly as when osqp fails. ``hand_age`` [s]: how old the hand
+        estimate is (used with ``mpc.frame_age_compensation``).
         """
         m = self.preset.mpc
         try:
@@ -94,8 +97,9 @@ class MpcFollowerCore:
                                    force if force is not None else np.zeros(3), geom.fold_axis)
         offset = grip_offset(state, hand_line) if m.rotate_grip_offset else state.hand_to_corner
         corner_now = np.asarray(hand_p) - offset
-        corner, corner_vel = predict_hand(corner_now, np.asarray(hand_v), self.times,
-                                          m.latency_compensation, m.max_extrapolation)
+        lead = m.latency_compensation + (hand_age if m.frame_age_compensation else 0.0)
+        corner, corner_vel = predict_hand(corner_now, np.asarray(hand_v), self.times, lead,
+                                          m.max_extrapolation)
         ref = corner + state.edge
         ref[:, :2] += adm.offset
         ref_vel = corner_vel.copy()
@@ -145,6 +149,7 @@ class FollowerSystem(LeafSystem):
         self._force = self.DeclareVectorInputPort("force_W", 3)
         self._ee_yaw = self.DeclareVectorInputPort("ee_yaw_W", 1)
         self._hand_line = self.DeclareVectorInputPort("hand_line_W", 3)
+        self._hand_time = self.DeclareVectorInputPort("hand_time", 1)
         self._state = self.DeclareAbstractState(AbstractValue.Make(FollowerState()))
         self._solver_faults: tuple = ()
         self.DeclarePeriodicUnrestrictedUpdateEvent(self.period, 0.0, self._update)
@@ -176,6 +181,8 @@ class FollowerSystem(LeafSystem):
         kw = {}
         if isinstance(self.core, MpcFollowerCore):
             kw["hand_line"] = self._read(self._hand_line, context)
+            kw["hand_age"] = estimate_age(t, self._read(self._hand_time, context),
+                                          self.core.preset.mpc.max_extrapolation)
             if any(b <= t < e for b, e in self._solver_faults):
                 kw["solver_fault"] = True
         new = self.core.step(*args, **kw)
@@ -194,6 +201,17 @@ class FollowerSystem(LeafSystem):
 
     def _calc_status(self, context, output: BasicVector) -> None:
         output.SetFromVector([float(self.follower_state(context).status)])
+
+
+def estimate_age(t: float, hand_time, cap: float) -> float:
+    """Age [s] of a hand estimate stamped ``hand_time`` (1-vector or None) at time ``t``, in
+    ``[0, cap]``; 0 when unknown (no input, NaN, or a stamp from the future)."""
+    if hand_time is None:
+        return 0.0
+    stamp = float(hand_time[0])
+    if not np.isfinite(stamp) or stamp > t:
+        return 0.0
+    return min(t - stamp, cap)
 
 
 class CollaborativeMpc(FollowerSystem):

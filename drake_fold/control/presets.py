@@ -131,7 +131,14 @@ class MpcPreset:
     edge_slack_weight: float = spec(1e4, lo=0.0, lo_open=True,
                                     doc="quadratic penalty of edge-length slack [1/m^2]")
     latency_compensation: float = spec(0.06, lo=0.0, hi=1.0,
-                                       doc="hand extrapolated by this before the horizon [s]")
+                                       doc="hand extrapolated by this before the horizon [s] "
+                                           "(with frame_age_compensation: on top of the "
+                                           "estimate's age, i.e. the arm's own lag)")
+    frame_age_compensation: bool = spec(False, doc="also extrapolate the hand estimate by its "
+                                                   "age (controller time − the Kinect frame's "
+                                                   "capture time), so the reference moves "
+                                                   "smoothly between 30 Hz frames instead of "
+                                                   "in steps")
     max_extrapolation: float = spec(0.4, lo=0.0, hi=3.0,
                                     doc="hand extrapolation never exceeds this [s]")
     yaw_offset_deg: float = spec(0.0, lo=-180.0, hi=180.0,

@@ -99,6 +99,7 @@ class HandTracker(LeafSystem):
             ("tracking_lost", 1, lambda e: np.array([1.0 if e.tracking_lost else 0.0])),
             ("hand_state", 1, lambda e: np.array([float(e.hand_state)])),
             ("hand_position_C", 3, lambda e: _finite_or_zero(e.position)),
+            ("hand_time", 1, lambda e: np.array([float(e.time)])),
         ):
             source = self._estimate_now if name in timed else self._estimate
             self._ports[name] = self.DeclareVectorOutputPort(
