@@ -10,7 +10,6 @@ from pydrake.systems.primitives import ConstantVectorSource
 
 from drake_fold.config.estimation import WrenchFilterConfig, wrench_preset
 from drake_fold.estimation.wrench_filter import (
-    AxisKalman,
     PointAccelerationEstimator,
     WrenchFilter,
     WrenchFilterCore,
@@ -212,29 +211,6 @@ def test_compensated_contact_force_while_swinging():
             errors.append(np.linalg.norm(core.wrench_W()[:3] - pull_W))
     # The low-pass lag (≈ 13 ms at 0.7 Hz: 6 % of ≈ 3.7 m/s²) is what is left.
     assert np.mean(errors) < 0.2 and np.max(errors) < 0.3
-
-
-def test_axis_kalman_equals_the_full_matrix_filter():
-    """Six scalar random walks give the 6-D filter's estimates and covariances."""
-    from filterpy.kalman import KalmanFilter
-
-    rng = np.random.default_rng(5)
-    r = np.array([0.04, 0.04, 0.04, 1e-4, 1e-4, 1e-4])
-    p0 = np.array([0.01, 0.02, 0.03, 1e-5, 2e-5, 3e-5])
-    z0 = rng.normal(size=6)
-    axes = AxisKalman(z0, p0, r)
-    full = KalmanFilter(dim_x=6, dim_z=6)
-    full.x, full.F, full.H = z0.reshape(6, 1).copy(), np.eye(6), np.eye(6)
-    full.R, full.P = np.diag(r), np.diag(p0)
-    for _ in range(200):
-        q = rng.uniform(1e-6, 1e-3, 6)
-        z = rng.normal(size=6)
-        axes.predict(q)
-        axes.update(z)
-        full.predict(Q=np.diag(q))
-        full.update(z.reshape(6, 1))
-    np.testing.assert_allclose(axes.x, full.x[:, 0], rtol=1e-12, atol=1e-14)
-    np.testing.assert_allclose(np.diag(axes.p), full.P, rtol=1e-12, atol=1e-18)
 
 
 def test_cross3_equals_numpy_cross():

@@ -15,9 +15,8 @@ filter's own sample times, through a two-pole low-pass. The angular terms ``I·�
 neglected: for the ≈ 1 kg gripper (I ≈ 3·10⁻³ kg·m²) at the task's ≲ 3 rad/s² and ≲ 1 rad/s
 they are ≲ 0.01 N·m, below the sensor's torque noise, and the task uses only the force.
 
-Smoothing: a random walk per axis (F = H = I, diagonal Q and R, diagonal initial P), so the
-6-D Kalman filter is six independent scalar filters; :class:`AxisKalman` runs them as arrays
-(the same equations as a full-matrix filter, Joseph-form covariance update).
+Smoothing: filterpy's KalmanFilter on a random walk of the six wrench components (F = H = I,
+diagonal Q and R, started at the random walk's steady-state posterior).
 
 :class:`WrenchFilterCore` is the pure core; :class:`WrenchFilter` the Drake LeafSystem.
 """
@@ -25,6 +24,7 @@ Smoothing: a random walk per axis (F = H = I, diagonal Q and R, diagonal initial
 from __future__ import annotations
 
 import numpy as np
+from filterpy.kalman import KalmanFilter
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
@@ -150,34 +150,6 @@ class PointAccelerationEstimator:
         return self.accel
 
 
-class AxisKalman:
-    """Independent scalar random-walk Kalman filters, one per axis (pure, no Drake).
-
-    Args:
-        x: initial estimates (n) [the measured quantity's units: N, N·m here].
-        p: initial variances (n) [units²].
-        r: measurement variances (n) [units²].
-    """
-
-    def __deepcopy__(self, memo):
-        return fast_deepcopy(self, memo)
-
-    def __init__(self, x: np.ndarray, p: np.ndarray, r: np.ndarray) -> None:
-        self.x = np.array(x, dtype=float)
-        self.p = np.array(p, dtype=float)
-        self.r = np.array(r, dtype=float)
-
-    def predict(self, q: np.ndarray) -> None:
-        """Random-walk prediction with process variances q (n)."""
-        self.p = self.p + q
-
-    def update(self, z: np.ndarray) -> None:
-        """Measurement update with z (n); Joseph form ``(1 − k)² p + k² r``."""
-        k = self.p / (self.p + self.r)
-        self.x = self.x + k * (z - self.x)
-        self.p = (1.0 - k) ** 2 * self.p + k * k * self.r
-
-
 class WrenchFilterCore:
     """Tare + gravity and inertial compensation + per-axis random-walk Kalman filter."""
 
@@ -192,7 +164,7 @@ class WrenchFilterCore:
         self._tare_count = 0
         self.tared = config.tare_samples == 0
         self.time = float("nan")
-        self.kf: AxisKalman | None = None
+        self.kf: KalmanFilter | None = None
         self.wrench_S = np.zeros(6)  # compensated, smoothed, sensor frame
         self.R_WS = np.eye(3)
         self.last_force_W = np.zeros(3)
@@ -221,14 +193,20 @@ class WrenchFilterCore:
         c = self.config
         return np.array([c.force_process_std**2 * dt] * 3 + [c.torque_process_std**2 * dt] * 3)
 
-    def _make_filter(self, z: np.ndarray, dt: float) -> AxisKalman:
+    def _make_filter(self, z: np.ndarray, dt: float) -> KalmanFilter:
         c = self.config
         r = np.array([c.force_measurement_var] * 3 + [c.torque_measurement_var] * 3)
+        kf = KalmanFilter(dim_x=6, dim_z=6)
+        kf.x = z.reshape(6, 1).copy()
+        kf.F = np.eye(6)
+        kf.H = np.eye(6)
+        kf.R = np.diag(r)
         # Start at the steady-state posterior of the random walk for this sample period, so
         # the filter does not behave like a running mean over its first samples.
         q = self._process_noise(max(dt, 1e-4))
         prior = (q + np.sqrt(q * q + 4.0 * q * r)) / 2.0
-        return AxisKalman(z, prior * r / (prior + r), r)
+        kf.P = np.diag(prior * r / (prior + r))
+        return kf
 
     def step(self, t: float, wrench_measured_S: np.ndarray, q: np.ndarray,
              held_mass: float = 0.0) -> bool:
@@ -268,9 +246,9 @@ class WrenchFilterCore:
             if self.kf is None:
                 self.kf = self._make_filter(z, dt)
             else:
-                self.kf.predict(self._process_noise(dt))
-                self.kf.update(z)
-            self.wrench_S = self.kf.x.copy()
+                self.kf.predict(Q=np.diag(self._process_noise(dt)))
+                self.kf.update(z.reshape(6, 1))
+            self.wrench_S = self.kf.x[:, 0].copy()
         f_W = self.R_WS @ self.wrench_S[:3]
         self.force_step = float(np.linalg.norm(f_W - self.last_force_W))
         self.last_force_W = f_W
