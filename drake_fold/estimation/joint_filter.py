@@ -33,21 +33,25 @@ class MeasurementResult(IntEnum):
     MANOEUVRE = 5  # gated measurements re-validated as real motion and replayed
 
 
+# Constant block patterns of F and Q (built once: a frame needs several F/Q per joint).
+_I6 = np.eye(6)
+_VEL_TO_POS = np.zeros((6, 6))
+_VEL_TO_POS[:3, 3:] = np.eye(3)
+_POS_POS, _POS_VEL, _VEL_VEL = np.zeros((6, 6)), np.zeros((6, 6)), np.zeros((6, 6))
+_POS_POS[:3, :3] = np.eye(3)
+_POS_VEL[:3, 3:] = _POS_VEL[3:, :3] = np.eye(3)
+_VEL_VEL[3:, 3:] = np.eye(3)
+
+
 def transition_matrix(dt: float) -> np.ndarray:
     """F (6×6) of the constant-velocity model for a step dt [s]."""
-    F = np.eye(6)
-    F[:3, 3:] = dt * np.eye(3)
-    return F
+    return _I6 + dt * _VEL_TO_POS
 
 
 def process_noise(dt: float, accel_std: float) -> np.ndarray:
     """Q (6×6) of the discrete white-noise-acceleration model (σ_a in filter units/s²)."""
     q = accel_std**2
-    Q = np.zeros((6, 6))
-    Q[:3, :3] = q * dt**4 / 4.0 * np.eye(3)
-    Q[:3, 3:] = Q[3:, :3] = q * dt**3 / 2.0 * np.eye(3)
-    Q[3:, 3:] = q * dt**2 * np.eye(3)
-    return Q
+    return (q * dt**4 / 4.0) * _POS_POS + (q * dt**3 / 2.0) * _POS_VEL + (q * dt**2) * _VEL_VEL
 
 
 def input_matrix(dt: float) -> np.ndarray:
@@ -159,7 +163,7 @@ class JointFilter:
         c = self.config
         p_C = np.asarray(p_C, dtype=float).reshape(3)
         self.onset_weight, self._output_shift = 0.0, None
-        usable = bool(np.all(np.isfinite(p_C)))
+        usable = bool(np.isfinite(p_C).all())
         if c.use_tracking_state and tracking == TrackingState.NotTracked:
             usable = False
         if self.kf is not None and not (t > self.time):
@@ -179,12 +183,13 @@ class JointFilter:
         if not usable:
             return MeasurementResult.SKIPPED
         z = (p_C * c.unit_scale).reshape(3, 1)
-        R = c.measurement_var * np.eye(3)
+        R = c.measurement_var * _I6[:3, :3]
         if c.use_tracking_state and tracking == TrackingState.Inferred:
             R = R * c.inferred_var_scale
         if c.gating:
-            y = z - self.kf.H @ self.kf.x
-            S = self.kf.H @ self.kf.P @ self.kf.H.T + R
+            # H = [I 0]: the innovation and its covariance without the matrix products.
+            y = z - self.kf.x[:3]
+            S = self.kf.P[:3, :3] + R
             d2 = float((y.T @ np.linalg.solve(S, y)).item())
             if d2 > self._gate and self.manoeuvring and c.manoeuvre_soft_gate:
                 # While manoeuvring a miss is as likely a sharp turn as a spike: instead of
