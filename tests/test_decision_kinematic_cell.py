@@ -83,7 +83,7 @@ class KinematicCell:
         held = state.gripper[2] >= 1.9 and self.ee[2] > touch + 0.004
         slipped = 0.0 <= self.faults.slip_after <= t
         if held and not self.faults.no_load and not slipped:
-            f[2] -= 0.06
+            f[2] -= 0.35
         f += self.rng.normal(0.0, 0.01, 3)
         lo, hi = self.faults.safety_hold_between
         safety = 1 if lo <= t < hi else 0

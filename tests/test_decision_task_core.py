@@ -240,6 +240,25 @@ def test_corner_not_lifted_detected():
     assert Phase(final.phase) == Phase.Abort
 
 
+def test_a_retry_pinches_deeper_inside_the_corner():
+    """Closed loop, seeds 13 and 18: the fold-2 crease corner lay 3–5 cm inside its planned
+    place and the first pinch caught nothing; the retry aims ``retry_extra_inset`` deeper."""
+    cfg = TaskConfig()
+    cell = KinematicCell(rectangle(), faults=Faults(no_load=True), seed=9)
+    task, approaches = PureTask(cfg), []
+    state, t = task.initial, 0.0
+    while t < 300.0 and Phase(state.phase) != Phase.Abort:
+        new = task.step(state, cell.inputs(t, state))
+        if Phase(new.phase) == Phase.RobotApproach and Phase(state.phase) != Phase.RobotApproach:
+            approaches.append((np.asarray(new.grasp_W), np.asarray(new.inward_W)))
+        state = new
+        cell.advance(t, DT, state)
+        t += DT
+    assert len(approaches) == 2
+    (g1, inward), (g2, _) = approaches
+    np.testing.assert_allclose(g2 - g1, cfg.grasp.retry_extra_inset * inward, atol=1e-9)
+
+
 def test_safety_hold_resumes_and_abort_is_terminal():
     cell = KinematicCell(rectangle(), faults=Faults(safety_hold_between=(4.0, 6.0)), seed=10)
     final = cell.run(PureTask(), t_end=200.0, dt=DT)

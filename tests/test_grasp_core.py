@@ -66,7 +66,7 @@ def test_approach_waypoints_rise_travel_lower():
     np.testing.assert_allclose(ramp_toward(np.zeros(3), [0.01, 0, 0], 0.1), [0.01, 0, 0])
 
 
-def run_grasp(cfg: GraspConfig, contact: bool = True, load: float = 0.06,
+def run_grasp(cfg: GraspConfig, contact: bool = True, load: float = 0.35,
               step_size: float = 1.0, t_end: float = 40.0, noise: float = 0.01):
     """Ideal tracking (ee = target), a force step at the cloth, the corner's weight when pinched."""
     rng = np.random.default_rng(0)
@@ -89,7 +89,7 @@ def run_grasp(cfg: GraspConfig, contact: bool = True, load: float = 0.06,
 def test_full_sequence_steps_and_finger_commands():
     cfg = GraspConfig()
     s, trace = run_grasp(cfg)
-    assert s.step == GraspStep.DONE and s.load == pytest.approx(0.06, abs=0.01)
+    assert s.step == GraspStep.DONE and s.load == pytest.approx(0.35, abs=0.01)
     steps = [k for i, (_, k, _, _) in enumerate(trace) if i == 0 or k != trace[i - 1][1]]
     assert steps == list(range(GraspStep.PRESHAPE, GraspStep.DONE + 1))
     cmd = {k: c for _, k, _, c in trace}

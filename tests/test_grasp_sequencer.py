@@ -31,7 +31,7 @@ def run(contact: bool, t_end: float = 40.0, inward=INWARD):
             f[2] = 1.0
         gs.GetInputPort("ee_position_W").FixValue(ctx, ee)
         if step >= GraspStep.RAISE and ee[2] > CORNER[2] + 0.005:
-            f[2] -= 0.06  # the lifted corner's weight
+            f[2] -= 0.35  # the lifted corner's weight (closed loop: 0.30–0.5 N)
         gs.GetInputPort("force_W").FixValue(ctx, f)
         sim.AdvanceTo(t + 0.5 * PERIOD)
         target = gs.GetOutputPort("ee_target_W").Eval(ctx)

@@ -67,8 +67,10 @@ class GraspConfig:
     pinch_time: float = spec(1.0, lo=0.0, hi=10.0, doc="pinch closes [s]")
     lift_check_height: float = spec(0.05, lo=0.0, hi=0.3, doc="raise above contact before the load check [m]")
     lift_check_time: float = spec(0.4, lo=0.0, hi=5.0, doc="load averaged over this after the raise [s]")
-    min_lift_force: float = spec(0.02, lo=0.0, hi=20.0,
-                                 doc="mean vertical load change that proves the corner is held; 0 = off [N]")
+    min_lift_force: float = spec(0.2, lo=0.0, hi=20.0,
+                                 doc="mean vertical load change that proves the corner is held "
+                                     "(closed loop, 20 seeds: held corners 0.30–3.96 N, an empty "
+                                     "pinch 0.11 N); 0 = off [N]")
     raise_timeout: float = spec(5.0, lo=0.1, hi=60.0, doc="the raise must be reached within this [s]")
     finger_down: float = spec(1.5708, lo=0.0, hi=3.75, doc="rotating fingers pointing down (π/2) [rad]")
     lift_finger: float = spec(1.85, lo=0.0, hi=3.75, doc="fixed finger under the corner [rad]")
@@ -85,6 +87,11 @@ class GraspConfig:
                                             "also flagged held corners in long-side folds")
     slip_min_height: float = spec(0.05, lo=0.0, hi=1.0, doc="slip only tested this high above the cloth [m]")
     max_attempts: int = spec(2, lo=1, hi=5, doc="grasp attempts before Abort (2 = one retry) [-]")
+    retry_extra_inset: float = spec(0.02, lo=0.0, hi=0.1,
+                                    doc="each retry pinches this much deeper inside the corner "
+                                        "(a corner that is not where it was planned — a "
+                                        "rounded or shifted crease — lies inside the outline) "
+                                        "[m]")
     retarget_radius: float = spec(0.10, lo=0.0, hi=0.5,
                                   doc="a retry re-aims at a detected corner this near the planned one [m]")
 

@@ -143,7 +143,9 @@ def retry_or_abort(s: TaskState, u: TaskInputs, cfg: TaskConfig, why: str) -> Ta
         i, d = nearest_corner(corner, u.cloth_corners_W)
         if d <= cfg.grasp.retarget_radius:
             corner = u.cloth_corners_W[i]
-    g = grasp_point_W(corner, np.asarray(s.inward_W), cfg.grasp)
+    inward = np.asarray(s.inward_W)
+    g = grasp_point_W(corner, inward, cfg.grasp) + (
+        s.attempts * cfg.grasp.retry_extra_inset) * inward
     s = dataclasses.replace(s, attempts=s.attempts + 1)
     return start_approach(s, u, cfg, f"grasp failed: {why}; retry {s.attempts - 1}", g)
 
