@@ -41,8 +41,12 @@ from drake_fold.estimation.wrench_filter import WrenchFilter
 from drake_fold.scenario import Scenario
 from drake_fold.station.plant_setup import kinect_pose
 
-#: Polling period of the hand tracker [s] (frames arrive at 30 Hz).
-TRACKER_PERIOD = 1.0 / 60.0
+#: Polling period of the hand tracker [s] (frames arrive at 30 Hz) and its offset [s]. With
+#: the 4 ms control period and the task manager's 10 ms tick at offset 0, polls at 6 + 10k ms
+#: never fall in the same control period as a task tick (control periods 2, 4 mod 5 against
+#: 0, 3 mod 5), so the costliest events — processing a frame, the task step — never stack.
+TRACKER_PERIOD = 0.01
+TRACKER_OFFSET = 0.006
 #: Tick of the task manager [s]: phases, grasp steps and timeouts (the follower, IK and
 #: safety run at the preset's period).
 TASK_PERIOD = 0.01
@@ -188,10 +192,12 @@ def _wire(builder: DiagramBuilder, station: _StationPorts, scenario: Scenario,
     q0 = np.deg2rad(scenario.arm.initial_q_deg)
     add = builder.AddNamedSystem
 
-    # Kinect frames come at 30 Hz: the tracker polls at 60 Hz (its state is a filterpy object
-    # copied with the Context, so polling at the controller tick would cost more than it gives).
-    tracker = add("hand_tracker", HandTracker(tracker_preset(preset.tracker), X_WC,
-                                              max(period, TRACKER_PERIOD)))
+    # Kinect frames come at 30 Hz: the tracker polls at 100 Hz, offset from the task manager's
+    # ticks (TRACKER_OFFSET); a poll without a new frame does nothing.
+    slow = period > TRACKER_PERIOD
+    tracker = add("hand_tracker", HandTracker(
+        tracker_preset(preset.tracker), X_WC, period if slow else TRACKER_PERIOD,
+        offset=0.0 if slow else TRACKER_OFFSET))
     no_classifier = add("hand_classifier_absent", ConstantVectorSource(np.zeros(2)))
     builder.Connect(no_classifier.get_output_port(), tracker.get_hand_state_classified_input_port())
     station.connect_output("kinect.body_frames", tracker.get_body_frames_input_port())

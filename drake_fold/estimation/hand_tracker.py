@@ -54,11 +54,13 @@ class HandTracker(LeafSystem):
         X_WC: pose of the Kinect camera frame C in the world W.
         period: update period [s] (≤ the frame interval, e.g. 1/60 for 30 Hz frames).
         fusion_config: hand-state fusion configuration (defaults when None).
+        offset: time of the first poll [s] (then every ``period``).
     """
 
     def __init__(self, config: TrackerConfig | None = None, X_WC: RigidTransform | None = None,
                  period: float = 1.0 / 60.0,
-                 fusion_config: HandStateFusionConfig | None = None) -> None:
+                 fusion_config: HandStateFusionConfig | None = None,
+                 offset: float = 0.0) -> None:
         super().__init__()
         if not period > 0.0:
             raise ValueError(f"period must be > 0, got {period}")
@@ -72,7 +74,7 @@ class HandTracker(LeafSystem):
         self._frames = self.DeclareAbstractInputPort(
             "body_frames", AbstractValue.Make(empty_body_frame()))
         self._classified = self.DeclareVectorInputPort("hand_state_classified", 2)
-        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, float(offset), self._update)
         # One estimate per state, shared by every output (the controller reads five of them,
         # and the estimate is most of an output's cost). Only ``tracking_lost`` and
         # ``hand_state`` also depend on the time (the stream-stopped timeout): the others are
