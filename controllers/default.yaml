@@ -5,7 +5,7 @@ name: default
 description: collaborative MPC + admittance + QP diff-IK at 250 Hz
 follower: mpc
 period: 0.004
-tracker: tuned
+tracker: folding  # the tuned filter with the folding hand's process noise (drake_fold/config/estimation.py)
 diff_ik:
   position_weight: 1.0
   orientation_weight: 0.1
@@ -51,7 +51,8 @@ mpc:
   min_height_over_table: 0.015
   edge_margin: 0.0
   edge_slack_weight: 10000.0
-  latency_compensation: 0.14  # Kinect 60 ms + frame age ~17 ms + 60 Hz tracker poll ~8 ms + IK/servo lag ~50 ms (tuned on seed 0)
+  latency_compensation: 0.06  # the arm's own IK/servo lag; the estimate's age (Kinect 60 ms + frame age + poll) is added by frame_age_compensation
+  frame_age_compensation: true
   max_extrapolation: 0.4
   yaw_offset_deg: 0.0
   max_yaw_rate: 0.6

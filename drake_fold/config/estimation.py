@@ -114,7 +114,9 @@ class TrackerConfig:
 
 
 def tracker_preset(name: str) -> TrackerConfig:
-    """A named tracker preset: ``tuned`` (default) or ``original`` (the seed's filter).
+    """A named tracker preset: ``tuned`` (default, fitted on Keraal), ``folding`` (the tuned
+    filter with the folding task's process noise), ``original`` (the seed's filter) or
+    ``keraal_fit`` (an unconstrained end-to-end Keraal fit).
 
     Raises:
         ConfigError: unknown preset name.
@@ -127,6 +129,13 @@ def tracker_preset(name: str) -> TrackerConfig:
             constant_input=0.008, initial_covariance="process_noise", use_tracking_state=False,
             gating=False, tracking_lost_after=60.0, sensor_latency=0.0, prediction_horizon=0.0,
         )
+    if name == "folding":
+        # The tuned filter with the process noise of the folding task: a hand carrying a cloth
+        # corner at ~0.15 m/s accelerates far less than Keraal's 3–5 m/s rehabilitation moves
+        # the tuned σ_a and R were fitted on. σ_a 2 m/s², R 1e-4 m² (the previous tuned
+        # values): closed loop, seeds 1, 7, 12, hand RMS 1.8–2.4 cm against 3.1–3.2 cm with the
+        # Keraal fit (docs/estimation.md). Spike gating, onset confirmation and mixture as tuned.
+        return TrackerConfig(accel_std=2.0, measurement_var=1.0e-4)
     if name == "keraal_fit":
         # End-to-end grid fit on the Keraal Kinect/Vicon trials (fast rehabilitation moves,
         # hand speeds up to 5–8 m/s): a loose filter and a wide gate. It follows fast motion
@@ -136,7 +145,7 @@ def tracker_preset(name: str) -> TrackerConfig:
         f"tracker preset: unknown name {name!r} (allowed: {', '.join(TRACKER_PRESETS)})")
 
 
-TRACKER_PRESETS = ("tuned", "original", "keraal_fit")
+TRACKER_PRESETS = ("tuned", "folding", "original", "keraal_fit")
 
 
 @dataclasses.dataclass
