@@ -130,12 +130,14 @@ def tracker_preset(name: str) -> TrackerConfig:
             gating=False, tracking_lost_after=60.0, sensor_latency=0.0, prediction_horizon=0.0,
         )
     if name == "folding":
-        # The tuned filter with the process noise of the folding task: a hand carrying a cloth
-        # corner at ~0.15 m/s accelerates far less than Keraal's 3–5 m/s rehabilitation moves
-        # the tuned σ_a and R were fitted on. σ_a 2 m/s², R 1e-4 m² (the previous tuned
-        # values): closed loop, seeds 1, 7, 12, hand RMS 1.8–2.4 cm against 3.1–3.2 cm with the
-        # Keraal fit (docs/estimation.md). Spike gating, onset confirmation and mixture as tuned.
-        return TrackerConfig(accel_std=2.0, measurement_var=1.0e-4)
+        # The filter for the folding task: a hand carrying a cloth corner at ~0.15 m/s, not
+        # Keraal's 3–5 m/s rehabilitation moves that `tuned` is fitted on. σ_a 2 m/s²,
+        # R 1e-4 m², and the fast-onset machinery off (onset confirmation on the next frame and
+        # the onset mixture output): in the closed-loop cell they let Kinect spikes through
+        # (hand error up to 0.62 m, 6.2 cm RMS in a fold of seed 8) for onsets the fold never
+        # has. Spike gating and the growing-run manoeuvre test stay (docs/estimation.md).
+        return TrackerConfig(accel_std=2.0, measurement_var=1.0e-4, onset_confirmation=False,
+                             onset_prior=0.0)
     if name == "keraal_fit":
         # End-to-end grid fit on the Keraal Kinect/Vicon trials (fast rehabilitation moves,
         # hand speeds up to 5–8 m/s): a loose filter and a wide gate. It follows fast motion
