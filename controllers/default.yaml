@@ -5,7 +5,7 @@ name: default
 description: collaborative MPC + admittance + QP diff-IK at 250 Hz
 follower: mpc
 period: 0.004
-tracker: folding  # the tuned filter with the folding hand's process noise (drake_fold/config/estimation.py)
+tracker: tuned
 diff_ik:
   position_weight: 1.0
   orientation_weight: 0.1

@@ -20,16 +20,14 @@ RATE = 30.0
 
 
 def test_rms_table_tuned_beats_raw_and_original():
-    rows = simulated_rms({n: tracker_preset(n) for n in ("original", "tuned", "folding")},
-                         range(4))
-    print("\nseed  raw[mm]  original[mm]  tuned[mm]  folding[mm]")
+    rows = simulated_rms({n: tracker_preset(n) for n in ("original", "tuned")}, range(4))
+    print("\nseed  raw[mm]  original[mm]  tuned[mm]")
     for r in rows:
         print(f"{int(r['seed']):4d} {1000 * r['raw']:8.1f} {1000 * r['original']:13.1f} "
-              f"{1000 * r['tuned']:10.1f} {1000 * r['folding']:12.1f}")
+              f"{1000 * r['tuned']:10.1f}")
     for r in rows:
-        for name in ("tuned", "folding"):  # the controller's preset meets the criteria too
-            assert r[name] <= 0.5 * r["raw"], r
-            assert r[name] <= 0.5 * r["original"], r
+        assert r["tuned"] <= 0.5 * r["raw"], r
+        assert r["tuned"] <= 0.5 * r["original"], r
 
 
 def test_fifty_cm_two_frame_spike_moves_estimate_less_than_1cm():
@@ -37,7 +35,6 @@ def test_fifty_cm_two_frame_spike_moves_estimate_less_than_1cm():
     lost (NotTracked): < 1 cm for the tuned filter wherever the spike falls. Against the run
     with the two good frames kept, the difference is only the lost information (printed)."""
     tuned = spike_effect(tracker_preset("tuned"))
-    assert spike_effect(tracker_preset("folding")).influence_max < 0.01
     original = spike_effect(tracker_preset("original"), step=60)
     print(f"\nspike influence tuned max {1000 * tuned.influence_max:.2f} mm; vs clean run max "
           f"{1000 * tuned.vs_clean_max:.1f} mm (median {1000 * tuned.vs_clean_median:.1f}); "

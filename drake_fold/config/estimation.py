@@ -114,9 +114,8 @@ class TrackerConfig:
 
 
 def tracker_preset(name: str) -> TrackerConfig:
-    """A named tracker preset: ``tuned`` (default, fitted on Keraal), ``folding`` (the tuned
-    filter with the folding task's process noise), ``original`` (the seed's filter) or
-    ``keraal_fit`` (an unconstrained end-to-end Keraal fit).
+    """A named tracker preset: ``tuned`` (default, fitted on Keraal), ``original`` (the seed's
+    filter) or ``keraal_fit`` (an unconstrained end-to-end Keraal fit).
 
     Raises:
         ConfigError: unknown preset name.
@@ -129,15 +128,6 @@ def tracker_preset(name: str) -> TrackerConfig:
             constant_input=0.008, initial_covariance="process_noise", use_tracking_state=False,
             gating=False, tracking_lost_after=60.0, sensor_latency=0.0, prediction_horizon=0.0,
         )
-    if name == "folding":
-        # The filter for the folding task: a hand carrying a cloth corner at ~0.15 m/s, not
-        # Keraal's 3–5 m/s rehabilitation moves that `tuned` is fitted on. σ_a 2 m/s²,
-        # R 1e-4 m², and the fast-onset machinery off (onset confirmation on the next frame and
-        # the onset mixture output): in the closed-loop cell they let Kinect spikes through
-        # (hand error up to 0.62 m, 6.2 cm RMS in a fold of seed 8) for onsets the fold never
-        # has. Spike gating and the growing-run manoeuvre test stay (docs/estimation.md).
-        return TrackerConfig(accel_std=2.0, measurement_var=1.0e-4, onset_confirmation=False,
-                             onset_prior=0.0)
     if name == "keraal_fit":
         # End-to-end grid fit on the Keraal Kinect/Vicon trials (fast rehabilitation moves,
         # hand speeds up to 5–8 m/s): a loose filter and a wide gate. It follows fast motion
@@ -147,7 +137,7 @@ def tracker_preset(name: str) -> TrackerConfig:
         f"tracker preset: unknown name {name!r} (allowed: {', '.join(TRACKER_PRESETS)})")
 
 
-TRACKER_PRESETS = ("tuned", "folding", "original", "keraal_fit")
+TRACKER_PRESETS = ("tuned", "original", "keraal_fit")
 
 
 @dataclasses.dataclass
