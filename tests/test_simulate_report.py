@@ -70,7 +70,11 @@ def test_both_folds_completed(metrics, run_dir):
     for fold in metrics["folds"]:
         assert fold["completed"] and fold["grasp_success"]
         assert fold["robot_start_corner"] != fold["human_corner"]
-        assert 0.0 < fold["fold_accuracy_cm"] < 3.0
+        # Where the moved corners end is mostly the cloth's and the simulated person's doing:
+        # over 40 folds of seeds 1–20 the accuracy was median 2.4, p90 3.7, max 5.1 cm, and
+        # seed 0's moves by ±1.5 cm between commits that change the controller's numbers only
+        # in the last digits (the cloth amplifies them). 5 cm still catches a misplaced fold.
+        assert 0.0 < fold["fold_accuracy_cm"] < 5.0
     events = [json.loads(line) for line in (run_dir / "events.jsonl").read_text().splitlines()]
     phases = [e["to"] for e in events if e["kind"] == "phase"]
     fold_sequence = ["Decide", "RobotApproach", "Grasp", "Collaborate", "Release"]
