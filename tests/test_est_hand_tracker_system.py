@@ -32,15 +32,19 @@ class FrameSource(LeafSystem):
                                                     hand_right_confidence=1)]))
 
 
-def test_world_outputs_and_context_state():
+def _tracker_sim():
+    """A HandTracker fed by FrameSource: (simulator, tracker, config, X_WC)."""
     X_WC = RigidTransform(RollPitchYaw(np.deg2rad([180.0, 0.0, 90.0])), [0.635, 0.0, 1.5])
     builder = DiagramBuilder()
     src = builder.AddSystem(FrameSource())
     cfg = TrackerConfig(operator_point_W=[0.635, 0.0, 0.1], operator_max_distance=2.0)
     tracker = builder.AddSystem(HandTracker(cfg, X_WC, period=1.0 / 60.0))
     builder.Connect(src.get_output_port(), tracker.get_body_frames_input_port())
-    diagram = builder.Build()
-    sim = Simulator(diagram)
+    return Simulator(builder.Build()), tracker, cfg, X_WC
+
+
+def test_world_outputs_and_context_state():
+    sim, tracker, cfg, X_WC = _tracker_sim()
     ctx = tracker.GetMyContextFromRoot(sim.get_context())
     assert tracker.get_output("tracking_lost").Eval(ctx)[0] == 1.0
     np.testing.assert_allclose(tracker.get_output("hand_covariance_W").Eval(ctx),
@@ -69,13 +73,7 @@ def test_world_outputs_and_context_state():
 
 def test_a_cloned_context_keeps_its_tracker_state_while_the_original_runs_on():
     """The snapshot state is shared between copies of a Context but never changed in place."""
-    X_WC = RigidTransform(RollPitchYaw(np.deg2rad([180.0, 0.0, 90.0])), [0.635, 0.0, 1.5])
-    builder = DiagramBuilder()
-    src = builder.AddSystem(FrameSource())
-    cfg = TrackerConfig(operator_point_W=[0.635, 0.0, 0.1], operator_max_distance=2.0)
-    tracker = builder.AddSystem(HandTracker(cfg, X_WC, period=1.0 / 60.0))
-    builder.Connect(src.get_output_port(), tracker.get_body_frames_input_port())
-    sim = Simulator(builder.Build())
+    sim, tracker, _, _ = _tracker_sim()
     sim.AdvanceTo(1.0)
     saved = sim.get_context().Clone()
     saved_ctx = tracker.GetMyContextFromRoot(saved)
