@@ -92,6 +92,11 @@ class TrackerConfig:
                                        doc="below this speed the manoeuvre ends [filter units/s]")
     manoeuvre_max_duration: float = spec(0.4, lo=0.0, hi=10.0,
                                          doc="a manoeuvre ends after this long [s]")
+    spike_plateau_gating: bool = spec(
+        True, doc="during a run of gated frames, a measurement nearer the run's last one than "
+                  "the prediction continues the run even inside the gate (the gate widens as "
+                  "the filter coasts, so a 10-15 cm spike held 3 frames was otherwise accepted "
+                  "on its third frame)")
     manoeuvre_soft_gate: bool = spec(True, doc="while manoeuvring, inflate R of measurements "
                                                "outside the gate instead of rejecting them")
     manoeuvre_soft_power: float = spec(1.0, lo=0.0, hi=4.0, doc="R × (d²/gate)^power [-]")

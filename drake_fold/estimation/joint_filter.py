@@ -11,6 +11,7 @@ applied at the boundary so the ``original`` preset runs the seed's millimetre ma
 from __future__ import annotations
 
 import dataclasses
+import math
 from enum import IntEnum
 
 import numpy as np
@@ -191,6 +192,8 @@ class JointFilter:
             y = z - self.kf.x[:3]
             S = self.kf.P[:3, :3] + R
             d2 = float((y.T @ np.linalg.solve(S, y)).item())
+            if d2 <= self._gate and self._continues_gated_run(z):
+                d2 = math.inf
             if d2 > self._gate and self.manoeuvring and c.manoeuvre_soft_gate:
                 # While manoeuvring a miss is as likely a sharp turn as a spike: instead of
                 # coasting at the manoeuvre's speed, update with R inflated so that the
@@ -212,6 +215,19 @@ class JointFilter:
         self.kf.update(z, R=R)
         self._accepted(t)
         return MeasurementResult.ACCEPTED
+
+    def _continues_gated_run(self, z: np.ndarray) -> bool:
+        """Does a measurement inside the gate belong to the current run of gated ones?
+
+        True when ``spike_plateau_gating`` is on, a run is pending and ``z`` lies nearer the
+        run's last measurement than the coasting prediction: a spike still held (the
+        gate widened while the filter coasted), or a move onset going on, which the onset
+        test then confirms. A measurement back near the prediction ends the run as before.
+        """
+        if not (self.config.spike_plateau_gating and self._pending):
+            return False
+        z_last = self._pending[-1][1]
+        return float(np.sum((z - z_last) ** 2)) < float(np.sum((z - self.kf.x[:3]) ** 2))
 
     def _accepted(self, t: float) -> None:
         self.rejections = 0
