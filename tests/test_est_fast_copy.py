@@ -10,6 +10,7 @@ from drake_fold.body import NUM_JOINTS, Body, BodyFrame
 from drake_fold.config.estimation import WrenchFilterConfig, tracker_preset
 from drake_fold.estimation.fast_copy import Snapshot
 from drake_fold.estimation.hand_tracker_core import HandTrackerCore
+from drake_fold.estimation.joint_filter import MeasurementResult
 from drake_fold.estimation.wrench_filter import WrenchFilterCore
 
 
@@ -35,7 +36,7 @@ def test_tracker_copy_continues_exactly_like_the_original_and_independently():
     twin = copy.deepcopy(core)
     assert twin is not core and twin.config is core.config  # configuration is shared
     for fa, fb in zip(core.filters.values(), twin.filters.values(), strict=True):
-        assert fa.kf is not fb.kf and fa.kf.x is not fb.kf.x
+        assert fa.kf is not fb.kf  # arrays are shared until one of them binds new ones
     np.testing.assert_array_equal(_estimate_vector(twin), _estimate_vector(core))
     for f in frames[41:]:
         core.process(f)
@@ -44,6 +45,36 @@ def test_tracker_copy_continues_exactly_like_the_original_and_independently():
     for f in frames[41:]:
         twin.process(f)
     np.testing.assert_array_equal(_estimate_vector(twin), moved)
+
+
+def _freeze_kalman_arrays(kf) -> None:
+    for v in vars(kf).values():
+        if isinstance(v, np.ndarray):
+            v.flags.writeable = False
+
+
+def test_no_code_writes_into_a_kalman_array():
+    """The premise of the shared-array copy: every step binds new arrays, none is written into
+    (a write into a read-only array raises). Spikes, a gated run and a manoeuvre replay run."""
+    rng = np.random.default_rng(5)
+    frames = [_frame(k, rng) for k in range(120)]
+    for k, f in enumerate(frames[70:]):  # from frame 70 the hand sets off at 3 m/s
+        f.bodies[0].positions[:, 1] += 0.1 * (k + 1)
+    core = HandTrackerCore(tracker_preset("tuned"))
+    wrench = WrenchFilterCore(WrenchFilterConfig())
+    seen = set()
+    q = np.deg2rad([0.0, -16.1, 0.0, 70.0, 0.0, -93.9, 0.0])
+    for k, f in enumerate(frames):
+        core.process(f)
+        seen |= set(core.results.values())
+        for jf in core.filters.values():
+            if jf.kf is not None:
+                _freeze_kalman_arrays(jf.kf)
+        wrench.step(k / 30, rng.normal(0.0, 0.2, 6) + [0, 0, -10.5, 0, 0, 0], q)
+        if wrench.kf is not None:
+            _freeze_kalman_arrays(wrench.kf)
+        assert np.isfinite(core.estimate().position).all()
+    assert {MeasurementResult.GATED, MeasurementResult.MANOEUVRE} <= seen
 
 
 def test_wrench_filter_copy_is_exact_and_independent():

@@ -46,10 +46,15 @@ def copy_value(value, memo: dict):
 
 
 def copy_kalman(kf: KalmanFilter) -> KalmanFilter:
-    """A filterpy filter with copies of its arrays (its other fields are scalars or functions)."""
+    """A filterpy filter that shares its arrays with ``kf`` (copy on write by construction).
+
+    filterpy's ``predict`` and ``update`` never write into an array: they bind new ones
+    (``self.x = ...``, ``self.P = ...``), and no drake_fold code writes into a filter's array
+    either (tested in ``tests/test_est_fast_copy.py``), so the copy and the original diverge
+    safely while costing one dict copy instead of about twenty array copies.
+    """
     new = object.__new__(KalmanFilter)
-    new.__dict__.update({k: v.copy() if isinstance(v, np.ndarray) else v
-                         for k, v in kf.__dict__.items()})
+    new.__dict__.update(kf.__dict__)
     return new
 
 
