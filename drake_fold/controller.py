@@ -230,6 +230,7 @@ def _wire(builder: DiagramBuilder, station: _StationPorts, scenario: Scenario,
     builder.Connect(tracker.get_output("hand_state"), tin("hand_state"))
     builder.Connect(tracker.get_output("tracking_lost"), tin("tracking_lost"))
     builder.Connect(ee.GetOutputPort("ee_position_W"), tin("ee_position_W"))
+    builder.Connect(ee.GetOutputPort("ee_yaw_W"), tin("ee_yaw_W"))
     builder.Connect(wrench.GetOutputPort("force_W"), tin("force_W"))
     builder.Connect(wrench.GetOutputPort("contact_force_step"), tin("contact_force_step"))
     station.connect_output("gripper.state", tin("gripper_state"))

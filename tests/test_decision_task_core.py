@@ -292,3 +292,26 @@ def test_bad_inputs_are_safe():
                       DT, cfg, X_WC)
     assert Phase(s.phase) == Phase.Abort and "no valid cloth corners" in s.events[-1].reason
     assert LABELS == ("BR", "BL", "TL", "TR")
+
+
+def _inputs(t: float, ee_yaw: float) -> TaskInputs:
+    return TaskInputs.from_vectors(t, np.zeros(12), np.array([0.8, 0.2, 0.3]), np.zeros(3), 3,
+                                   0.0, np.array([0.5, 0.1, 0.3]), np.zeros(3), 0.0, np.zeros(5),
+                                   0, ee_yaw)
+
+
+def test_stopping_in_the_fold_keeps_the_gripper_yaw_the_follower_gave_it():
+    """In Collaborate the follower turns the wrist; an abort or a hold must not swing it back to
+    the task's grasp-time quaternion. A hold before the fold keeps the task's (the goal)."""
+    from drake_fold.control.grasp_core import down_quaternion_wxyz
+    from drake_fold.decision.task_state import abort, enter_hold
+
+    grasp_q = tuple(float(v) for v in down_quaternion_wxyz(0.3))
+    collab = TaskState(phase=int(Phase.Collaborate), quat_wxyz=grasp_q)
+    for stop in (lambda s, u: abort(s, u, "test"), lambda s, u: enter_hold(s, u, "test")):
+        out = stop(collab, _inputs(1.0, -0.9))
+        np.testing.assert_allclose(out.quat_wxyz, down_quaternion_wxyz(-0.9))
+        np.testing.assert_allclose(out.target_W, [0.5, 0.1, 0.3])
+    approach = TaskState(phase=int(Phase.RobotApproach), quat_wxyz=grasp_q)
+    assert enter_hold(approach, _inputs(1.0, -0.9), "test").quat_wxyz == grasp_q
+    assert abort(collab, _inputs(1.0, float("nan")), "test").quat_wxyz == grasp_q  # unknown yaw

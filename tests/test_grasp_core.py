@@ -218,3 +218,19 @@ def test_without_a_hand_direction_the_slip_test_uses_the_load_magnitude():
         out.append(slipped)
         t += 0.004
     assert any(out)
+
+
+def test_slip_is_not_tested_once_the_corner_is_being_laid_down():
+    """Beyond ``slip_max_progress`` of the hand's way the cloth is slack: an empty-looking load
+    is not a slip there, and the window restarts; before it the same load is one."""
+    cfg = GraspConfig(slip_force=0.03, slip_time=0.5, slip_min_height=0.05, slip_max_progress=0.6)
+    toward = np.array([0.0, 0.6, 0.0])
+    for progress, expect in ((0.5, True), (0.75, False)):
+        m, seen = SlipMonitor(), False
+        for k in range(300):  # 1.2 s of no load at all
+            m, slipped, _ = update_slip(m, k * DT, [0.0, 0.0, 0.0], np.zeros(3), 0.1, cfg, toward,
+                                        fold_progress=progress)
+            seen |= slipped
+        assert seen is expect
+        if not expect:
+            assert m.n == 0

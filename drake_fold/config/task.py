@@ -81,10 +81,16 @@ class GraspConfig:
                              doc="window mean load along the pull (towards the hand and down) "
                                  "below this in the fold means slip; 0 = off [N]")
     slip_time: float = spec(0.5, lo=0.05, hi=10.0, doc="window of the slip test [s]")
-    slip_along_pull: bool = spec(False, doc="test the load projected on the pull direction "
-                                            "(towards the hand and down) instead of the load "
-                                            "vector's magnitude; off: it caught a real slip but "
-                                            "also flagged held corners in long-side folds")
+    slip_along_pull: bool = spec(True, doc="test the load projected on the pull direction "
+                                           "(towards the hand and down) instead of the load "
+                                           "vector's magnitude (which an empty gripper's "
+                                           "0.5-0.8 N of residual also reaches)")
+    slip_max_progress: float = spec(
+        0.6, lo=0.0, hi=1.0,
+        doc="the slip test runs only while the hand is within this fraction of its way to its "
+            "end corner: later the two corners come down together and the cloth goes slack "
+            "(held corners read −0.3 N along the pull there, ≥ +0.29 N before 0.6: 28 closed-loop "
+            "folds, 97 windows) [-]")
     slip_min_height: float = spec(0.05, lo=0.0, hi=1.0, doc="slip only tested this high above the cloth [m]")
     max_attempts: int = spec(2, lo=1, hi=5, doc="grasp attempts before Abort (2 = one retry) [-]")
     retry_extra_inset: float = spec(0.02, lo=0.0, hi=0.1,

@@ -50,8 +50,16 @@ _SPEED_DIRECTIONS = np.vstack([
 _SPEED_POLYTOPE_OUTER = math.sqrt(1.0 + (math.sqrt(3.0) - 1.0) ** 2)
 
 
+#: The last (joint bytes, R, p, J) of :func:`grasp_kinematics`: one control period asks for the
+#: same joints' kinematics from several systems (IK, safety, the pose output); a memo, not state.
+_LAST_KINEMATICS: tuple = (b"", None, None, None)
+
+
 def grasp_kinematics(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Grasp-point pose and Jacobian by the DH table with scalar math.
+
+    The result for the last joint vector is remembered (returned as fresh copies), so the
+    systems of one control period that ask about the same joints compute it once.
 
     Args:
         q: joint angles (7) [rad].
@@ -60,6 +68,18 @@ def grasp_kinematics(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]
         ``(R_WG (3×3), p_WG (3) [m], J (6×7) rows [ω; v] in W)``; equal to
         :func:`drake_fold.kinematics.grasp_point_pose` / ``grasp_point_jacobian``.
     """
+    global _LAST_KINEMATICS
+    key = np.asarray(q, dtype=float).tobytes()
+    last = _LAST_KINEMATICS
+    if key == last[0]:
+        return last[1].copy(), last[2].copy(), last[3].copy()
+    R, p, J = _grasp_kinematics(q)
+    _LAST_KINEMATICS = (key, R, p, J)
+    return R.copy(), p.copy(), J.copy()
+
+
+def _grasp_kinematics(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`grasp_kinematics` without the memo."""
     (r00, r01, r02, r10, r11, r12, r20, r21, r22), (px, py, pz), axes = kin.scalar_chain(q)
     gx = px + r00 * _GX + r01 * _GY + r02 * _GZ
     gy = py + r10 * _GX + r11 * _GY + r12 * _GZ

@@ -254,7 +254,8 @@ def _window_load(m: SlipMonitor, along: bool) -> float:
 
 def update_slip(m: SlipMonitor, t: float, force_W: np.ndarray, baseline_W: np.ndarray,
                 height_above_cloth: float, cfg: GraspConfig,
-                toward_hand_W: np.ndarray | None = None) -> tuple[SlipMonitor, bool, float]:
+                toward_hand_W: np.ndarray | None = None, fold_progress: float = 0.0
+                ) -> tuple[SlipMonitor, bool, float]:
     """One sample of the slip test; returns (monitor, slipped, window mean load [N] or nan).
 
     Only samples taken ``slip_min_height`` above the cloth count. A window of ``slip_time``
@@ -264,7 +265,13 @@ def update_slip(m: SlipMonitor, t: float, force_W: np.ndarray, baseline_W: np.nd
     pulls towards the hand and down, while what is left of the tool's inertia and of the
     offsets once the corner is gone points anywhere, with a mean of either sign. Without a
     direction (hand not tracked) the magnitude of the window mean vector is used.
+
+    ``fold_progress`` [-] is how far the hand is on its way to its end corner; beyond
+    ``slip_max_progress`` the cloth is being laid down and goes slack, so nothing is tested
+    and the window restarts.
     """
+    if not fold_progress <= cfg.slip_max_progress:
+        return SlipMonitor(), False, math.nan
     f = np.asarray(force_W, dtype=float)
     u = pull_direction_W(toward_hand_W)
     low = height_above_cloth < cfg.slip_min_height

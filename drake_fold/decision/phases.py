@@ -68,6 +68,7 @@ class TaskInputs:
         contact_force_step: force step from the wrench filter [N].
         gripper_state: measured [f1, f2, f3, preshape1, preshape2] [rad].
         safety_status: 0 ok, 1 hold, 2 abort (anything else is read as hold).
+        ee_yaw_W: yaw of the gripper now [rad] (NaN: unknown); a hold or an abort keeps it.
     """
 
     t: float
@@ -81,11 +82,12 @@ class TaskInputs:
     contact_force_step: float
     gripper_state: np.ndarray
     safety_status: int
+    ee_yaw_W: float = math.nan
 
     @staticmethod
     def from_vectors(t: float, cloth_corners_W, hand_tip_W, hand_line_W, hand_state,
                      tracking_lost, ee_position_W, force_W, contact_force_step, gripper_state,
-                     safety_status) -> TaskInputs:
+                     safety_status, ee_yaw_W=math.nan) -> TaskInputs:
         """Build from the raw port vectors, mapping bad values to safe readings.
 
         A non-finite hand tip counts as lost tracking; a non-finite hand state as Unknown; a
@@ -111,4 +113,5 @@ class TaskInputs:
             contact_force_step=step,
             gripper_state=np.asarray(gripper_state, dtype=float).reshape(5),
             safety_status=safety_code,
+            ee_yaw_W=float(np.asarray(ee_yaw_W, dtype=float).reshape(-1)[0]),
         )

@@ -41,6 +41,19 @@ def place_point_W(s: TaskState, cfg: TaskConfig) -> np.ndarray:
     return goal
 
 
+def fold_progress(plan, u: TaskInputs) -> float:
+    """How far the hand is on its way from its corner to its end corner (table plane) [-]:
+    0 at the corner, 1 at the end; 0 while the hand is not tracked (the slip test then uses
+    the load magnitude anyway)."""
+    if u.tracking_lost:
+        return 0.0
+    way = (np.asarray(plan.human_end_W) - np.asarray(plan.human_corner_W))[:2]
+    n = float(np.linalg.norm(way))
+    if not n > 1e-6:
+        return 0.0
+    return _xy_dist(u.hand_tip_W, plan.human_corner_W) / n
+
+
 def collaborate_step(s: TaskState, u: TaskInputs, cfg: TaskConfig,
                      problem: str | None) -> TaskState:
     """One tick of the fold: the collaborative controller follows the hand while all is well."""
@@ -74,7 +87,7 @@ def collaborate_step(s: TaskState, u: TaskInputs, cfg: TaskConfig,
     toward = (np.asarray(u.hand_tip_W) - u.ee_position_W
               if cfg.grasp.slip_along_pull and not u.tracking_lost else None)
     slip, slipped, load = update_slip(s.slip, t, u.force_W, np.asarray(s.baseline_W), height,
-                                      cfg.grasp, toward)
+                                      cfg.grasp, toward, fold_progress(plan, u))
     s = dataclasses.replace(s, slip=slip)
     if slipped:
         why = f"slip during the fold (load {load:.3f} N)"

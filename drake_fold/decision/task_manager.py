@@ -41,11 +41,12 @@ from drake_fold.decision.task_state import TaskState
 TASK_INPUTS: dict[str, int] = {
     "cloth_corners_W": 12, "hand_tip_W": 3, "hand_line_W": 3, "hand_state": 1,
     "tracking_lost": 1, "ee_position_W": 3, "force_W": 3, "contact_force_step": 1,
-    "gripper_state": 5, "safety_status": 1,
+    "gripper_state": 5, "safety_status": 1, "ee_yaw_W": 1,
 }
 #: Inputs that read as a default when left unconnected.
 OPTIONAL_INPUTS: dict[str, np.ndarray] = {
     "contact_force_step": np.zeros(1), "gripper_state": np.zeros(5), "safety_status": np.zeros(1),
+    "ee_yaw_W": np.full(1, np.nan),
 }
 
 
@@ -116,7 +117,7 @@ class TaskManager(LeafSystem):
         u = TaskInputs.from_vectors(
             context.get_time(), r["cloth_corners_W"], r["hand_tip_W"], r["hand_line_W"],
             r["hand_state"], r["tracking_lost"], r["ee_position_W"], r["force_W"],
-            r["contact_force_step"], r["gripper_state"], r["safety_status"])
+            r["contact_force_step"], r["gripper_state"], r["safety_status"], r["ee_yaw_W"])
         new = task_step(self.task_state(context), u, self._period, self._cfg, self._X_WC)
         state.get_mutable_abstract_state(self._state_index).set_value(new)
         return EventStatus.Succeeded()

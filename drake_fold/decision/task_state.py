@@ -14,6 +14,7 @@ from drake_fold.control.grasp_core import (
     GraspState,
     SlipMonitor,
     approach_waypoints,
+    down_quaternion_wxyz,
     grasp_point_W,
 )
 from drake_fold.decision.corners import cloth_corner_problem, label_corners_world
@@ -82,21 +83,31 @@ def transition(s: TaskState, t: float, to: Phase, reason: str, **kw) -> TaskStat
                                end_since=math.nan, **kw)
 
 
+def _stop_pose(s: TaskState, u: TaskInputs, keep_yaw: bool) -> dict:
+    """Target fields that hold the gripper where it is now: its position and, with ``keep_yaw``
+    and a known yaw, its yaw. In Collaborate the follower turns the gripper, so the task's own
+    quaternion is stale there and holding it would swing the wrist back while stopping; in the
+    other phases it is the approach/grasp goal a resume needs, so it stays."""
+    ee = u.ee_position_W
+    out = {"target_W": tuple(float(x) for x in ee) if np.all(np.isfinite(ee)) else s.target_W}
+    if keep_yaw and math.isfinite(u.ee_yaw_W):
+        out["quat_wxyz"] = tuple(float(v) for v in down_quaternion_wxyz(u.ee_yaw_W))
+    return out
+
+
 def enter_hold(s: TaskState, u: TaskInputs, reason: str) -> TaskState:
     """Stop where the robot is now; remember what to resume."""
-    ee = u.ee_position_W
-    target = tuple(float(x) for x in ee) if np.all(np.isfinite(ee)) else s.target_W
     anchor = (tuple(float(x) for x in u.hand_tip_W) if not u.tracking_lost
               else s.hand_anchor_W)
     return transition(s, u.t, Phase.Hold, reason, hold_from=s.phase, hold_reason=reason,
-                      target_W=target, mode=int(ControlMode.HOLD), hand_anchor_W=anchor,
-                      left_anchor=False)
+                      mode=int(ControlMode.HOLD), hand_anchor_W=anchor, left_anchor=False,
+                      **_stop_pose(s, u, s.phase == Phase.Collaborate))
 
 
 def abort(s: TaskState, u: TaskInputs, reason: str) -> TaskState:
-    ee = u.ee_position_W
-    target = tuple(float(x) for x in ee) if np.all(np.isfinite(ee)) else s.target_W
-    return transition(s, u.t, Phase.Abort, reason, target_W=target, mode=int(ControlMode.HOLD))
+    """Stop for good where the robot is now."""
+    return transition(s, u.t, Phase.Abort, reason, mode=int(ControlMode.HOLD),
+                      **_stop_pose(s, u, True))
 
 
 def labelled_corners(u: TaskInputs, X_WC: object) -> tuple[np.ndarray | None, str | None]:

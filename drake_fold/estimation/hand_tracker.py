@@ -21,6 +21,12 @@ The abstract state is a :class:`~drake_fold.estimation.fast_copy.Snapshot` of th
 copies the state around every unrestricted update (also on the polls that find no new frame,
 half of them at 60 Hz for 30 Hz frames); a snapshot's copy is itself, and the update copies
 the core once, only when it processes a frame (copy on write).
+
+A frame's work is split over two polls so that no control period carries all of it: the poll
+that finds the frame filters HandRight (what the follower steers by) and the hand state; the
+next poll (10 ms later at 100 Hz, always before the next 30 Hz frame) filters the wrist, hand
+tip and thumb (:meth:`HandTrackerCore.process` with ``defer=True``). Until then those three
+outputs, and the hand line, are one frame (33 ms) old.
 """
 
 from __future__ import annotations
@@ -155,16 +161,21 @@ class HandTracker(LeafSystem):
 
     def _update(self, context, state) -> EventStatus:
         frame = self._frames.Eval(context) if self._frames.HasValue(context) else None
-        if not isinstance(frame, BodyFrame):
-            return EventStatus.DidNothing()
-        if not frame.timestamp > self.tracker_core(context).time:
-            return EventStatus.DidNothing()
+        current = self.tracker_core(context)
+        if not isinstance(frame, BodyFrame) or not frame.timestamp > current.time:
+            if current.deferred is None:
+                return EventStatus.DidNothing()
+            # The poll after a frame: the joints it left (see the module docstring).
+            core = context.get_abstract_state(self._state_index).get_value().thaw()
+            core.process_deferred()
+            state.get_mutable_abstract_state(self._state_index).set_value(Snapshot(core))
+            return EventStatus.Succeeded()
         classified = None
         if self._classified.HasValue(context):
             c = self._classified.Eval(context)
             if np.isfinite(c).all():
                 classified = (int(round(c[0])), float(c[1]))
         core = context.get_abstract_state(self._state_index).get_value().thaw()
-        core.process(frame, classified)
+        core.process(frame, classified, defer=True)
         state.get_mutable_abstract_state(self._state_index).set_value(Snapshot(core))
         return EventStatus.Succeeded()

@@ -20,6 +20,9 @@ from drake_fold.perception.hand_state_fusion import HandStateFusion, classifier_
 #: The joints filtered, in output order.
 TRACKED_JOINTS = (JointType.HandRight, JointType.WristRight, JointType.HandTipRight,
                   JointType.ThumbRight)
+#: The joint the follower steers by: always filtered in the frame's own update. The others
+#: (hand line and hand geometry) may wait for the next one (``process(..., defer=True)``).
+PRIMARY_JOINT = JointType.HandRight
 
 
 @dataclasses.dataclass
@@ -78,15 +81,28 @@ class HandTrackerCore:
         self.time = float("-inf")
         self.raw = {j: np.full(3, np.nan) for j in TRACKED_JOINTS}
         self.results = {j: MeasurementResult.SKIPPED for j in TRACKED_JOINTS}
+        #: Measurements of the last frame not filtered yet: (time [s], [(joint, p_C, tracking)]).
+        self.deferred: tuple[float, list] | None = None
 
     def reset_filters(self) -> None:
         """Forget every joint's track (a new operator, or an explicit reset)."""
         self.filters = {j: JointFilter(self.config) for j in TRACKED_JOINTS}
+        self.deferred = None
 
-    def process(self, frame: BodyFrame, classified: tuple[int, float] | None = None) -> bool:
+    def process(self, frame: BodyFrame, classified: tuple[int, float] | None = None,
+                defer: bool = False) -> bool:
         """Feed one body frame (and optionally a classifier hand state with confidence).
 
         Frames whose timestamp is not newer than the last processed one are ignored.
+
+        Args:
+            frame: the Kinect body frame (camera frame C).
+            classified: (HandState value, confidence ∈ [0, 1]) from the image classifier.
+            defer: filter only :data:`PRIMARY_JOINT` now and keep the other joints'
+                measurements for :meth:`process_deferred` (the LeafSystem's next poll, so a
+                frame's work is split over two control periods). The result is the same as
+                without ``defer`` once :meth:`process_deferred` has run; until then the wrist,
+                hand tip and thumb are one frame old.
 
         Returns:
             True if the frame was processed.
@@ -94,6 +110,7 @@ class HandTrackerCore:
         t = float(frame.timestamp)
         if not np.isfinite(t) or t <= self.time:
             return False
+        self.process_deferred()
         self.time = t
         body = select_operator(frame.bodies, self.operator_point_C, self.operator_id,
                                self.config.operator_max_distance)
@@ -102,15 +119,17 @@ class HandTrackerCore:
                 self.reset_filters()
             self.operator_id = body.body_id
         votes: list[float] = []
-        for j, f in self.filters.items():
+        later = []
+        for j in self.filters:
             if body is None:
-                self.raw[j] = np.full(3, np.nan)
-                if f.initialised:
-                    f.step(t, self.raw[j], TrackingState.NotTracked)
-                self.results[j] = MeasurementResult.SKIPPED
-                continue
-            self.raw[j] = body.positions[int(j)].copy()
-            self.results[j] = f.step(t, self.raw[j], int(body.tracking[int(j)]))
+                p, tracking = np.full(3, np.nan), int(TrackingState.NotTracked)
+            else:
+                p, tracking = body.positions[int(j)].copy(), int(body.tracking[int(j)])
+            if defer and j != PRIMARY_JOINT:
+                later.append((j, p, tracking))
+            else:
+                self._filter_joint(j, t, p, tracking)
+        self.deferred = (t, later) if later else None
         if body is not None:
             votes.append(kinect_vote(body.hand_right, body.hand_right_confidence,
                                      self.fusion.config))
@@ -118,6 +137,27 @@ class HandTrackerCore:
             votes.append(classifier_vote(classified[0], classified[1], self.fusion.config))
         self.fusion.update(t, votes)
         return True
+
+    def process_deferred(self) -> bool:
+        """Filter the joints a ``process(..., defer=True)`` left; True if there were any."""
+        if self.deferred is None:
+            return False
+        t, later = self.deferred
+        self.deferred = None
+        for j, p, tracking in later:
+            self._filter_joint(j, t, p, tracking)
+        return True
+
+    def _filter_joint(self, j: JointType, t: float, p: np.ndarray, tracking: int) -> None:
+        """One joint's measurement at time t [s] (NaN position: no body) through its filter."""
+        f = self.filters[j]
+        self.raw[j] = p
+        if not np.isfinite(p).all() and tracking == TrackingState.NotTracked:
+            if f.initialised:
+                f.step(t, p, TrackingState.NotTracked)
+            self.results[j] = MeasurementResult.SKIPPED
+            return
+        self.results[j] = f.step(t, p, tracking)
 
     def tracking_lost(self) -> bool:
         """True without an operator or an accepted HandRight within ``tracking_lost_after``."""
