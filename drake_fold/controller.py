@@ -246,6 +246,7 @@ def _wire(builder: DiagramBuilder, station: _StationPorts, scenario: Scenario,
     builder.Connect(tracker.get_output("hand_line_W"), fin("hand_line_W"))
     if follower.HasInputPort("hand_time"):
         builder.Connect(tracker.get_output("hand_time"), fin("hand_time"))
+    builder.Connect(task.GetOutputPort("control_mode"), fin("control_mode"))
 
     selector = add("target_selector", TargetSelector())
     sin = selector.GetInputPort

@@ -106,7 +106,9 @@ def test_a_slip_mid_fold_aborts_unless_the_camera_can_find_the_corner(corners_fr
     t_collab = next(e.t for e in probe.run(PureTask(), t_end=200.0, dt=DT).events
                     if e.phase_to == Phase.Collaborate)
     cell = KinematicCell(rectangle(), seed=8, faults=Faults(slip_after=t_collab + 0.6))
-    final = cell.run(PureTask(TaskConfig(corners_from=corners_from)), t_end=200.0, dt=DT)
+    from drake_fold.config.task import GraspConfig
+    cfg = TaskConfig(corners_from=corners_from, grasp=GraspConfig(slip_test=True))
+    final = cell.run(PureTask(cfg), t_end=200.0, dt=DT)
     slip = [e for e in final.events if "slip during the fold" in e.reason]
     assert slip, [e.reason for e in final.events]
     assert slip[0].t - (t_collab + 0.6) < 1.5  # noticed within 1.5 s

@@ -219,26 +219,25 @@ def test_a_hand_that_went_away_during_a_hold_does_not_resume_the_fold():
     assert "held for more than" in final.events[-1].reason
 
 
-def test_slip_in_a_short_fold_is_judged_when_the_corner_comes_down():
-    """A window cut short by the corner coming down is judged if it covers half a window."""
+def test_a_window_cut_short_by_the_corner_coming_down_is_not_judged():
+    """Under slip_min_height the window restarts without a verdict (lay-down or pick-up)."""
     from drake_fold.config.task import GraspConfig
     from drake_fold.control.grasp_core import SlipMonitor, update_slip
 
-    cfg = GraspConfig()
+    cfg = GraspConfig(slip_test=True)
     base = np.zeros(3)
     high, low = cfg.slip_min_height + 0.02, 0.0
-
-    def run(load, lifted_for):
-        m, t = SlipMonitor(), 0.0
-        while t < lifted_for:
-            m, slipped, _ = update_slip(m, t, np.array([0.0, 0.0, load]), base, high, cfg)
-            assert not slipped
-            t += DT
-        return update_slip(m, t, np.array([0.0, 0.0, load]), base, low, cfg)
-
-    _, slipped, mean = run(0.0, 0.7 * cfg.slip_time)  # nothing held, 0.7 s in the air
+    m, t = SlipMonitor(armed=True), 0.0  # a held window before
+    while t < 0.7 * cfg.slip_time:  # nothing held, 0.35 s in the air
+        m, slipped, _ = update_slip(m, t, np.zeros(3), base, high, cfg)
+        assert not slipped
+        t += DT
+    m, slipped, mean = update_slip(m, t, np.zeros(3), base, low, cfg)
+    assert not slipped and math.isnan(mean) and m.n == 0 and m.armed
+    for _ in range(int(cfg.slip_time / DT) + 2):  # a full window in the air is judged
+        t += DT
+        m, slipped, mean = update_slip(m, t, np.zeros(3), base, high, cfg)
+        if slipped:
+            break
     assert slipped and mean < cfg.slip_force
-    _, slipped, mean = run(0.2, 0.7 * cfg.slip_time)  # the corner's weight: held
-    assert not slipped and mean == pytest.approx(0.2)
-    _, slipped, mean = run(0.0, 0.3 * cfg.slip_time)  # too short to judge
-    assert not slipped and math.isnan(mean)
+

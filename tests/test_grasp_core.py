@@ -139,14 +139,15 @@ def test_corner_not_lifted_and_check_can_be_disabled():
 
 
 def test_non_finite_force_fails():
-    cfg = GraspConfig()
+    cfg = GraspConfig(slip_test=True)
     g = grasp_begin(0.0, np.array([0.7, 0.2, CLOTH_Z]), cfg)
     g = grasp_update(g, 0.0, DT, np.array(g.target_W), np.array([np.nan, 0, 0]), 0.0, cfg)
     assert g.step == GraspStep.FAILED and "not finite" in g.failure
 
 
 def test_slip_monitor():
-    cfg = GraspConfig(slip_force=0.02, slip_time=0.5, slip_min_height=0.05)
+    cfg = GraspConfig(slip_test=True, slip_force=0.02, slip_time=0.5, slip_min_height=0.05,
+                      slip_arm_force=0.04)
     base = np.zeros(3)
     rng = np.random.default_rng(1)
     m = SlipMonitor()
@@ -187,7 +188,7 @@ def _slip_run(cfg, load_W, residual_W, seconds, rng, t0=0.0, dt=0.004, m=None):
 
 
 def test_held_light_corner_is_not_a_slip_but_a_lost_one_is_within_a_second():
-    cfg = GraspConfig()
+    cfg = GraspConfig(slip_test=True)
     rng = np.random.default_rng(7)
     # A held corner pulling 0.25 N towards the hand and 0.2 N down (its weight), with a
     # 0.5 N sideways residual of the tool's inertia: never a slip in 5 s.
@@ -202,7 +203,7 @@ def test_held_light_corner_is_not_a_slip_but_a_lost_one_is_within_a_second():
 
 
 def test_without_a_hand_direction_the_slip_test_uses_the_load_magnitude():
-    cfg = GraspConfig()
+    cfg = GraspConfig(slip_test=True)
     m, t, out = SlipMonitor(), 0.0, []
     while t < cfg.slip_time + 0.01:
         m, slipped, mean = update_slip(m, t, np.array([0.3, 0.0, 0.0]), np.zeros(3), 0.1, cfg)
@@ -210,8 +211,8 @@ def test_without_a_hand_direction_the_slip_test_uses_the_load_magnitude():
         t += 0.004
     assert not any(s for s, _ in out)
     assert [mean for _, mean in out if not math.isnan(mean)] == [pytest.approx(0.3)]
-    # The same sideways 0.3 N is no load along a pull towards +y and down.
-    m, t, out = SlipMonitor(), 0.0, []
+    # The same sideways 0.3 N is no load along a pull towards +y and down (after a held window).
+    m, t, out = SlipMonitor(armed=True), 0.0, []
     while t < cfg.slip_time + 0.01:
         m, slipped, mean = update_slip(m, t, np.array([0.3, 0.0, 0.0]), np.zeros(3), 0.1, cfg,
                                        np.array([0.0, 1.0, 0.0]))
@@ -223,10 +224,11 @@ def test_without_a_hand_direction_the_slip_test_uses_the_load_magnitude():
 def test_slip_is_not_tested_once_the_corner_is_being_laid_down():
     """Beyond ``slip_max_progress`` of the hand's way the cloth is slack: an empty-looking load
     is not a slip there, and the window restarts; before it the same load is one."""
-    cfg = GraspConfig(slip_force=0.03, slip_time=0.5, slip_min_height=0.05, slip_max_progress=0.6)
+    cfg = GraspConfig(slip_test=True, slip_force=0.03, slip_time=0.5, slip_min_height=0.05,
+                      slip_max_progress=0.6)
     toward = np.array([0.0, 0.6, 0.0])
     for progress, expect in ((0.5, True), (0.75, False)):
-        m, seen = SlipMonitor(), False
+        m, seen = SlipMonitor(armed=True), False
         for k in range(300):  # 1.2 s of no load at all
             m, slipped, _ = update_slip(m, k * DT, [0.0, 0.0, 0.0], np.zeros(3), 0.1, cfg, toward,
                                         fold_progress=progress)
@@ -234,3 +236,32 @@ def test_slip_is_not_tested_once_the_corner_is_being_laid_down():
         assert seen is expect
         if not expect:
             assert m.n == 0
+
+
+def test_the_slip_test_is_off_by_default():
+    m, slipped, mean = update_slip(SlipMonitor(armed=True), 0.0, np.zeros(3), np.zeros(3), 0.1,
+                                   GraspConfig(), np.array([0.0, 0.6, 0.0]))
+    assert not GraspConfig().slip_test and not slipped and math.isnan(mean) and m.n == 0
+
+
+def test_a_slip_needs_a_held_window_first():
+    """No load from the start is not a slip (nothing was seen held: a force reading that does not
+    show the pull); the same no-load after a held window is."""
+    cfg = GraspConfig(slip_test=True)
+    toward = np.array([0.0, 0.6, 0.0])
+    held = np.array([0.0, 0.3, -0.3])  # +0.42 N along the pull
+
+    def run(m, load, seconds, t0):
+        seen, k = False, 0
+        while k * DT < seconds:
+            m, slipped, _ = update_slip(m, t0 + k * DT, load, np.zeros(3), 0.1, cfg, toward)
+            seen |= slipped
+            k += 1
+        return m, seen
+
+    m, seen = run(SlipMonitor(), np.zeros(3), 2.0, 0.0)
+    assert not seen and not m.armed
+    m, seen = run(SlipMonitor(), held, 0.6, 0.0)
+    assert not seen and m.armed
+    _, seen = run(m, np.zeros(3), 1.2, 0.6)
+    assert seen

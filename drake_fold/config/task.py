@@ -77,10 +77,21 @@ class GraspConfig:
     centre_preshape: float = spec(0.9, lo=0.0, hi=1.75, doc="preshape that centres the corner [rad]")
     pinch: list[float] = spec(factory=lambda: [2.25, 2.25, 2.0], lo=0.0, hi=3.75,
                               doc="final pinch f1 f2 f3 (the original's) [rad]")
-    slip_force: float = spec(0.03, lo=0.0, hi=20.0,
+    slip_test: bool = spec(
+        False,
+        doc="test for the corner slipping out of the grasp in the fold (then Abort, or a "
+            "re-grasp with the camera's corners). Off by default: in the simulated cell a "
+            "light held corner's pull (+0.28 N) sits under ~0.35 N of F/T residual while the "
+            "arm moves, so with slip_force 0.03 N one held fold in 40 read as a slip (seed 9, "
+            "fold 2: -0.07 N) while the empty gripper reads -0.44 ... -0.53 N; see docs/faults.md")
+    slip_force: float = spec(0.03, lo=-5.0, hi=20.0,
                              doc="window mean load along the pull (towards the hand and down) "
-                                 "below this in the fold means slip; 0 = off [N]")
+                                 "below this in the fold means slip [N]")
     slip_time: float = spec(0.5, lo=0.05, hi=10.0, doc="window of the slip test [s]")
+    slip_arm_force: float = spec(
+        0.15, lo=0.0, hi=20.0,
+        doc="a slip is a held load that vanished: low windows count only after a window of "
+            "the fold carried at least this (held corners: >= 0.29 N in the carry) [N]")
     slip_along_pull: bool = spec(True, doc="test the load projected on the pull direction "
                                            "(towards the hand and down) instead of the load "
                                            "vector's magnitude (which an empty gripper's "

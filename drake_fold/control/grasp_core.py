@@ -227,6 +227,11 @@ class SlipMonitor:
     load_sum: tuple = (0.0, 0.0, 0.0)  # sum of (f − baseline) samples [N]
     along_sum: float = 0.0  # sum of the load along the pull [N]
     n: int = 0
+    armed: bool = False  # a window of this fold carried at least slip_arm_force
+
+    def restart(self) -> SlipMonitor:
+        """An empty window (the fold's ``armed`` kept)."""
+        return SlipMonitor(armed=self.armed)
 
 
 def pull_direction_W(toward_W: np.ndarray | None) -> np.ndarray | None:
@@ -269,25 +274,29 @@ def update_slip(m: SlipMonitor, t: float, force_W: np.ndarray, baseline_W: np.nd
     ``fold_progress`` [-] is how far the hand is on its way to its end corner; beyond
     ``slip_max_progress`` the cloth is being laid down and goes slack, so nothing is tested
     and the window restarts.
+
+    A slip is a held load that vanished: a low window counts only once the grasp's load check
+    (downwards) or a window of this fold carried at least ``slip_arm_force`` (``armed``). A controller whose force reading never
+    shows the held corner's pull (the ``original`` preset's slow seed filter reads a constant
+    0.39 N against the pull) is therefore never told its corner fell.
     """
     if not fold_progress <= cfg.slip_max_progress:
-        return SlipMonitor(), False, math.nan
+        return m.restart(), False, math.nan
     f = np.asarray(force_W, dtype=float)
     u = pull_direction_W(toward_hand_W)
     low = height_above_cloth < cfg.slip_min_height
-    if cfg.slip_force <= 0.0 or low or not np.all(np.isfinite(f)):
-        if cfg.slip_force > 0.0 and low and m.n and t - m.since >= 0.5 * cfg.slip_time:
-            # The corner comes down before the window is full (a short fold): judge what
-            # was measured if it covers at least half a window.
-            mean = _window_load(m, u is not None)
-            return SlipMonitor(), mean < cfg.slip_force, mean
-        return SlipMonitor(), False, math.nan
+    if not cfg.slip_test or low or not np.all(np.isfinite(f)):
+        # A window cut short (the corner dipping under slip_min_height) is not judged: the
+        # lay-down, where a short fold's corner comes down, is outside the carry window
+        # already, and early in the fold a part window reads the cloth being picked up.
+        return m.restart(), False, math.nan
     since = m.since if math.isfinite(m.since) else t
     load = f - np.asarray(baseline_W, dtype=float)
     total = np.add(m.load_sum, load)
     along = m.along_sum + (float(load @ u) if u is not None else 0.0)
-    m = SlipMonitor(since, tuple(float(v) for v in total), along, m.n + 1)
+    m = SlipMonitor(since, tuple(float(v) for v in total), along, m.n + 1, m.armed)
     if t - since < cfg.slip_time:
         return m, False, math.nan
     mean = _window_load(m, u is not None)
-    return SlipMonitor(), mean < cfg.slip_force, mean
+    armed = m.armed or mean >= cfg.slip_arm_force
+    return SlipMonitor(armed=armed), m.armed and mean < cfg.slip_force, mean

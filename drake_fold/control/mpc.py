@@ -8,7 +8,9 @@ Every follower has the same ports, so a preset can swap one for another:
             fields); ``ee_position_W`` (3 [m], measured grasp point); ``force_W`` (3 [N], the
             force the cloth exerts on the gripper, in W); optional ``ee_yaw_W`` (1 [rad],
             measured gripper yaw; if unconnected the yaw starts from the held-edge heading);
-            optional ``hand_time`` (1 [s], capture time of the frame behind the estimate).
+            optional ``hand_time`` (1 [s], capture time of the frame behind the estimate);
+            optional ``control_mode`` (1: the task's ControlMode; before Collaborate the MPC
+            refines its hand-to-corner offset, see ``mpc_core.refine_grip_offset``).
     outputs ``ee_target_W`` (7: grasp-point position + quaternion wxyz, gripper pointing down),
             ``ee_velocity_W`` (6: feed-forward twist [ω; v]), ``mpc_status`` (1: 0 ok,
             1 inaccurate solve used, 2 no plan → hold, 3 bad input → hold, 4 solver failed →
@@ -40,11 +42,13 @@ from drake_fold.control.mpc_core import (
     finite,
     grip_offset,
     predict_hand,
+    refine_grip_offset,
     step_plan_and_start,
     with_outputs,
     wrap_angle,
     yaw_track_step,
 )
+from drake_fold.decision.phases import ControlMode
 
 
 class MpcFollowerCore:
@@ -69,13 +73,15 @@ class MpcFollowerCore:
         self.shift_warm_start = self.h >= 0.5 * H
 
     def step(self, state: FollowerState, hand_p, hand_v, plan, ee_p, force, ee_yaw=None,
-             solver_fault: bool = False, hand_line=None, hand_age: float = 0.0
-             ) -> FollowerState:
+             solver_fault: bool = False, hand_line=None, hand_age: float = 0.0,
+             collaborating: bool | None = None) -> FollowerState:
         """One controller tick; returns the new state with outputs filled.
 
         ``solver_fault`` (fault injection, :mod:`drake_fold.faults`): the QP is not solved and
         reports failure, exactly as when osqp fails. ``hand_age`` [s]: how old the hand
-        estimate is (used with ``mpc.frame_age_compensation``).
+        estimate is (used with ``mpc.frame_age_compensation``). ``collaborating``: the task's
+        control mode is Collaborate (None: unknown); before it the grip offset is refined
+        (:func:`~.mpc_core.refine_grip_offset`).
         """
         m = self.preset.mpc
         try:
@@ -85,6 +91,8 @@ class MpcFollowerCore:
             return braking_step(state, self.h, m.max_acceleration, MPC_BAD_INPUT)
         if not state.started:
             return dataclasses.replace(state, status=MPC_BAD_INPUT)
+        state = refine_grip_offset(state, hand_p, collaborating, self.h,
+                                   m.grip_offset_time_constant, m.grip_offset_radius)
         if state.plan is None:
             return braking_step(state, self.h, m.max_acceleration, MPC_NO_PLAN)
         if not finite(hand_p, hand_v):
@@ -150,6 +158,7 @@ class FollowerSystem(LeafSystem):
         self._ee_yaw = self.DeclareVectorInputPort("ee_yaw_W", 1)
         self._hand_line = self.DeclareVectorInputPort("hand_line_W", 3)
         self._hand_time = self.DeclareVectorInputPort("hand_time", 1)
+        self._mode = self.DeclareVectorInputPort("control_mode", 1)
         self._state = self.DeclareAbstractState(AbstractValue.Make(FollowerState()))
         self._solver_faults: tuple = ()
         self.DeclarePeriodicUnrestrictedUpdateEvent(self.period, 0.0, self._update)
@@ -183,6 +192,9 @@ class FollowerSystem(LeafSystem):
             kw["hand_line"] = self._read(self._hand_line, context)
             kw["hand_age"] = estimate_age(t, self._read(self._hand_time, context),
                                           self.core.preset.mpc.max_extrapolation)
+            mode = self._read(self._mode, context)
+            if mode is not None and np.isfinite(mode[0]):
+                kw["collaborating"] = int(round(float(mode[0]))) == int(ControlMode.COLLABORATE)
             if any(b <= t < e for b, e in self._solver_faults):
                 kw["solver_fault"] = True
         new = self.core.step(*args, **kw)

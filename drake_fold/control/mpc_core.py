@@ -139,7 +139,9 @@ class FollowerState:
         plan: the latched fold geometry (None: no plan yet).
         plan_key: content key of the latched plan (a plan with other corners re-latches; the
             same plan copied through the Context — a new object each tick — does not).
-        hand_to_corner: hand position minus the operator's corner at the latch [m].
+        hand_to_corner: hand position minus the operator's corner at the latch, refined
+            until the fold starts (:func:`refine_grip_offset`) [m].
+        offset_samples: hand estimates averaged into ``hand_to_corner`` [-].
         edge: operator's corner → robot corner at the latch, at most L long [m].
         edge_angle0, yaw0: held-edge heading and gripper yaw at the latch [rad].
         admittance: the admittance state (:class:`~.admittance.AdmittanceState`).
@@ -158,6 +160,7 @@ class FollowerState:
     plan: FoldGeometry | None = None
     plan_key: int = 0
     hand_to_corner: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+    offset_samples: int = 0
     hand_yaw0: float = math.nan
     edge: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
     edge_angle0: float = 0.0
@@ -213,6 +216,31 @@ def grip_offset(state: FollowerState, hand_line) -> np.ndarray:
     return np.array([c * o[0] - s * o[1], s * o[0] + c * o[1], o[2]])
 
 
+def refine_grip_offset(state: FollowerState, hand, collaborating: bool | None, h: float,
+                       time_constant: float, radius: float) -> FollowerState:
+    """Average the hand-to-corner offset while the person holds the grabbed corner.
+
+    The offset latched with the plan comes from one hand estimate, so its error (the
+    estimate's noise at that instant, up to a few cm with a Kinect glitch) would bias the
+    whole fold. Until the fold starts (``collaborating`` False: the task is approaching or
+    grasping while the person waits holding their corner) each estimate within ``radius`` [m]
+    of the current offset joins a running mean: equal weights for the first
+    ``time_constant / h`` samples, then exponential with ``time_constant`` [s]. Once
+    collaborating (or when ``collaborating`` is None: no mode input) the offset stays as it is.
+    """
+    if (collaborating is None or collaborating or time_constant <= 0.0 or state.plan is None
+            or not finite(hand)):
+        return state
+    sample = np.asarray(hand, dtype=float) - state.plan.human_corner
+    if state.offset_samples > 0 and float(np.linalg.norm(sample - state.hand_to_corner)) > radius:
+        return state
+    n = state.offset_samples + 1
+    alpha = max(1.0 / n, h / time_constant)
+    return dataclasses.replace(state, offset_samples=n,
+                               hand_to_corner=state.hand_to_corner + alpha * (
+                                   sample - state.hand_to_corner))
+
+
 def latch_plan(state: FollowerState, plan, hand: np.ndarray, yaw_offset: float,
                ee_yaw: float | None, hand_line=None) -> FollowerState:
     """Latch a new fold plan: edge vector, hand-to-corner offset, yaw references."""
@@ -233,6 +261,7 @@ def latch_plan(state: FollowerState, plan, hand: np.ndarray, yaw_offset: float,
     offset = hand - geom.human_corner if finite(hand) else np.zeros(3)
     yaw = state.yaw if state.started and state.plan is not None else yaw0
     return dataclasses.replace(state, plan=geom, plan_key=plan_key(geom), hand_to_corner=offset,
+                               offset_samples=1 if finite(hand) else 0,
                                hand_yaw0=heading(hand_line), edge=e, edge_angle0=angle0,
                                yaw0=yaw0, yaw=yaw, warm=None)
 

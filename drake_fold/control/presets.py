@@ -151,6 +151,16 @@ class MpcPreset:
                                                 "in the hand, so it turns with it)")
     resync_distance: float = spec(0.05, lo=0.001, hi=1.0,
                                   doc="re-start from ee_position_W if the plan is this far off [m]")
+    grip_offset_time_constant: float = spec(
+        1.0, lo=0.0, hi=30.0,
+        doc="until the fold starts (control_mode Collaborate) the hand-to-corner offset latched "
+            "from one hand estimate is refined as a running mean of the estimate while the "
+            "person holds the grabbed corner (a plain mean first, then an average with this "
+            "time constant); 0 = keep the single latched sample [s]")
+    grip_offset_radius: float = spec(
+        0.05, lo=0.0, lo_open=True, hi=0.5,
+        doc="hand estimates farther than this from the refined offset are left out of it (a "
+            "spike, or the hand setting off before the fold starts) [m]")
     max_iterations: int = spec(400, lo=10, hi=10000, doc="osqp iteration cap [-]")
 
     def check(self) -> None:

@@ -129,6 +129,14 @@ def _approach(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig) -> TaskSt
     return s
 
 
+def held_down_load(g) -> float:
+    """The grasp's load check as a signed load [N]: the mean force change over the check,
+    downwards (a held corner's weight pulls the gripper down); NaN without a check."""
+    if g.force_n <= 0 or not np.all(np.isfinite(g.baseline_W)):
+        return math.nan
+    return -(g.force_sum[2] / g.force_n - g.baseline_W[2])
+
+
 def _grasp(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig) -> TaskState:
     g = grasp_update(s.grasp, u.t, dt, u.ee_position_W, u.force_W, u.contact_force_step, cfg.grasp)
     s = dataclasses.replace(s, grasp=g, target_W=g.target_W,
@@ -136,7 +144,8 @@ def _grasp(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig) -> TaskState
     if g.step == GraspStep.DONE:
         return transition(s, u.t, Phase.Collaborate,
                           f"corner {s.plan.robot_start_label} grasped (load {g.load:.3f} N)",
-                          baseline_W=g.baseline_W, slip=SlipMonitor(),
+                          baseline_W=g.baseline_W,
+                          slip=SlipMonitor(armed=held_down_load(g) >= cfg.grasp.slip_arm_force),
                           gripper=tuple(pinch_command(cfg.grasp)),
                           mode=int(ControlMode.COLLABORATE))
     if g.step == GraspStep.FAILED:
@@ -193,7 +202,7 @@ def _hold(s: TaskState, u: TaskInputs, cfg: TaskConfig) -> TaskState:
         return start_approach(s, u, cfg, why + ": re-approach", np.asarray(s.grasp_W))
     if came_from == Phase.Collaborate:
         return transition(s, t, Phase.Collaborate, why, mode=int(ControlMode.COLLABORATE),
-                          slip=SlipMonitor())
+                          slip=s.slip.restart())
     if came_from == Phase.Decide:
         return transition(s, t, Phase.WaitForOperator, why, grab=GrabState())
     if came_from == Phase.Release:

@@ -1,0 +1,38 @@
+"""The MPC's hand-to-corner offset is averaged while the person waits holding their corner."""
+
+import numpy as np
+
+from drake_fold.commands.bench import demo_plan
+from drake_fold.control.mpc_core import FollowerState, latch_plan, refine_grip_offset
+
+H = 0.004
+
+
+def _latched(first_hand):
+    return latch_plan(FollowerState(started=True), demo_plan(), np.asarray(first_hand, float),
+                      0.0, 0.0)
+
+
+def test_a_bad_first_sample_is_averaged_out_before_the_fold():
+    rng = np.random.default_rng(0)
+    corner = demo_plan().human_corner
+    true_offset = np.array([0.01, -0.02, 0.05])
+    s = _latched(corner + true_offset + [0.03, 0.0, 0.0])  # a glitchy estimate at the latch
+    for k in range(1500):  # 6 s at 250 Hz; a spike now and then
+        hand = corner + true_offset + rng.normal(0.0, 0.006, 3)
+        if k % 300 == 150:
+            hand = hand + [0.2, 0.0, 0.0]
+        s = refine_grip_offset(s, hand, False, H, 1.0, 0.05)
+    assert np.linalg.norm(s.hand_to_corner - true_offset) < 0.003
+    assert s.offset_samples > 1400  # the spikes were left out
+
+
+def test_the_offset_is_frozen_once_collaborating_or_without_a_mode():
+    s = _latched(demo_plan().human_corner + [0.0, 0.0, 0.05])
+    moved = demo_plan().human_corner + [0.02, 0.0, 0.05]
+    assert refine_grip_offset(s, moved, True, H, 1.0, 0.05) is s
+    assert refine_grip_offset(s, moved, None, H, 1.0, 0.05) is s
+    assert refine_grip_offset(s, moved, False, H, 0.0, 0.05) is s  # refinement off
+    assert refine_grip_offset(s, [np.nan] * 3, False, H, 1.0, 0.05) is s
+    out = refine_grip_offset(s, moved, False, H, 1.0, 0.05)
+    np.testing.assert_allclose(out.hand_to_corner, [0.01, 0.0, 0.05])  # mean of two samples
