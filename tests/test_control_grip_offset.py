@@ -1,6 +1,7 @@
 """The MPC's hand-to-corner offset is averaged while the person waits holding their corner."""
 
 import numpy as np
+import pytest
 
 from drake_fold.commands.bench import demo_plan
 from drake_fold.control.mpc_core import FollowerState, latch_plan, refine_grip_offset
@@ -18,13 +19,15 @@ def test_a_bad_first_sample_is_averaged_out_before_the_fold():
     corner = demo_plan().human_corner
     true_offset = np.array([0.01, -0.02, 0.05])
     s = _latched(corner + true_offset + [0.03, 0.0, 0.0])  # a glitchy estimate at the latch
-    for k in range(1500):  # 6 s at 250 Hz; a spike now and then
+    for k in range(1500):  # 6 s at 250 Hz; a spike now and then; occluded after 2 s
         hand = corner + true_offset + rng.normal(0.0, 0.006, 3)
-        if k % 300 == 150:
+        if k % 100 == 50:
             hand = hand + [0.2, 0.0, 0.0]
+        if k * H > 2.0:
+            hand = hand + [0.0, 0.04, 0.0]  # the arm hides the hand: a biased estimate
         s = refine_grip_offset(s, hand, False, H, 1.0, 0.05)
     assert np.linalg.norm(s.hand_to_corner - true_offset) < 0.003
-    assert s.offset_samples > 1400  # the spikes were left out
+    assert s.offset_samples * H == pytest.approx(1.0, abs=H)  # a 1 s mean, then fixed
 
 
 def test_the_offset_is_frozen_once_collaborating_or_without_a_mode():
@@ -36,3 +39,4 @@ def test_the_offset_is_frozen_once_collaborating_or_without_a_mode():
     assert refine_grip_offset(s, [np.nan] * 3, False, H, 1.0, 0.05) is s
     out = refine_grip_offset(s, moved, False, H, 1.0, 0.05)
     np.testing.assert_allclose(out.hand_to_corner, [0.01, 0.0, 0.05])  # mean of two samples
+    assert refine_grip_offset(out, moved, False, H, H, 0.05) is out  # window of one tick full

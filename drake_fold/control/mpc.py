@@ -92,7 +92,7 @@ class MpcFollowerCore:
         if not state.started:
             return dataclasses.replace(state, status=MPC_BAD_INPUT)
         state = refine_grip_offset(state, hand_p, collaborating, self.h,
-                                   m.grip_offset_time_constant, m.grip_offset_radius)
+                                   m.grip_offset_window, m.grip_offset_radius)
         if state.plan is None:
             return braking_step(state, self.h, m.max_acceleration, MPC_NO_PLAN)
         if not finite(hand_p, hand_v):

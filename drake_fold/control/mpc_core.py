@@ -217,28 +217,28 @@ def grip_offset(state: FollowerState, hand_line) -> np.ndarray:
 
 
 def refine_grip_offset(state: FollowerState, hand, collaborating: bool | None, h: float,
-                       time_constant: float, radius: float) -> FollowerState:
-    """Average the hand-to-corner offset while the person holds the grabbed corner.
+                       window: float, radius: float) -> FollowerState:
+    """Average the hand-to-corner offset over the first ``window`` [s] after the plan latch.
 
     The offset latched with the plan comes from one hand estimate, so its error (the
     estimate's noise at that instant, up to a few cm with a Kinect glitch) would bias the
-    whole fold. Until the fold starts (``collaborating`` False: the task is approaching or
-    grasping while the person waits holding their corner) each estimate within ``radius`` [m]
-    of the current offset joins a running mean: equal weights for the first
-    ``time_constant / h`` samples, then exponential with ``time_constant`` [s]. Once
-    collaborating (or when ``collaborating`` is None: no mode input) the offset stays as it is.
+    whole fold. While the task is not collaborating yet (``collaborating`` False: the person
+    has just grabbed their corner and waits) each tick's estimate within ``radius`` [m] of the
+    current offset joins a plain mean, for ``window`` seconds' worth of ticks of length ``h``
+    [s]; then the offset is fixed for the fold (later, while the robot approaches and grasps,
+    its arm can occlude the hand from the Kinect). Once collaborating, or when
+    ``collaborating`` is None (no mode input), nothing changes.
     """
-    if (collaborating is None or collaborating or time_constant <= 0.0 or state.plan is None
-            or not finite(hand)):
+    if (collaborating is None or collaborating or window <= 0.0 or state.plan is None
+            or state.offset_samples * h >= window or not finite(hand)):
         return state
     sample = np.asarray(hand, dtype=float) - state.plan.human_corner
     if state.offset_samples > 0 and float(np.linalg.norm(sample - state.hand_to_corner)) > radius:
         return state
     n = state.offset_samples + 1
-    alpha = max(1.0 / n, h / time_constant)
     return dataclasses.replace(state, offset_samples=n,
-                               hand_to_corner=state.hand_to_corner + alpha * (
-                                   sample - state.hand_to_corner))
+                               hand_to_corner=state.hand_to_corner + (
+                                   sample - state.hand_to_corner) / n)
 
 
 def latch_plan(state: FollowerState, plan, hand: np.ndarray, yaw_offset: float,

@@ -151,12 +151,12 @@ class MpcPreset:
                                                 "in the hand, so it turns with it)")
     resync_distance: float = spec(0.05, lo=0.001, hi=1.0,
                                   doc="re-start from ee_position_W if the plan is this far off [m]")
-    grip_offset_time_constant: float = spec(
+    grip_offset_window: float = spec(
         1.0, lo=0.0, hi=30.0,
-        doc="until the fold starts (control_mode Collaborate) the hand-to-corner offset latched "
-            "from one hand estimate is refined as a running mean of the estimate while the "
-            "person holds the grabbed corner (a plain mean first, then an average with this "
-            "time constant); 0 = keep the single latched sample [s]")
+        doc="the hand-to-corner offset latched from one hand estimate when the plan arrives is "
+            "replaced by the mean of the estimates over this long after it, while the person "
+            "holds the grabbed corner and before the robot comes near (later estimates can be "
+            "occluded by the arm); 0 = keep the single latched sample [s]")
     grip_offset_radius: float = spec(
         0.05, lo=0.0, lo_open=True, hi=0.5,
         doc="hand estimates farther than this from the refined offset are left out of it (a "
