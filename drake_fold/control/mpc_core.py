@@ -225,8 +225,8 @@ def refine_grip_offset(state: FollowerState, hand, collaborating: bool | None, h
     whole fold. While the task is not collaborating yet (``collaborating`` False: the person
     has just grabbed their corner and waits) each tick's estimate within ``radius`` [m] of the
     current offset joins a plain mean, for ``window`` seconds' worth of ticks of length ``h``
-    [s]; then the offset is fixed for the fold (later, while the robot approaches and grasps,
-    its arm can occlude the hand from the Kinect). Once collaborating, or when
+    [s]; then the offset is fixed for the fold (a mean up to the fold also took in the hand
+    setting off 0.3-0.5 s before the task enters Collaborate). Once collaborating, or when
     ``collaborating`` is None (no mode input), nothing changes.
     """
     if (collaborating is None or collaborating or window <= 0.0 or state.plan is None

@@ -155,8 +155,8 @@ class MpcPreset:
         1.0, lo=0.0, hi=30.0,
         doc="the hand-to-corner offset latched from one hand estimate when the plan arrives is "
             "replaced by the mean of the estimates over this long after it, while the person "
-            "holds the grabbed corner and before the robot comes near (later estimates can be "
-            "occluded by the arm); 0 = keep the single latched sample [s]")
+            "holds the grabbed corner (a mean up to the fold also took in the hand setting off "
+            "0.3-0.5 s before Collaborate); 0 = keep the single latched sample [s]")
     grip_offset_radius: float = spec(
         0.05, lo=0.0, lo_open=True, hi=0.5,
         doc="hand estimates farther than this from the refined offset are left out of it (a "
