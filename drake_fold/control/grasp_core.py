@@ -275,10 +275,11 @@ def update_slip(m: SlipMonitor, t: float, force_W: np.ndarray, baseline_W: np.nd
     ``slip_max_progress`` the cloth is being laid down and goes slack, so nothing is tested
     and the window restarts.
 
-    A slip is a held load that vanished: a low window counts only once the grasp's load check
-    (downwards) or a window of this fold carried at least ``slip_arm_force`` (``armed``). A controller whose force reading never
-    shows the held corner's pull (the ``original`` preset's slow seed filter reads a constant
-    0.39 N against the pull) is therefore never told its corner fell.
+    A slip is a held load that vanished: a low window counts only once the grasp's load
+    check (downwards) or a window of this fold carried at least ``slip_arm_force``
+    (``armed``). A controller whose force reading never shows the held corner's pull (the
+    ``original`` preset's slow seed filter reads a constant 0.39 N against the pull) is
+    therefore never told its corner fell.
     """
     if not fold_progress <= cfg.slip_max_progress:
         return m.restart(), False, math.nan

@@ -32,6 +32,7 @@ import numpy as np
 from drake_fold.body import HandState
 from drake_fold.config.task import TaskConfig
 from drake_fold.control.grasp_core import (
+    GraspState,
     GraspStep,
     SlipMonitor,
     corner_bisector_W,
@@ -129,7 +130,7 @@ def _approach(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig) -> TaskSt
     return s
 
 
-def held_down_load(g) -> float:
+def held_down_load(g: GraspState) -> float:
     """The grasp's load check as a signed load [N]: the mean force change over the check,
     downwards (a held corner's weight pulls the gripper down); NaN without a check."""
     if g.force_n <= 0 or not np.all(np.isfinite(g.baseline_W)):

@@ -11,7 +11,6 @@ applied at the boundary so the ``original`` preset runs the seed's millimetre ma
 from __future__ import annotations
 
 import dataclasses
-import math
 from enum import IntEnum
 
 import numpy as np
@@ -192,14 +191,16 @@ class JointFilter:
             y = z - self.kf.x[:3]
             S = self.kf.P[:3, :3] + R
             d2 = float((y.T @ np.linalg.solve(S, y)).item())
-            if d2 <= self._gate and self._continues_gated_run(z):
-                d2 = math.inf
-            if d2 > self._gate and self.manoeuvring and c.manoeuvre_soft_gate:
+            outside = d2 > self._gate
+            # A measurement inside the gate that continues a gated run is gated with it (never
+            # soft-gated: its d² says nothing about how far it is from the truth).
+            in_run = not outside and self._continues_gated_run(z)
+            if outside and self.manoeuvring and c.manoeuvre_soft_gate:
                 # While manoeuvring a miss is as likely a sharp turn as a spike: instead of
                 # coasting at the manoeuvre's speed, update with R inflated so that the
                 # normalised innovation sits on the gate (a bounded, Huber-like pull).
                 R = R * (d2 / self._gate) ** c.manoeuvre_soft_power
-            elif d2 > self._gate:
+            elif outside or in_run:
                 self.rejections += 1
                 if c.manoeuvre_detection and self._anchor is not None:
                     self._pending.append((t, z, R, y.ravel()))
