@@ -79,7 +79,7 @@ def make_follower(preset: ControllerPreset, table_top_height: float) -> System:
 
 #: Station outputs the controller reads, and station inputs it drives.
 CONTROLLER_INPUTS = ("kinect.body_frames", "ft.wrench_measured", "lwr.position_measured",
-                     "lwr.velocity_estimated", "gripper.state")
+                     "lwr.velocity_estimated", "gripper.state", "gripper.contact")
 CONTROLLER_OUTPUTS = ("lwr.position", "gripper.command")
 #: Optional station outputs: read (after :data:`CONTROLLER_INPUTS`) only with
 #: ``task.corners_from: camera``; the hardware station has no images today.
@@ -234,6 +234,7 @@ def _wire(builder: DiagramBuilder, station: _StationPorts, scenario: Scenario,
     builder.Connect(wrench.GetOutputPort("force_W"), tin("force_W"))
     builder.Connect(wrench.GetOutputPort("contact_force_step"), tin("contact_force_step"))
     station.connect_output("gripper.state", tin("gripper_state"))
+    station.connect_output("gripper.contact", tin("gripper_contact"))
 
     follower = add("follower", make_follower(preset, scenario.cell.table_top_height))
     fin = follower.GetInputPort

@@ -5,6 +5,9 @@ wrench the tool side (gripper and whatever it holds) exerts on the sensor, about
 frame ``ft_sensor`` and expressed in it (ATI's order and sign: a hanging tool reads its weight).
 ``gripper.command`` / ``gripper.state`` are Reflex One motor positions
 ``[f1, f2, f3, preshape1, preshape2]`` [rad] (state: the same five, measured).
+``gripper.contact`` is ``[f1, f2, f3]``: 1.0 where any of the finger's nine tactile sensors
+reports contact, else 0.0 (the Reflex One's ``contact`` flags; in the simulation, the fingers
+touch the cloth while the grasp holds it).
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ STATION_OUTPUTS: dict[str, int | None] = {
     "lwr.position_commanded": 7,
     "ft.wrench_measured": 6,
     "gripper.state": 5,
+    "gripper.contact": 3,
 }
 
 #: Outputs added by the cell simulation / Kinect (abstract ports; None = abstract).

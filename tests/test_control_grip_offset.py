@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from drake_fold.commands.bench import demo_plan
-from drake_fold.control.mpc_core import FollowerState, latch_plan, refine_grip_offset
+from drake_fold.control.mpc_core import FollowerState, latch_plan, refine_grip_offset, seed_yaw
 
 H = 0.004
 
@@ -40,3 +40,34 @@ def test_the_offset_is_frozen_once_collaborating_or_without_a_mode():
     out = refine_grip_offset(s, moved, False, H, 1.0, 0.05)
     np.testing.assert_allclose(out.hand_to_corner, [0.01, 0.0, 0.05])  # mean of two samples
     assert refine_grip_offset(out, moved, False, H, H, 0.05) is out  # window of one tick full
+
+
+def test_before_the_fold_the_yaw_follows_the_gripper():
+    s = _latched(demo_plan().human_corner)  # latched with the gripper at yaw 0
+    ee = demo_plan().robot_start + [0.0, 0.0, 0.02]
+    out = seed_yaw(s, 2.35, ee, demo_plan().human_corner)  # the grasp turned it to 2.35 rad
+    assert out.yaw == out.yaw0 == 2.35 and out.yaw_rate == 0.0
+    d = ee - demo_plan().human_corner
+    assert out.edge_angle0 == pytest.approx(np.arctan2(d[1], d[0]))
+    assert seed_yaw(s, float("nan"), ee, demo_plan().human_corner) is s
+    assert seed_yaw(FollowerState(started=True), 1.0, ee, demo_plan().human_corner).yaw0 == 0.0
+    kept = seed_yaw(s, 1.0, [np.nan] * 3, demo_plan().human_corner)
+    assert kept.yaw == 1.0 and kept.edge_angle0 == s.edge_angle0
+
+
+def test_the_first_collaborating_tick_starts_from_the_grasp_yaw():
+    from drake_fold.control.mpc import MpcFollowerCore
+    from drake_fold.control.presets import load_preset
+
+    preset = load_preset("default")
+    core, plan = MpcFollowerCore(preset, H), demo_plan()
+    ee, hand = plan.robot_start + [0.0, 0.0, 0.02], plan.human_corner + [0.0, 0.0, 0.02]
+    st = FollowerState()
+    for _ in range(50):  # the plan is latched at yaw 0; the grasp then turns the gripper
+        st = core.step(st, hand, np.zeros(3), plan, ee, np.zeros(3), 0.0, collaborating=False)
+    for _ in range(50):
+        st = core.step(st, hand, np.zeros(3), plan, ee, np.zeros(3), 2.35, collaborating=False)
+    st = core.step(st, hand, np.zeros(3), plan, ee, np.zeros(3), 2.35, collaborating=True)
+    # No step back to the plan-time yaw: only the rate-limited start of a turn (three ticks
+    # of acceleration at most), where the plan's yaw was 2.35 rad away.
+    assert abs(st.yaw - 2.35) <= 3 * preset.mpc.max_yaw_acceleration * H * H

@@ -40,6 +40,7 @@ class Faults:
     safety_hold_between: tuple[float, float] = (-1.0, -1.0)
     early_grab: bool = False  # after letting go of fold 1, grab the next corner at once
     slip_after: float = -1.0  # the held corner falls out of the gripper from this time [s]
+    no_tactile: bool = False  # the gripper reports no contact flags (NaN)
 
 
 @dataclasses.dataclass
@@ -85,13 +86,15 @@ class KinematicCell:
         if held and not self.faults.no_load and not slipped:
             f[2] -= 0.35
         f += self.rng.normal(0.0, 0.01, 3)
+        in_pinch = held and not slipped
+        contact = np.full(3, np.nan) if self.faults.no_tactile else np.full(3, float(in_pinch))
         lo, hi = self.faults.safety_hold_between
         safety = 1 if lo <= t < hi else 0
         hand_state = HandState.Closed if self.hand_closed else HandState.Open
         return TaskInputs.from_vectors(
             t, self.camera_corners, self.hand + self.rng.normal(0.0, 0.003, 3),
             self.hand_line(state), int(hand_state), 1.0 if self.lost else 0.0, self.ee, f, 0.0,
-            np.array(state.gripper), safety)
+            np.array(state.gripper), safety, gripper_contact=contact)
 
     def _move_hand(self, goal: np.ndarray, speed: float, dt: float) -> None:
         d = goal - self.hand

@@ -105,18 +105,41 @@ def test_a_slip_mid_fold_aborts_unless_the_camera_can_find_the_corner(corners_fr
     probe = KinematicCell(rectangle(), seed=8)
     t_collab = next(e.t for e in probe.run(PureTask(), t_end=200.0, dt=DT).events
                     if e.phase_to == Phase.Collaborate)
-    cell = KinematicCell(rectangle(), seed=8, faults=Faults(slip_after=t_collab + 0.6))
+    # The force test alone: a gripper without tactile flags.
+    cell = KinematicCell(rectangle(), seed=8,
+                         faults=Faults(slip_after=t_collab + 0.6, no_tactile=True))
     from drake_fold.config.task import GraspConfig
     cfg = TaskConfig(corners_from=corners_from, grasp=GraspConfig(slip_test=True))
     final = cell.run(PureTask(cfg), t_end=200.0, dt=DT)
     slip = [e for e in final.events if "slip during the fold" in e.reason]
     assert slip, [e.reason for e in final.events]
+    assert "load" in slip[0].reason
     assert slip[0].t - (t_collab + 0.6) < 1.5  # noticed within 1.5 s
     if corners_from == "layout":
         assert slip[0].phase_to == Phase.Abort and "unknown without the camera" in slip[0].reason
         assert Phase(final.phase) == Phase.Abort
     else:
         assert slip[0].phase_to == Phase.RobotApproach and "retry" in slip[0].reason
+
+
+def test_the_fingers_losing_contact_mid_fold_abort_with_the_default_config():
+    probe = KinematicCell(rectangle(), seed=8)
+    t_collab = next(e.t for e in probe.run(PureTask(), t_end=200.0, dt=DT).events
+                    if e.phase_to == Phase.Collaborate)
+    cell = KinematicCell(rectangle(), seed=8, faults=Faults(slip_after=t_collab + 0.6))
+    final = cell.run(PureTask(), t_end=200.0, dt=DT)
+    slip = [e for e in final.events if "slip during the fold" in e.reason]
+    assert slip, [e.reason for e in final.events]
+    assert "no finger contact" in slip[0].reason and slip[0].phase_to == Phase.Abort
+    # Noticed after contact_slip_time (0.1 s) plus at most a tick or two.
+    assert 0.1 <= slip[0].t - (t_collab + 0.6) <= 0.1 + 3 * DT
+    assert Phase(final.phase) == Phase.Abort
+
+
+def test_a_held_fold_with_contact_flags_completes_both_folds():
+    final = KinematicCell(rectangle(), seed=8).run(PureTask(), t_end=200.0, dt=DT)
+    assert not [e for e in final.events if "slip" in e.reason]
+    assert Phase(final.phase) == Phase.Done
 
 
 @pytest.mark.parametrize("short_by, finishes", [(0.015, True), (0.06, False)])

@@ -71,6 +71,7 @@ def test_station_round_trip_over_memq():
     lcm.Publish("FT_WRENCH", ft.encode())
     g = lcmt_df_gripper_status()
     g.utime, g.position = 1, [0.5, 0.6, 0.7, 0.1, 0.2]
+    g.contact = [[True] + [False] * 8, [False] * 9, [False] * 4 + [True] * 5]
     lcm.Publish("REFLEX_STATUS", g.encode())
     body = Body(7, np.full((25, 3), 0.4), np.full(25, 2), hand_right=3)
     lcm.Publish("KINECT_BODIES", kp.body_frame_to_lcm(BodyFrame(2.5, [body])).encode())
@@ -91,6 +92,7 @@ def test_station_round_trip_over_memq():
                                [1, 2, -5, 0.1, 0.2, 0.3])
     np.testing.assert_allclose(station.GetOutputPort("gripper.state").Eval(ctx),
                                [0.5, 0.6, 0.7, 0.1, 0.2])
+    np.testing.assert_array_equal(station.GetOutputPort("gripper.contact").Eval(ctx), [1, 0, 1])
     frame = station.GetOutputPort("kinect.body_frames").Eval(ctx)
     assert frame.timestamp == 2.5 and frame.bodies[0].hand_right == 3
     # Commands go out at the control period, stamped with the wall clock [µs].

@@ -77,6 +77,16 @@ class GraspConfig:
     centre_preshape: float = spec(0.9, lo=0.0, hi=1.75, doc="preshape that centres the corner [rad]")
     pinch: list[float] = spec(factory=lambda: [2.25, 2.25, 2.0], lo=0.0, hi=3.75,
                               doc="final pinch f1 f2 f3 (the original's) [rad]")
+    contact_slip_test: bool = spec(
+        True,
+        doc="the corner slipped out when no finger's tactile sensor has reported contact for "
+            "contact_slip_time after one had in this fold (gripper.contact; then Abort, or a "
+            "re-grasp with the camera's corners). A gripper that reports no contact is never "
+            "armed, so the test then never fires")
+    contact_slip_time: float = spec(
+        0.1, lo=0.0, hi=5.0,
+        doc="no finger in contact for this long means slip (a flag's single-sample dropouts "
+            "are not a slip) [s]")
     slip_test: bool = spec(
         False,
         doc="test for the corner slipping out of the grasp in the fold (then Abort, or a "

@@ -181,6 +181,7 @@ def fix_inputs(cell: BenchCell) -> None:
     diagram.GetInputPort("lwr.velocity_estimated").FixValue(ctx, cell.v)
     grip = np.asarray(pinch_command(sc.task.grasp), float)
     diagram.GetInputPort("gripper.state").FixValue(ctx, grip)
+    diagram.GetInputPort("gripper.contact").FixValue(ctx, np.ones(3))  # the corner is held
 
 
 def plan_y(plan) -> float:

@@ -301,3 +301,40 @@ def update_slip(m: SlipMonitor, t: float, force_W: np.ndarray, baseline_W: np.nd
     mean = _window_load(m, u is not None)
     armed = m.armed or mean >= cfg.slip_arm_force
     return SlipMonitor(armed=armed), m.armed and mean < cfg.slip_force, mean
+
+
+@dataclasses.dataclass(frozen=True)
+class ContactWatch:
+    """The fingers' tactile contact over one fold.
+
+    Attributes:
+        seen: a finger reported contact in this fold (the watch is armed).
+        lost_since: time since when no finger has reported contact [s] (NaN: in contact).
+    """
+
+    seen: bool = False
+    lost_since: float = math.nan
+
+
+def watch_contact(w: ContactWatch, t: float, contact: np.ndarray, cfg: GraspConfig
+                  ) -> tuple[ContactWatch, bool]:
+    """One sample of the tactile slip test; returns (watch, slipped).
+
+    The corner slipped out when, after a finger reported contact in this fold, none has for
+    ``contact_slip_time`` [s]. Flags that are not finite (a gripper that reports none) leave the
+    watch as it is, so a gripper without tactile sensing never reads as a slip.
+
+    Args:
+        w: the watch so far; t: time [s].
+        contact: [f1, f2, f3] contact flags (> 0.5 = contact; NaN = not reported).
+        cfg: grasp thresholds (``contact_slip_test``, ``contact_slip_time``).
+    """
+    c = np.asarray(contact, dtype=float).reshape(-1)
+    if not cfg.contact_slip_test or not np.all(np.isfinite(c)):
+        return w, False
+    if np.any(c > 0.5):
+        return ContactWatch(seen=True), False
+    if not w.seen:
+        return w, False
+    since = w.lost_since if math.isfinite(w.lost_since) else t
+    return ContactWatch(True, since), t - since >= cfg.contact_slip_time

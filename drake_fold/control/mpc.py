@@ -43,6 +43,7 @@ from drake_fold.control.mpc_core import (
     grip_offset,
     predict_hand,
     refine_grip_offset,
+    seed_yaw,
     step_plan_and_start,
     with_outputs,
     wrap_angle,
@@ -81,7 +82,8 @@ class MpcFollowerCore:
         reports failure, exactly as when osqp fails. ``hand_age`` [s]: how old the hand
         estimate is (used with ``mpc.frame_age_compensation``). ``collaborating``: the task's
         control mode is Collaborate (None: unknown); before it the grip offset is refined
-        (:func:`~.mpc_core.refine_grip_offset`).
+        (:func:`~.mpc_core.refine_grip_offset`) and the yaw follows the gripper's
+        (:func:`~.mpc_core.seed_yaw`), so the fold starts from the grasp's yaw.
         """
         m = self.preset.mpc
         try:
@@ -93,6 +95,8 @@ class MpcFollowerCore:
             return dataclasses.replace(state, status=MPC_BAD_INPUT)
         state = refine_grip_offset(state, hand_p, collaborating, self.h,
                                    m.grip_offset_window, m.grip_offset_radius)
+        if collaborating is False:
+            state = seed_yaw(state, ee_yaw, ee_p, hand_p)
         if state.plan is None:
             return braking_step(state, self.h, m.max_acceleration, MPC_NO_PLAN)
         if not finite(hand_p, hand_v):

@@ -241,6 +241,25 @@ def refine_grip_offset(state: FollowerState, hand, collaborating: bool | None, h
                                    sample - state.hand_to_corner) / n)
 
 
+def seed_yaw(state: FollowerState, ee_yaw: float | None, ee_position, hand) -> FollowerState:
+    """Before the fold: the yaw command and its reference start from the gripper as it is.
+
+    The plan is latched when it is made, with the gripper's yaw then; the grasp turns the
+    gripper to the corner's yaw after that. Until the task collaborates, the yaw (and its
+    reference ``yaw0``) is set to the measured ``ee_yaw`` [rad] and ``edge_angle0`` to the
+    heading of gripper − held corner now (``hand`` [m] minus the grip offset), so the first
+    collaborating tick continues from the grasp instead of turning back to the plan-time yaw.
+    Nothing changes without a plan or a finite yaw.
+    """
+    if state.plan is None or ee_yaw is None or not math.isfinite(ee_yaw):
+        return state
+    angle = heading(np.asarray(ee_position, dtype=float) - (np.asarray(hand, dtype=float)
+                                                              - state.hand_to_corner)
+                    ) if finite(ee_position, hand) else math.nan
+    return dataclasses.replace(state, yaw0=float(ee_yaw), yaw=float(ee_yaw), yaw_rate=0.0,
+                               edge_angle0=angle if math.isfinite(angle) else state.edge_angle0)
+
+
 def latch_plan(state: FollowerState, plan, hand: np.ndarray, yaw_offset: float,
                ee_yaw: float | None, hand_line=None) -> FollowerState:
     """Latch a new fold plan: edge vector, hand-to-corner offset, yaw references."""

@@ -69,6 +69,7 @@ class TaskInputs:
         gripper_state: measured [f1, f2, f3, preshape1, preshape2] [rad].
         safety_status: 0 ok, 1 hold, 2 abort (anything else is read as hold).
         ee_yaw_W: yaw of the gripper now [rad] (NaN: unknown); a hold or an abort keeps it.
+        gripper_contact: [f1, f2, f3] tactile contact flags (1.0 contact; NaN: not reported).
     """
 
     t: float
@@ -83,11 +84,13 @@ class TaskInputs:
     gripper_state: np.ndarray
     safety_status: int
     ee_yaw_W: float = math.nan
+    gripper_contact: np.ndarray = dataclasses.field(default_factory=lambda: np.full(3, np.nan))
 
     @staticmethod
     def from_vectors(t: float, cloth_corners_W, hand_tip_W, hand_line_W, hand_state,
                      tracking_lost, ee_position_W, force_W, contact_force_step, gripper_state,
-                     safety_status, ee_yaw_W=math.nan) -> TaskInputs:
+                     safety_status, ee_yaw_W=math.nan,
+                     gripper_contact=(math.nan, math.nan, math.nan)) -> TaskInputs:
         """Build from the raw port vectors, mapping bad values to safe readings.
 
         A non-finite hand tip counts as lost tracking; a non-finite hand state as Unknown; a
@@ -114,4 +117,5 @@ class TaskInputs:
             gripper_state=np.asarray(gripper_state, dtype=float).reshape(5),
             safety_status=safety_code,
             ee_yaw_W=float(np.asarray(ee_yaw_W, dtype=float).reshape(-1)[0]),
+            gripper_contact=np.asarray(gripper_contact, dtype=float).reshape(3),
         )

@@ -32,6 +32,7 @@ import numpy as np
 from drake_fold.body import HandState
 from drake_fold.config.task import TaskConfig
 from drake_fold.control.grasp_core import (
+    ContactWatch,
     GraspState,
     GraspStep,
     SlipMonitor,
@@ -44,6 +45,7 @@ from drake_fold.control.grasp_core import (
     grasp_yaw,
     pinch_command,
     ramp_toward,
+    watch_contact,
 )
 from drake_fold.decision.fold_plan import choose_refold_corners, folded_corners, plan_fold
 from drake_fold.decision.grab_detector import GrabState, update_grab
@@ -147,6 +149,8 @@ def _grasp(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig) -> TaskState
                           f"corner {s.plan.robot_start_label} grasped (load {g.load:.3f} N)",
                           baseline_W=g.baseline_W,
                           slip=SlipMonitor(armed=held_down_load(g) >= cfg.grasp.slip_arm_force),
+                          contact=watch_contact(ContactWatch(), u.t, u.gripper_contact,
+                                                cfg.grasp)[0],
                           gripper=tuple(pinch_command(cfg.grasp)),
                           mode=int(ControlMode.COLLABORATE))
     if g.step == GraspStep.FAILED:

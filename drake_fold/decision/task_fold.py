@@ -9,7 +9,13 @@ import numpy as np
 
 from drake_fold.body import HandState
 from drake_fold.config.task import TaskConfig
-from drake_fold.control.grasp_core import GRIPPER_OPEN, pinch_command, ramp_toward, update_slip
+from drake_fold.control.grasp_core import (
+    GRIPPER_OPEN,
+    pinch_command,
+    ramp_toward,
+    update_slip,
+    watch_contact,
+)
 from drake_fold.decision.grab_detector import GrabState
 from drake_fold.decision.phases import ControlMode, Phase, TaskInputs
 from drake_fold.decision.task_state import (
@@ -88,9 +94,11 @@ def collaborate_step(s: TaskState, u: TaskInputs, cfg: TaskConfig,
               if cfg.grasp.slip_along_pull and not u.tracking_lost else None)
     slip, slipped, load = update_slip(s.slip, t, u.force_W, np.asarray(s.baseline_W), height,
                                       cfg.grasp, toward, fold_progress(plan, u))
-    s = dataclasses.replace(s, slip=slip)
-    if slipped:
-        why = f"slip during the fold (load {load:.3f} N)"
+    contact, lost = watch_contact(s.contact, t, u.gripper_contact, cfg.grasp)
+    s = dataclasses.replace(s, slip=slip, contact=contact)
+    if slipped or lost:
+        why = (f"slip during the fold (no finger contact for {t - contact.lost_since:.2f} s)"
+               if lost else f"slip during the fold (load {load:.3f} N)")
         if cfg.corners_from != "camera":
             # The corner fell somewhere along the fold: without the camera nothing says where, and
             # re-grasping at the planned corner would reach for cloth that is no longer there.

@@ -9,9 +9,11 @@ Inputs (vectors, world frame W, SI):
     ``hand_tip_W`` (3), ``hand_line_W`` (3, wrist → hand), ``hand_state`` (1, HandState code),
     ``tracking_lost`` (1, > 0.5 = lost), ``ee_position_W`` (3, gripper grasp point),
     ``force_W`` (3, compensated F/T force), ``contact_force_step`` (1) [N],
-    ``gripper_state`` (5) [rad], ``safety_status`` (1: 0 ok, 1 hold, 2 abort).
-    ``contact_force_step``, ``gripper_state`` and ``safety_status`` may stay unconnected (read
-    as 0, zeros and OK); the others must be connected.
+    ``gripper_state`` (5) [rad], ``safety_status`` (1: 0 ok, 1 hold, 2 abort), ``ee_yaw_W`` (1,
+    gripper yaw [rad]), ``gripper_contact`` (3, finger contact flags).
+    ``contact_force_step``, ``gripper_state``, ``safety_status``, ``ee_yaw_W`` and
+    ``gripper_contact`` may stay unconnected (read as 0, zeros, OK, unknown and not reported);
+    the others must be connected.
 
 Outputs:
     ``phase`` (1, :class:`Phase` code), ``fold_index`` (1, 0 or 1), ``fold_plan`` (abstract:
@@ -41,12 +43,12 @@ from drake_fold.decision.task_state import TaskState
 TASK_INPUTS: dict[str, int] = {
     "cloth_corners_W": 12, "hand_tip_W": 3, "hand_line_W": 3, "hand_state": 1,
     "tracking_lost": 1, "ee_position_W": 3, "force_W": 3, "contact_force_step": 1,
-    "gripper_state": 5, "safety_status": 1, "ee_yaw_W": 1,
+    "gripper_state": 5, "safety_status": 1, "ee_yaw_W": 1, "gripper_contact": 3,
 }
 #: Inputs that read as a default when left unconnected.
 OPTIONAL_INPUTS: dict[str, np.ndarray] = {
     "contact_force_step": np.zeros(1), "gripper_state": np.zeros(5), "safety_status": np.zeros(1),
-    "ee_yaw_W": np.full(1, np.nan),
+    "ee_yaw_W": np.full(1, np.nan), "gripper_contact": np.full(3, np.nan),
 }
 
 
@@ -117,7 +119,8 @@ class TaskManager(LeafSystem):
         u = TaskInputs.from_vectors(
             context.get_time(), r["cloth_corners_W"], r["hand_tip_W"], r["hand_line_W"],
             r["hand_state"], r["tracking_lost"], r["ee_position_W"], r["force_W"],
-            r["contact_force_step"], r["gripper_state"], r["safety_status"], r["ee_yaw_W"])
+            r["contact_force_step"], r["gripper_state"], r["safety_status"], r["ee_yaw_W"],
+            r["gripper_contact"])
         new = task_step(self.task_state(context), u, self._period, self._cfg, self._X_WC)
         state.get_mutable_abstract_state(self._state_index).set_value(new)
         return EventStatus.Succeeded()

@@ -11,6 +11,7 @@ from drake_fold.body import HandState
 from drake_fold.config.task import TaskConfig
 from drake_fold.control.grasp_core import (
     GRIPPER_OPEN,
+    ContactWatch,
     GraspState,
     SlipMonitor,
     approach_waypoints,
@@ -47,6 +48,7 @@ class TaskState:
     attempts: int = 0
     baseline_W: tuple[float, float, float] = (0.0, 0.0, 0.0)
     slip: SlipMonitor = SlipMonitor()
+    contact: ContactWatch = ContactWatch()
     release_step: int = 0
     target_W: tuple[float, float, float] = _NAN3
     home_W: tuple[float, float, float] = _NAN3

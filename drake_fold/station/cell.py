@@ -6,6 +6,7 @@
 - ``ft.wrench_measured``: the weld reading through the ATI noise/bias/quantisation model;
 - the cloth (``drake_fold.sim.fabric``) with two grasps — 0: the robot's pinch point, closed
   when the gripper's fingers are flexed; 1: the operator's hand — and its force on the palm;
+- ``gripper.contact``: the fingers' tactile flags, set while the robot's grasp holds the cloth;
 - the scripted operator (``drake_fold.sim.operator``), who waits for the robot to hold its corner;
 - ``kinect.body_frames``: the operator's body through the Kinect model (latency, jitter, spikes,
   occlusion by the robot and the cloth);
@@ -21,7 +22,12 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 from pydrake.systems.primitives import Multiplexer
 
 from drake_fold.scenario import Scenario
-from drake_fold.station.cell_signals import FramePositions, GripperClosedFlag, OccluderSpheres
+from drake_fold.station.cell_signals import (
+    FingerContactSensor,
+    FramePositions,
+    GripperClosedFlag,
+    OccluderSpheres,
+)
 from drake_fold.station.plant_setup import GRASP_FRAME, GRIPPER_BODY, kinect_pose
 
 #: Independent sub-seeds of the scenario seed, by consumer.
@@ -115,6 +121,9 @@ def add_cell_simulation(parts, scenario: Scenario, meshcat: Meshcat | None = Non
     b.Connect(grasp_pos.get_output_port(), holding.GetInputPort("grasp_point_W"))
     b.Connect(fabric.corners_port, operator.GetInputPort("cloth_corners"))
     b.Connect(holding.get_output_port(), operator.GetInputPort("robot_holding"))
+    contact = b.AddNamedSystem("gripper.tactile", FingerContactSensor(fabric.K))
+    b.Connect(fabric.grasp_held_port, contact.get_input_port())
+    b.ExportOutput(contact.get_output_port(), "gripper.contact")
 
     # ---- Kinect body stream.
     occluders = b.AddNamedSystem("kinect.occluders", OccluderSpheres(plant))

@@ -56,6 +56,35 @@ class GripperClosedFlag(LeafSystem):
         output.SetAtIndex(0, 1.0 if gripper_closed(self._state.Eval(context)) else 0.0)
 
 
+def finger_contact(grasp_held: np.ndarray, grasp: int = 0) -> np.ndarray:
+    """The tactile contact flags [f1, f2, f3] of the simulated Reflex One (1.0 = contact).
+
+    The simulated fingers do not touch the cloth as bodies: they pinch it when the grasp
+    ``grasp`` holds particles of it, and then every finger touches the cloth; an empty grasp
+    (never closed on the cloth, opened, or the corner slipped out) touches nothing.
+
+    Args:
+        grasp_held: (K,) index of the nearest held particle per grasp (−1: none).
+        grasp: index of the robot's grasp.
+    """
+    held = np.asarray(grasp_held, float).reshape(-1)
+    holding = grasp < held.size and np.isfinite(held[grasp]) and held[grasp] >= 0
+    return np.full(3, 1.0 if holding else 0.0)
+
+
+class FingerContactSensor(LeafSystem):
+    """``contact`` (3: [f1, f2, f3], 1.0 = contact; :func:`finger_contact`) from the cloth's
+    ``grasp_held`` (K)."""
+
+    def __init__(self, num_grasps: int):
+        super().__init__()
+        self._held = self.DeclareVectorInputPort("grasp_held", num_grasps)
+        self.DeclareVectorOutputPort("contact", BasicVector(3), self._calc)
+
+    def _calc(self, context, output) -> None:
+        output.SetFromVector(finger_contact(self._held.Eval(context)))
+
+
 #: Occluder spheres along the robot for the simulated Kinect: (frame, offset in frame [m], r [m]).
 ROBOT_OCCLUDERS: list[tuple[str, tuple[float, float, float], float]] = [
     ("lwr_link_1", (0.0, 0.0, 0.2), 0.08),

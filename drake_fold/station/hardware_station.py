@@ -4,7 +4,8 @@
 names of :mod:`drake_fold.ports` (inputs ``lwr.position`` (7, rad), ``gripper.command`` (5,
 rad); outputs ``lwr.position_measured`` / ``lwr.velocity_estimated`` /
 ``lwr.position_commanded`` (7, rad, rad/s), ``ft.wrench_measured`` (6, N, N·m, sensor frame),
-``gripper.state`` (5, rad), ``kinect.body_frames`` (AbstractValue of BodyFrame)), made of
+``gripper.state`` (5, rad), ``gripper.contact`` (3, finger contact flags),
+``kinect.body_frames`` (AbstractValue of BodyFrame)), made of
 ``LcmSubscriberSystem``/``LcmPublisherSystem`` and thin converters over the pure functions
 below. Run it in real time (``Simulator.set_target_realtime_rate(1)``): the outgoing messages
 carry the host wall clock in ``utime`` so the drivers can measure command latency.
@@ -83,6 +84,14 @@ def gripper_state_vector(msg: lcmt_df_gripper_status, q_default: np.ndarray) -> 
         return q_default.copy()
     q = np.array(msg.position, dtype=float)
     return q if np.all(np.isfinite(q)) else q_default.copy()
+
+
+def gripper_contact_vector(msg: lcmt_df_gripper_status) -> np.ndarray:
+    """[f1, f2, f3]: 1.0 where any of the finger's nine tactile flags is set (zeros before the
+    first message)."""
+    if msg.utime == 0:
+        return np.zeros(3)
+    return np.array([1.0 if any(bool(c) for c in row) else 0.0 for row in msg.contact[:3]])
 
 
 def gripper_command_message(q: np.ndarray, utime: int) -> lcmt_df_gripper_command:
@@ -193,7 +202,8 @@ class WrenchReceiver(LeafSystem):
 
 
 class GripperStatusReceiver(LeafSystem):
-    """``lcmt_df_gripper_status`` → 5-vector [rad]."""
+    """``lcmt_df_gripper_status`` → ``state`` (5 motor angles [rad]) and ``contact`` (3 finger
+    contact flags, :func:`gripper_contact_vector`)."""
 
     def __init__(self, q_default: np.ndarray):
         super().__init__()
@@ -202,6 +212,8 @@ class GripperStatusReceiver(LeafSystem):
                                                        _abstract(lcmt_df_gripper_status))
         self.DeclareVectorOutputPort("state", BasicVector(5), lambda c, out: out.SetFromVector(
             gripper_state_vector(_message(self.msg_input.Eval(c)), self._q0)))
+        self.DeclareVectorOutputPort("contact", BasicVector(3), lambda c, out: out.SetFromVector(
+            gripper_contact_vector(_message(self.msg_input.Eval(c)))))
 
 
 class GripperCommandSender(LeafSystem):
@@ -272,7 +284,8 @@ def make_hardware_station(scenario: Scenario, hardware_config: HardwareConfig | 
         ch.gripper_status, lcmt_df_gripper_status, lcm))
     g_state = builder.AddNamedSystem("gripper_status_receiver", GripperStatusReceiver(g0))
     builder.Connect(g_sub.get_output_port(), g_state.msg_input)
-    builder.ExportOutput(g_state.get_output_port(), "gripper.state")
+    builder.ExportOutput(g_state.GetOutputPort("state"), "gripper.state")
+    builder.ExportOutput(g_state.GetOutputPort("contact"), "gripper.contact")
 
     g_cmd = builder.AddNamedSystem("gripper_command_sender", GripperCommandSender())
     g_pub = builder.AddNamedSystem("gripper_command_publisher", LcmPublisherSystem.Make(
