@@ -257,11 +257,14 @@ def test_no_contact_retries_once_then_aborts():
     assert "no attempts left (2)" in grasp_exits[1].reason
 
 
-def test_corner_not_lifted_detected():
-    cell = KinematicCell(rectangle(), faults=Faults(no_load=True), seed=9)
+@pytest.mark.parametrize("tactile, why", [(True, "corner not held: no finger contact"),
+                                           (False, "corner not lifted")])
+def test_corner_not_lifted_detected(tactile, why):
+    cell = KinematicCell(rectangle(), faults=Faults(no_load=True, no_tactile=not tactile),
+                         seed=9)
     final = cell.run(PureTask(), t_end=300.0, dt=DT)
     grasp_exits = [e for e in final.events if e.phase_from == Phase.Grasp]
-    assert len(grasp_exits) == 2 and all("corner not lifted" in e.reason for e in grasp_exits)
+    assert len(grasp_exits) == 2 and all(why in e.reason for e in grasp_exits)
     assert Phase(final.phase) == Phase.Abort
 
 

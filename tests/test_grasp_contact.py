@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from drake_fold.config.task import GraspConfig
-from drake_fold.control.grasp_core import ContactWatch, watch_contact
+from drake_fold.control.grasp_core import ContactWatch, GraspStep, watch_contact
 from drake_fold.drivers.lcmtypes import lcmt_df_gripper_status
 from drake_fold.station.cell_signals import finger_contact
 from drake_fold.station.hardware_station import gripper_contact_vector
@@ -66,3 +66,18 @@ def test_hardware_flags_are_any_sensor_of_each_finger():
     msg.utime = 5
     msg.contact = [[False] * 9, [False] * 8 + [True], [True] * 9]
     np.testing.assert_array_equal(gripper_contact_vector(msg), [0.0, 1.0, 1.0])
+
+
+def test_the_fingers_decide_the_load_check_when_they_report():
+    from test_grasp_core import run_grasp
+
+    # A light held corner (0.1 N < min_lift_force 0.2 N) with the fingers touching it: held.
+    assert run_grasp(GraspConfig(), load=0.1, finger_contact=ON)[0].step == GraspStep.DONE
+    # A full load but no finger in contact: the pinch holds nothing.
+    s, _ = run_grasp(GraspConfig(), load=1.0, finger_contact=OFF)
+    assert s.step == GraspStep.FAILED and "no finger contact" in s.failure
+    # Without flags, or with the check off, the load decides as before.
+    s, _ = run_grasp(GraspConfig(), load=0.1, finger_contact=NONE)
+    assert s.step == GraspStep.FAILED and "corner not lifted" in s.failure
+    s, _ = run_grasp(GraspConfig(contact_grasp_check=False), load=0.1, finger_contact=ON)
+    assert s.step == GraspStep.FAILED and "corner not lifted" in s.failure

@@ -67,8 +67,10 @@ def test_approach_waypoints_rise_travel_lower():
 
 
 def run_grasp(cfg: GraspConfig, contact: bool = True, load: float = 0.35,
-              step_size: float = 1.0, t_end: float = 40.0, noise: float = 0.01):
-    """Ideal tracking (ee = target), a force step at the cloth, the corner's weight when pinched."""
+              step_size: float = 1.0, t_end: float = 40.0, noise: float = 0.01,
+              finger_contact: np.ndarray | None = None):
+    """Ideal tracking (ee = target), a force step at the cloth, the corner's weight when pinched
+    (``finger_contact``: the tactile flags the gripper reports throughout; None: none)."""
     rng = np.random.default_rng(0)
     s = grasp_begin(0.0, np.array([0.7, 0.2, CLOTH_Z]), cfg)
     trace = []
@@ -80,7 +82,7 @@ def run_grasp(cfg: GraspConfig, contact: bool = True, load: float = 0.35,
             f[2] += step_size
         if s.step >= GraspStep.RAISE and ee[2] > CLOTH_Z + 0.005:
             f[2] -= load
-        s = grasp_update(s, t, DT, ee, f, 0.0, cfg)
+        s = grasp_update(s, t, DT, ee, f, 0.0, cfg, finger_contact)
         trace.append((t, s.step, ee[2], grasp_gripper_command(s, cfg)))
         t += DT
     return s, trace

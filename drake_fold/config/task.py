@@ -77,6 +77,12 @@ class GraspConfig:
     centre_preshape: float = spec(0.9, lo=0.0, hi=1.75, doc="preshape that centres the corner [rad]")
     pinch: list[float] = spec(factory=lambda: [2.25, 2.25, 2.0], lo=0.0, hi=3.75,
                               doc="final pinch f1 f2 f3 (the original's) [rad]")
+    contact_grasp_check: bool = spec(
+        True,
+        doc="with the gripper's tactile flags reported (gripper.contact), the grasp's load "
+            "check is decided by them: held when a finger touches the corner at its end (in "
+            "the simulated cell a held folded corner that the person already pulled sideways "
+            "lifted 0.147 N < min_lift_force, seed 3 fold 2); without flags the load decides")
     contact_slip_test: bool = spec(
         True,
         doc="the corner slipped out when no finger's tactile sensor has reported contact for "

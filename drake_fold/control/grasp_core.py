@@ -19,7 +19,8 @@ Steps (:class:`GraspStep`), with the original's finger values (seed-system-facts
 5. PINCH — (2.25, 2.25, 2.0) rad;
 6. RAISE — up to ``lift_check_height`` above contact;
 7. CHECK_LOAD — the mean vertical load change over ``lift_check_time`` must reach
-   ``min_lift_force`` (else "corner not lifted");
+   ``min_lift_force`` (else "corner not lifted"); a gripper that reports tactile contact
+   flags decides instead (contact at the end of the check, else "corner not held");
 8. DONE, 9. FAILED (``failure`` says why; the task manager retries once).
 """
 
@@ -140,8 +141,16 @@ def _fail(s: GraspState, t: float, why: str) -> GraspState:
 
 
 def grasp_update(s: GraspState, t: float, dt: float, ee_W: np.ndarray, force_W: np.ndarray,
-                 contact_step: float, cfg: GraspConfig) -> GraspState:
-    """Advance the grasp by one tick of length dt [s] with the measured ee position and force."""
+                 contact_step: float, cfg: GraspConfig,
+                 finger_contact: np.ndarray | None = None) -> GraspState:
+    """Advance the grasp by one tick of length dt [s] with the measured ee position and force.
+
+    ``finger_contact`` ([f1, f2, f3] tactile flags, > 0.5 = contact; None or NaN: not
+    reported): with ``contact_grasp_check`` and flags reported, the load check's verdict is
+    the fingers' — held when any finger touches the corner at the end of the check — since a
+    light corner that the person already pulls sideways can lift less than
+    ``min_lift_force``; without flags the load decides.
+    """
     if s.finished:
         return s
     ee = np.asarray(ee_W, dtype=float)
@@ -192,6 +201,12 @@ def grasp_update(s: GraspState, t: float, dt: float, ee_W: np.ndarray, force_W: 
         if elapsed < cfg.lift_check_time:
             return acc
         load = abs(acc.force_sum[2] / acc.force_n - s.baseline_W[2])
+        c = None if finger_contact is None else np.asarray(finger_contact, dtype=float)
+        if cfg.contact_grasp_check and c is not None and np.all(np.isfinite(c)):
+            if not np.any(c > 0.5):
+                return _fail(dataclasses.replace(acc, load=load), t,
+                             f"corner not held: no finger contact (load {load:.3f} N)")
+            return _goto(acc, GraspStep.DONE, t, load=load)
         if cfg.min_lift_force > 0.0 and load < cfg.min_lift_force:
             return _fail(dataclasses.replace(acc, load=load), t,
                          f"corner not lifted: load {load:.3f} N < {cfg.min_lift_force} N")

@@ -141,7 +141,8 @@ def held_down_load(g: GraspState) -> float:
 
 
 def _grasp(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig) -> TaskState:
-    g = grasp_update(s.grasp, u.t, dt, u.ee_position_W, u.force_W, u.contact_force_step, cfg.grasp)
+    g = grasp_update(s.grasp, u.t, dt, u.ee_position_W, u.force_W, u.contact_force_step,
+                     cfg.grasp, u.gripper_contact)
     s = dataclasses.replace(s, grasp=g, target_W=g.target_W,
                             gripper=tuple(grasp_gripper_command(g, cfg.grasp)))
     if g.step == GraspStep.DONE:
