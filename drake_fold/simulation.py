@@ -202,6 +202,7 @@ def run_simulation(scenario: Scenario, preset: ControllerPreset | None = None, *
         "v": station.GetOutputPort("lwr.velocity_estimated"),
         "wrench_S": station.GetOutputPort("ft.wrench_measured"),
         "gripper": station.GetOutputPort("gripper.state"),
+        "gripper_contact": station.GetOutputPort("gripper.contact"),
         "hand_raw_W": raw.get_output_port(),
         "hand_joint_true_W": truth_hand.get_output_port(),
         "hand_est_W": ctrl.GetOutputPort("diag.hand_position_W"),

@@ -408,6 +408,7 @@ class CollaborativeMpcCore:
         self.qp = OsqpWorkspace(P, np.zeros(n), A, self.lower, self.upper, eps_abs=1e-5,
                                 eps_rel=1e-5, max_iter=pr.max_iterations)
         self.refactorisations = 0
+        self.cold_retries = 0
 
     def _fill_constant_bounds(self) -> None:
         pr, h = self.preset, self.h
@@ -485,15 +486,29 @@ class CollaborativeMpcCore:
         # tracking: any slack costs at least edge_slack_weight/10 per metre
         q[self.isl:] = 0.1 * pr.edge_slack_weight
         x, status_val = self.qp.solve(q=q, lower=self.lower, upper=self.upper, Ax=Ax, x0=warm)
-        if x is not None and np.isfinite(x).all() and status_val in (SOLVED, INACCURATE,
-                                                                         MAX_ITER):
-            v = x[:3 * N].reshape(N, 3)
-            p = x[self.ip:self.isl].reshape(N, 3)
-            if status_val == SOLVED:
-                return v, p, MPC_OK
-            if self._feasible(v, v0):
-                return v, p, MPC_INACCURATE
+        result = self._accept(x, status_val, v0)
+        if result is None and pr.cold_retry_iterations > 0:
+            self.cold_retries += 1
+            result = self._accept(*self.qp.solve_cold(pr.cold_retry_iterations), v0)
+        if result is not None:
+            return result
         return np.zeros((N, 3)), np.zeros((N, 3)), MPC_SOLVER_FAILED
+
+    def _accept(self, x: np.ndarray | None, status_val: int, v0: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, int] | None:
+        """``(v, p, status)`` of a usable solution (solved, or inaccurate but feasible), else
+        None."""
+        if x is None or not np.isfinite(x).all() or status_val not in (SOLVED, INACCURATE,
+                                                                         MAX_ITER):
+            return None
+        N = self.N
+        v = x[:3 * N].reshape(N, 3)
+        p = x[self.ip:self.isl].reshape(N, 3)
+        if status_val == SOLVED:
+            return v, p, MPC_OK
+        if self._feasible(v, v0):
+            return v, p, MPC_INACCURATE
+        return None
 
     def _feasible(self, v: np.ndarray, v0: np.ndarray, tol: float = 1e-3) -> bool:
         """Speed and acceleration constraints hold (for an inaccurate solution)."""

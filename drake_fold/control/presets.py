@@ -162,6 +162,11 @@ class MpcPreset:
         doc="hand estimates farther than this from the refined offset are left out of it (a "
             "spike, or the hand setting off before the fold starts) [m]")
     max_iterations: int = spec(400, lo=10, hi=10000, doc="osqp iteration cap [-]")
+    cold_retry_iterations: int = spec(
+        2000, lo=0, hi=20000,
+        doc="a solve that ran out of iterations from its warm start (a jump of the hand "
+            "estimate moves the optimum far) is solved once more from scratch with this cap "
+            "before the follower holds; 0 = no retry [-]")
 
     def check(self) -> None:
         _len_check(self, (("workspace_min", 3), ("workspace_max", 3)))
