@@ -149,6 +149,8 @@ class FollowerState:
         last_hand: hand position at the previous command tick (original follower) [m].
         plan_source: the plan object last seen (identity only: the same object needs no
             re-reading; a copy with the same content is recognised by ``plan_key``).
+        recent_hands: the last frame estimates ``(t, p, v)`` of the hand
+            (:func:`~drake_fold.control.hand_reference.remember_hand`).
         target, twist, status: the outputs (7, 6, code).
     """
 
@@ -169,6 +171,7 @@ class FollowerState:
     warm: np.ndarray | None = None
     last_hand: np.ndarray | None = None
     plan_source: object = None
+    recent_hands: tuple = ()
     target: np.ndarray = dataclasses.field(default_factory=lambda: np.full(7, np.nan))
     twist: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(6))
     status: int = MPC_NO_PLAN

@@ -162,6 +162,11 @@ class MpcPreset:
         doc="hand estimates farther than this from the refined offset are left out of it (a "
             "spike, or the hand setting off before the fold starts) [m]")
     max_iterations: int = spec(400, lo=10, hi=10000, doc="osqp iteration cap [-]")
+    hand_median_frames: int = spec(
+        3, lo=1, hi=9,
+        doc="the hand mirrored is the per-axis median of the last this many frame estimates, "
+            "each carried to the newest frame at its velocity (one Kinect jump that got "
+            "through the tracker no longer swings the robot); 1 = the latest estimate [-]")
     cold_retry_iterations: int = spec(
         2000, lo=0, hi=20000,
         doc="a solve that ran out of iterations from its warm start (a jump of the hand "

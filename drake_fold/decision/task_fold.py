@@ -86,16 +86,16 @@ def collaborate_step(s: TaskState, u: TaskInputs, cfg: TaskConfig,
         since = s.end_since if math.isfinite(s.end_since) else t
         if t - since >= cfg.end_dwell:
             return transition(s, t, Phase.Release, "hand and robot at their end corners", **release)
-        s = dataclasses.replace(s, end_since=since)
+        end_since = since
     else:
-        s = dataclasses.replace(s, end_since=math.nan)
+        end_since = math.nan
     height = float(u.ee_position_W[2]) - float(plan.robot_start_W[2]) - cfg.grasp.touch_height
     toward = (np.asarray(u.hand_tip_W) - u.ee_position_W
               if cfg.grasp.slip_along_pull and not u.tracking_lost else None)
     slip, slipped, load = update_slip(s.slip, t, u.force_W, np.asarray(s.baseline_W), height,
                                       cfg.grasp, toward, fold_progress(plan, u))
     contact, lost = watch_contact(s.contact, t, u.gripper_contact, cfg.grasp)
-    s = dataclasses.replace(s, slip=slip, contact=contact)
+    s = dataclasses.replace(s, end_since=end_since, slip=slip, contact=contact)
     if slipped or lost:
         why = (f"slip during the fold (no finger contact for {t - contact.lost_since:.2f} s)"
                if lost else f"slip during the fold (load {load:.3f} N)")
