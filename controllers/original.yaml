@@ -69,7 +69,7 @@ mpc:
   max_yaw_acceleration: 3.0
   resync_distance: 0.05
   max_iterations: 400
-  cold_retry_iterations: 2000
+  cold_retry_iterations: 0
   hand_median_frames: 3
 safety:
   joint_margin_deg: 1.0

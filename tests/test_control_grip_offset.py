@@ -100,7 +100,7 @@ def _follow_then_jump(max_iterations, cold_retry_iterations):
 def test_a_solve_that_runs_out_of_iterations_is_retried_cold_before_holding():
     from drake_fold.control.mpc_core import MPC_SOLVER_FAILED
 
-    failed, _ = _follow_then_jump(15, 0)
+    failed, _ = _follow_then_jump(15, 0)  # the shipped default: no retry
     assert MPC_SOLVER_FAILED in failed  # without the retry the follower holds
     rescued, mpc = _follow_then_jump(15, 2000)
     assert MPC_SOLVER_FAILED not in rescued and mpc.cold_retries > 0

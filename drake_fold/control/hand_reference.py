@@ -42,7 +42,7 @@ def median_hand(recent: tuple) -> tuple[np.ndarray, np.ndarray]:
     """
     t_new = recent[-1][0]
     if len(recent) == 1:
-        return recent[0][1], recent[0][2]
+        return recent[0][1].copy(), recent[0][2].copy()  # the kept arrays stay unchanged
     P = np.array([p + v * (t_new - t) for t, p, v in recent])
     V = np.array([v for _, _, v in recent])
     return _median_rows(P), _median_rows(V)

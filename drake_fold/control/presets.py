@@ -168,10 +168,12 @@ class MpcPreset:
             "each carried to the newest frame at its velocity (one Kinect jump that got "
             "through the tracker no longer swings the robot); 1 = the latest estimate [-]")
     cold_retry_iterations: int = spec(
-        2000, lo=0, hi=20000,
+        0, lo=0, hi=20000,
         doc="a solve that ran out of iterations from its warm start (a jump of the hand "
             "estimate moves the optimum far) is solved once more from scratch with this cap "
-            "before the follower holds; 0 = no retry [-]")
+            "before the follower holds; 0 = no retry (the default: the retried plan follows "
+            "the jump, where holding loses less; 20 seeds 1.17 cm with 2000 against 1.06 "
+            "without) [-]")
 
     def check(self) -> None:
         _len_check(self, (("workspace_min", 3), ("workspace_max", 3)))
