@@ -70,7 +70,7 @@ mpc:
   resync_distance: 0.05
   max_iterations: 400
   cold_retry_iterations: 0
-  hand_median_frames: 3
+  hand_median_frames: 1
 safety:
   joint_margin_deg: 1.0
   velocity_fraction: 1.0

@@ -163,10 +163,12 @@ class MpcPreset:
             "spike, or the hand setting off before the fold starts) [m]")
     max_iterations: int = spec(400, lo=10, hi=10000, doc="osqp iteration cap [-]")
     hand_median_frames: int = spec(
-        3, lo=1, hi=9,
+        1, lo=1, hi=9,
         doc="the hand mirrored is the per-axis median of the last this many frame estimates, "
             "each carried to the newest frame at its velocity (one Kinect jump that got "
-            "through the tracker no longer swings the robot); 1 = the latest estimate [-]")
+            "through the tracker no longer swings the robot); 1 = the latest estimate (the "
+            "default: with 3, 13 seeds gave fold 1 0.84 / fold 2 1.47 cm against 0.82 / 1.23 "
+            "without, the median's lag in the long second fold costing more than the jumps) [-]")
     cold_retry_iterations: int = spec(
         0, lo=0, hi=20000,
         doc="a solve that ran out of iterations from its warm start (a jump of the hand "
