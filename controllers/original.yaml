@@ -69,6 +69,7 @@ mpc:
   max_yaw_acceleration: 3.0
   resync_distance: 0.05
   max_iterations: 400
+  solver_tolerance: 1.0e-4
   cold_retry_iterations: 0
   hand_median_frames: 1
 safety:

@@ -95,11 +95,16 @@ def mpc_gains_numeric(mpc_preset, delta: float = 0.004) -> MpcGains:
     """First-knot gains of the real osqp MPC by central differences (x axis of W).
 
     The operating point is the middle of the workspace at rest with the reference on it, the
-    edge constraint off; perturbations stay well inside the speed/acceleration bounds.
+    edge constraint off; perturbations stay well inside the speed/acceleration bounds. The
+    core is solved to 1e-8 whatever the preset's ``solver_tolerance``: a difference quotient
+    over a few millimetres needs the solution far more exactly than the controller does.
     """
+    import dataclasses
+
     from drake_fold.control.mpc_core import CollaborativeMpcCore
 
-    core = CollaborativeMpcCore(mpc_preset)
+    core = CollaborativeMpcCore(dataclasses.replace(mpc_preset, solver_tolerance=1e-8,
+                                                    max_iterations=10000))
     N = core.N
     centre = 0.5 * (core.box_lo + core.box_hi)
 

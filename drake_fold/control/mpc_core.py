@@ -408,8 +408,9 @@ class CollaborativeMpcCore:
         self.lower = np.zeros(self.m)
         self.upper = np.zeros(self.m)
         self._fill_constant_bounds()
-        self.qp = OsqpWorkspace(P, np.zeros(n), A, self.lower, self.upper, eps_abs=1e-5,
-                                eps_rel=1e-5, max_iter=pr.max_iterations)
+        self.qp = OsqpWorkspace(P, np.zeros(n), A, self.lower, self.upper,
+                                eps_abs=pr.solver_tolerance, eps_rel=pr.solver_tolerance,
+                                max_iter=pr.max_iterations)
         self.refactorisations = 0
         self.cold_retries = 0
 

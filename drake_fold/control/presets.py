@@ -162,6 +162,11 @@ class MpcPreset:
         doc="hand estimates farther than this from the refined offset are left out of it (a "
             "spike, or the hand setting off before the fold starts) [m]")
     max_iterations: int = spec(400, lo=10, hi=10000, doc="osqp iteration cap [-]")
+    solver_tolerance: float = spec(
+        1e-4, lo=1e-9, hi=1e-2,
+        doc="osqp absolute and relative tolerance (positions in m, velocities in m/s): 1e-4 "
+            "moved the commanded path by at most 0.5 mm against 1e-5 over the bench's 12 s "
+            "carry, and cut the solve's p99 from 105 to 25 iterations [-]")
     hand_median_frames: int = spec(
         1, lo=1, hi=9,
         doc="the hand mirrored is the per-axis median of the last this many frame estimates, "
