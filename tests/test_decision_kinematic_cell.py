@@ -86,7 +86,8 @@ class KinematicCell:
         if held and not self.faults.no_load and not slipped:
             f[2] -= 0.35
         f += self.rng.normal(0.0, 0.01, 3)
-        in_pinch = held and not self.faults.no_load and not slipped
+        # The fingers touch the corner whenever the pinch is closed on it, lifted or not.
+        in_pinch = state.gripper[2] >= 1.9 and not self.faults.no_load and not slipped
         contact = np.full(3, np.nan) if self.faults.no_tactile else np.full(3, float(in_pinch))
         lo, hi = self.faults.safety_hold_between
         safety = 1 if lo <= t < hi else 0
