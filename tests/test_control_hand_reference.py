@@ -65,3 +65,27 @@ def test_the_median_matches_numpy_for_odd_and_even_counts():
     for n in (1, 2, 3, 4, 5):
         X = rng.normal(size=(n, 3))
         np.testing.assert_allclose(_median_rows(X), np.median(X, axis=0))
+
+
+def test_a_one_frame_jump_is_replaced_by_the_prediction_and_real_motion_is_followed():
+    from drake_fold.control.hand_reference import guard_jump
+
+    last, jump = None, np.array([0.0, -0.05, 0.0])
+    out = []
+    for k in range(8):
+        p = P0 + V * k * DT + (jump if k == 4 else 0.0)
+        last = guard_jump(last, k * DT, p, V, 0.025)
+        out.append(last)
+    assert [o[3] for o in out] == [False, False, False, False, True, False, False, False]
+    np.testing.assert_allclose(out[4][1], P0 + V * 4 * DT, atol=1e-12)  # the prediction
+    # A hand that really moved 5 cm (every frame from 4 on): replaced once, then followed.
+    last, seen = None, []
+    for k in range(8):
+        p = P0 + V * k * DT + (jump if k >= 4 else 0.0)
+        last = guard_jump(last, k * DT, p, V, 0.025)
+        seen.append(last[3])
+    assert seen == [False] * 4 + [True] + [False] * 3
+    np.testing.assert_allclose(last[1], P0 + V * 7 * DT + jump, atol=1e-12)
+    # A steady hand is never touched; a gap longer than MAX_SPREAD restarts.
+    assert not any(guard_jump(None, 0.0, P0, V, 0.025)[3] for _ in range(3))
+    assert not guard_jump((0.0, P0, V, False), 1.0, P0 + 1.0, V, 0.025)[3]

@@ -53,3 +53,31 @@ def _median_rows(X: np.ndarray) -> np.ndarray:
     S = np.sort(X, axis=0)
     mid = len(S) // 2
     return S[mid].copy() if len(S) % 2 else 0.5 * (S[mid - 1] + S[mid])
+
+
+def guard_jump(last: tuple | None, t: float, p: np.ndarray, v: np.ndarray,
+               threshold: float) -> tuple:
+    """This frame's estimate, or the last one carried forward if it jumped.
+
+    A frame estimate ``p`` [m] more than ``threshold`` [m] from the last kept estimate carried
+    to time ``t`` [s] at its velocity is replaced by that prediction (and the last velocity),
+    once: if the next frame is still that far off, the hand really moved and is followed. At
+    a steady hand the deviation is millimetres, so nothing is ever replaced and there is no
+    lag.
+
+    Args:
+        last: the previous result ``(t, p, v, replaced)`` or None.
+        t, p, v: the new frame's time [s], position [m], velocity [m/s].
+        threshold: the jump size [m].
+
+    Returns:
+        ``(t, p, v, replaced)``: what to follow, and whether it is a prediction.
+    """
+    p = np.asarray(p, dtype=float)
+    v = np.asarray(v, dtype=float)
+    if last is None or not math.isfinite(t) or t <= last[0] or t - last[0] > MAX_SPREAD:
+        return float(t), p.copy(), v.copy(), False
+    predicted = last[1] + last[2] * (t - last[0])
+    if float(np.linalg.norm(p - predicted)) > threshold and not last[3]:
+        return float(t), predicted, last[2].copy(), True
+    return float(t), p.copy(), v.copy(), False

@@ -31,7 +31,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from drake_fold.control.admittance import AdmittanceCore, AdmittanceFollowerCore, AdmittanceState
-from drake_fold.control.hand_reference import median_hand, remember_hand
+from drake_fold.control.hand_reference import guard_jump, median_hand, remember_hand
 from drake_fold.control.mpc_core import (
     MPC_BAD_INPUT,
     MPC_INACCURATE,
@@ -106,7 +106,13 @@ class MpcFollowerCore:
             return braking_step(state, self.h, m.max_acceleration, MPC_NO_PLAN)
         if not finite(hand_p, hand_v):
             return braking_step(state, self.h, m.max_acceleration, MPC_BAD_INPUT)
-        if m.hand_median_frames > 1 and math.isfinite(hand_time):
+        if m.hand_jump_guard > 0.0 and math.isfinite(hand_time):
+            last = state.recent_hands[-1] if state.recent_hands else None
+            if last is None or hand_time != last[0]:
+                last = guard_jump(last, hand_time, hand_p, hand_v, m.hand_jump_guard)
+                state = dataclasses.replace(state, recent_hands=(last,))
+            hand_p, hand_v = last[1], last[2]
+        elif m.hand_median_frames > 1 and math.isfinite(hand_time):
             recent = remember_hand(state.recent_hands, hand_time, hand_p, hand_v,
                                    m.hand_median_frames)
             state = dataclasses.replace(state, recent_hands=recent)

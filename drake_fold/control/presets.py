@@ -174,6 +174,11 @@ class MpcPreset:
             "through the tracker no longer swings the robot); 1 = the latest estimate (the "
             "default: with 3, 13 seeds gave fold 1 0.84 / fold 2 1.47 cm against 0.82 / 1.23 "
             "without, the median's lag in the long second fold costing more than the jumps) [-]")
+    hand_jump_guard: float = spec(
+        0.0, lo=0.0, hi=1.0,
+        doc="a frame estimate this far [m] from the last one carried forward at its velocity "
+            "is replaced by that prediction, once (:func:`~drake_fold.control.hand_reference."
+            "guard_jump`); 0 = off [m]")
     cold_retry_iterations: int = spec(
         0, lo=0, hi=20000,
         doc="a solve that ran out of iterations from its warm start (a jump of the hand "
