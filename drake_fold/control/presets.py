@@ -178,7 +178,8 @@ class MpcPreset:
         0.0, lo=0.0, hi=1.0,
         doc="a frame estimate this far [m] from the last one carried forward at its velocity "
             "is replaced by that prediction, once (:func:`~drake_fold.control.hand_reference."
-            "guard_jump`); 0 = off [m]")
+            "guard_jump`); 0 = off (the default: 0.025 gave 1.14 cm over 20 seeds against "
+            "1.09 without) [m]")
     cold_retry_iterations: int = spec(
         0, lo=0, hi=20000,
         doc="a solve that ran out of iterations from its warm start (a jump of the hand "
