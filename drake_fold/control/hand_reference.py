@@ -1,4 +1,4 @@
-"""The hand the follower mirrors: a median over the last few frame estimates (pure numpy).
+"""The hand the follower mirrors, robust to a Kinect jump: a median or a jump guard (numpy).
 
 A Kinect jump that the tracker's gate lets through (the gate is ~6 cm wide while the hand
 moves) moves the estimate by most of the jump and its velocity by several times that per
@@ -7,7 +7,12 @@ steer the robot centimetres the wrong way and spend a few hundred milliseconds r
 at its acceleration limit. :func:`median_hand` takes, per axis, the median of the last
 ``n`` frame estimates, each carried forward to the newest frame's time at its own velocity,
 and the median of their velocities: one bad frame in three has no effect, while for a hand
-moving at a steady velocity the result is the newest estimate itself.
+moving at a steady velocity the result is the newest estimate itself. :func:`guard_jump`
+replaces one frame that lands far from the last one carried forward by that prediction.
+
+Both are options of the MPC preset (``mpc.hand_median_frames``, ``mpc.hand_jump_guard``) and
+both are off in the shipped presets: in the closed loop they cost more than the jumps do
+(figures in ``controllers/README.md``).
 """
 
 from __future__ import annotations
