@@ -70,9 +70,6 @@ mpc:
   resync_distance: 0.05
   max_iterations: 400
   solver_tolerance: 1.0e-4
-  cold_retry_iterations: 0
-  hand_jump_guard: 0.0
-  hand_median_frames: 1
 safety:
   joint_margin_deg: 1.0
   velocity_fraction: 1.0

@@ -72,35 +72,3 @@ def test_the_first_collaborating_tick_starts_from_the_grasp_yaw():
     # of acceleration at most), where the plan's yaw was 2.35 rad away.
     assert abs(st.yaw - 2.35) <= 3 * preset.mpc.max_yaw_acceleration * H * H
 
-
-def _follow_then_jump(max_iterations, cold_retry_iterations):
-    """The MPC follows a hand carrying the corner, then the estimate jumps 10 cm back (a Kinect
-    spike that got through); returns the follower's statuses and its MPC core."""
-    import dataclasses
-
-    from drake_fold.commands.bench import hand_motion
-    from drake_fold.control.mpc import MpcFollowerCore
-    from drake_fold.control.presets import load_preset
-
-    preset = load_preset("default")
-    preset = dataclasses.replace(preset, mpc=dataclasses.replace(
-        preset.mpc, max_iterations=max_iterations, cold_retry_iterations=cold_retry_iterations))
-    core, plan, st, statuses = MpcFollowerCore(preset, H), demo_plan(), FollowerState(), []
-    for i in range(400):
-        hp, hv = hand_motion(i * H)
-        if 300 <= i < 303:
-            hp = hp + [0.0, 0.10, -0.05]
-            hv = hv + [0.0, 1.5, 0.0]
-        ee = st.p if st.started else plan.robot_start + [0.0, 0.0, 0.02]
-        st = core.step(st, hp, hv, plan, ee, np.zeros(3), 0.0, collaborating=True)
-        statuses.append(st.status)
-    return statuses, core.mpc
-
-
-def test_a_solve_that_runs_out_of_iterations_is_retried_cold_before_holding():
-    from drake_fold.control.mpc_core import MPC_SOLVER_FAILED
-
-    failed, _ = _follow_then_jump(15, 0)  # the shipped default: no retry
-    assert MPC_SOLVER_FAILED in failed  # without the retry the follower holds
-    rescued, mpc = _follow_then_jump(15, 2000)
-    assert MPC_SOLVER_FAILED not in rescued and mpc.cold_retries > 0

@@ -160,7 +160,6 @@ class OsqpWorkspace:
         self.solver = osqp.OSQP()
         self.solver.setup(sp.triu(P, format="csc"), q, A, lower, upper, **base)
         self._raw = getattr(self.solver, "_solver", None)
-        self._n, self._m = P.shape[0], A.shape[0]
 
     def solve(self, *, q=None, lower=None, upper=None, Px=None, Ax=None, x0=None,
               y0=None) -> tuple[np.ndarray | None, int]:
@@ -181,29 +180,6 @@ class OsqpWorkspace:
         if x0 is not None or y0 is not None:
             raw.warm_start(x0, y0)
         raw.solve()
-        return np.array(raw.solution.x), int(raw.info.status_val)
-
-    def solve_cold(self, max_iter: int) -> tuple[np.ndarray | None, int]:
-        """Solve the current data again from scratch: primal and dual iterates at zero, the
-        step size ``rho`` back at its initial value, up to ``max_iter`` iterations (then the
-        old cap is restored). For when a warm start from far away ran out of iterations."""
-        raw = self._raw
-        if raw is None:
-            old = self.solver.get_settings().max_iter
-            self.solver.update_settings(max_iter=int(max_iter))
-            self.solver.warm_start(x=np.zeros(self._n), y=np.zeros(self._m))
-            res = self.solver.solve(raise_error=False)
-            self.solver.update_settings(max_iter=old)
-            return res.x, int(res.info.status_val)
-        settings = raw.get_settings()
-        old, rho = settings.max_iter, settings.rho
-        settings.max_iter = int(max_iter)
-        raw.update_settings(settings)
-        raw.update_rho(rho)
-        raw.warm_start(np.zeros(self._n), np.zeros(self._m))
-        raw.solve()
-        settings.max_iter = old
-        raw.update_settings(settings)
         return np.array(raw.solution.x), int(raw.info.status_val)
 
     @property

@@ -24,14 +24,12 @@ state's last solution.
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from drake_fold.control.admittance import AdmittanceCore, AdmittanceFollowerCore, AdmittanceState
-from drake_fold.control.hand_reference import guard_jump, median_hand, remember_hand
 from drake_fold.control.mpc_core import (
     MPC_BAD_INPUT,
     MPC_INACCURATE,
@@ -77,15 +75,12 @@ class MpcFollowerCore:
 
     def step(self, state: FollowerState, hand_p, hand_v, plan, ee_p, force, ee_yaw=None,
              solver_fault: bool = False, hand_line=None, hand_age: float = 0.0,
-             collaborating: bool | None = None, hand_time: float = math.nan) -> FollowerState:
+             collaborating: bool | None = None) -> FollowerState:
         """One controller tick; returns the new state with outputs filled.
 
         ``solver_fault`` (fault injection, :mod:`drake_fold.faults`): the QP is not solved and
         reports failure, exactly as when osqp fails. ``hand_age`` [s]: how old the hand
-        estimate is (used with ``mpc.frame_age_compensation``). ``hand_time`` [s]: capture
-        time of the frame behind the estimate; with ``mpc.hand_median_frames`` > 1 the hand
-        mirrored is the median of the last frames' estimates
-        (:func:`~.hand_reference.median_hand`). ``collaborating``: the task's
+        estimate is (used with ``mpc.frame_age_compensation``). ``collaborating``: the task's
         control mode is Collaborate (None: unknown); before it the grip offset is refined
         (:func:`~.mpc_core.refine_grip_offset`) and the yaw follows the gripper's
         (:func:`~.mpc_core.seed_yaw`), so the fold starts from the grasp's yaw.
@@ -106,17 +101,6 @@ class MpcFollowerCore:
             return braking_step(state, self.h, m.max_acceleration, MPC_NO_PLAN)
         if not finite(hand_p, hand_v):
             return braking_step(state, self.h, m.max_acceleration, MPC_BAD_INPUT)
-        if m.hand_jump_guard > 0.0 and math.isfinite(hand_time):
-            last = state.recent_hands[-1] if state.recent_hands else None
-            if last is None or hand_time != last[0]:
-                last = guard_jump(last, hand_time, hand_p, hand_v, m.hand_jump_guard)
-                state = dataclasses.replace(state, recent_hands=(last,))
-            hand_p, hand_v = last[1], last[2]
-        elif m.hand_median_frames > 1 and math.isfinite(hand_time):
-            recent = remember_hand(state.recent_hands, hand_time, hand_p, hand_v,
-                                   m.hand_median_frames)
-            state = dataclasses.replace(state, recent_hands=recent)
-            hand_p, hand_v = median_hand(recent)
         if finite(ee_p) and np.linalg.norm(state.p - ee_p) > m.resync_distance:
             state = dataclasses.replace(state, p=np.array(ee_p, dtype=float), v=np.zeros(3),
                                         warm=None)
@@ -210,10 +194,8 @@ class FollowerSystem(LeafSystem):
         kw = {}
         if isinstance(self.core, MpcFollowerCore):
             kw["hand_line"] = self._read(self._hand_line, context)
-            stamp = self._read(self._hand_time, context)
-            kw["hand_age"] = estimate_age(t, stamp, self.core.preset.mpc.max_extrapolation)
-            if stamp is not None:
-                kw["hand_time"] = float(stamp[0])
+            kw["hand_age"] = estimate_age(t, self._read(self._hand_time, context),
+                                          self.core.preset.mpc.max_extrapolation)
             mode = self._read(self._mode, context)
             if mode is not None and np.isfinite(mode[0]):
                 kw["collaborating"] = int(round(float(mode[0]))) == int(ControlMode.COLLABORATE)

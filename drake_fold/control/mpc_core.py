@@ -149,8 +149,6 @@ class FollowerState:
         last_hand: hand position at the previous command tick (original follower) [m].
         plan_source: the plan object last seen (identity only: the same object needs no
             re-reading; a copy with the same content is recognised by ``plan_key``).
-        recent_hands: the last frame estimates ``(t, p, v)`` of the hand
-            (:func:`~drake_fold.control.hand_reference.remember_hand`).
         target, twist, status: the outputs (7, 6, code).
     """
 
@@ -171,7 +169,6 @@ class FollowerState:
     warm: np.ndarray | None = None
     last_hand: np.ndarray | None = None
     plan_source: object = None
-    recent_hands: tuple = ()
     target: np.ndarray = dataclasses.field(default_factory=lambda: np.full(7, np.nan))
     twist: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(6))
     status: int = MPC_NO_PLAN
@@ -412,7 +409,6 @@ class CollaborativeMpcCore:
                                 eps_abs=pr.solver_tolerance, eps_rel=pr.solver_tolerance,
                                 max_iter=pr.max_iterations)
         self.refactorisations = 0
-        self.cold_retries = 0
 
     def _fill_constant_bounds(self) -> None:
         pr, h = self.preset, self.h
@@ -491,9 +487,6 @@ class CollaborativeMpcCore:
         q[self.isl:] = 0.1 * pr.edge_slack_weight
         x, status_val = self.qp.solve(q=q, lower=self.lower, upper=self.upper, Ax=Ax, x0=warm)
         result = self._accept(x, status_val, v0)
-        if result is None and pr.cold_retry_iterations > 0:
-            self.cold_retries += 1
-            result = self._accept(*self.qp.solve_cold(pr.cold_retry_iterations), v0)
         if result is not None:
             return result
         return np.zeros((N, 3)), np.zeros((N, 3)), MPC_SOLVER_FAILED

@@ -167,26 +167,6 @@ class MpcPreset:
         doc="osqp absolute and relative tolerance (positions in m, velocities in m/s): 1e-4 "
             "moved the commanded path by at most 0.5 mm against 1e-5 over the bench's 12 s "
             "carry, and cut the solve's p99 from 105 to 25 iterations [-]")
-    hand_median_frames: int = spec(
-        1, lo=1, hi=9,
-        doc="the hand mirrored is the per-axis median of the last this many frame estimates, "
-            "each carried to the newest frame at its velocity (one Kinect jump that got "
-            "through the tracker no longer swings the robot); 1 = the latest estimate (the "
-            "default: with 3, 13 seeds gave fold 1 0.84 / fold 2 1.47 cm against 0.82 / 1.23 "
-            "without, the median's lag in the long second fold costing more than the jumps) [-]")
-    hand_jump_guard: float = spec(
-        0.0, lo=0.0, hi=1.0,
-        doc="a frame estimate this far [m] from the last one carried forward at its velocity "
-            "is replaced by that prediction, once (:func:`~drake_fold.control.hand_reference."
-            "guard_jump`); 0 = off (the default: 0.025 gave 1.14 cm over 20 seeds against "
-            "1.09 without) [m]")
-    cold_retry_iterations: int = spec(
-        0, lo=0, hi=20000,
-        doc="a solve that ran out of iterations from its warm start (a jump of the hand "
-            "estimate moves the optimum far) is solved once more from scratch with this cap "
-            "before the follower holds; 0 = no retry (the default: the retried plan follows "
-            "the jump, where holding loses less; 20 seeds 1.17 cm with 2000 against 1.06 "
-            "without) [-]")
 
     def check(self) -> None:
         _len_check(self, (("workspace_min", 3), ("workspace_max", 3)))
