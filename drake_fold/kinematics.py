@@ -65,10 +65,18 @@ _CA = [float(round(np.cos(a))) for a in DH_ALPHA]
 _SA = [float(round(np.sin(a))) for a in DH_ALPHA]
 
 
-def scalar_chain(q) -> tuple[tuple[float, ...], tuple[float, float, float], list[tuple]]:
+#: The last few results of :func:`scalar_chain` by joint bytes: one control period asks for
+#: the chain of the same two or three joint vectors (measured, commanded) from several systems
+#: (pose output, F/T compensation, IK, safety). A memo of a pure function, not state.
+_CHAIN_MEMO: dict[bytes, tuple] = {}
+_CHAIN_MEMO_SIZE = 4
+
+
+def scalar_chain(q) -> tuple[tuple[float, ...], tuple[float, float, float], tuple[tuple, ...]]:
     """The DH chain with scalar math (~10× faster than :func:`link_frames` for one q).
 
-    Uses that every ``a_i`` is zero and every ``alpha_i`` a multiple of π/2.
+    Uses that every ``a_i`` is zero and every ``alpha_i`` a multiple of π/2. The results for
+    the last :data:`_CHAIN_MEMO_SIZE` joint vectors are remembered (all immutable tuples).
 
     Args:
         q: joint angles (7) [rad].
@@ -78,6 +86,19 @@ def scalar_chain(q) -> tuple[tuple[float, ...], tuple[float, float, float], list
         and for each joint i the base-frame ``(z_i, o_i)`` of DH frame i (6 floats: its z axis
         and origin [m]), as the Jacobian needs them.
     """
+    key = np.asarray(q, dtype=float).tobytes()
+    hit = _CHAIN_MEMO.get(key)
+    if hit is not None:
+        return hit
+    result = _scalar_chain(q)
+    if len(_CHAIN_MEMO) >= _CHAIN_MEMO_SIZE:
+        del _CHAIN_MEMO[next(iter(_CHAIN_MEMO))]
+    _CHAIN_MEMO[key] = result
+    return result
+
+
+def _scalar_chain(q) -> tuple[tuple[float, ...], tuple[float, float, float], tuple[tuple, ...]]:
+    """:func:`scalar_chain` without the memo."""
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
     px = py = pz = 0.0
     axes = []
@@ -97,7 +118,7 @@ def scalar_chain(q) -> tuple[tuple[float, ...], tuple[float, float, float], list
         r01, r02 = ca * a1 + sa * r02, ca * r02 - sa * a1
         r11, r12 = ca * b1 + sa * r12, ca * r12 - sa * b1
         r21, r22 = ca * e1 + sa * r22, ca * r22 - sa * e1
-    return (r00, r01, r02, r10, r11, r12, r20, r21, r22), (px, py, pz), axes
+    return (r00, r01, r02, r10, r11, r12, r20, r21, r22), (px, py, pz), tuple(axes)
 
 
 def flange_pose(q) -> tuple[np.ndarray, np.ndarray]:

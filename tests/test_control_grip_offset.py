@@ -72,3 +72,42 @@ def test_the_first_collaborating_tick_starts_from_the_grasp_yaw():
     # of acceleration at most), where the plan's yaw was 2.35 rad away.
     assert abs(st.yaw - 2.35) <= 3 * preset.mpc.max_yaw_acceleration * H * H
 
+
+
+def test_the_hand_model_puts_the_pinch_ahead_of_the_palm_along_the_hand_line():
+    from drake_fold.control.mpc_core import pinch_offset
+
+    # Hand line pointing −x (the person reaches across the table): the pinch is 5 cm further
+    # along −x and 3 cm below the HandRight joint, so HandRight − pinch = (+0.05, 0, +0.03).
+    np.testing.assert_allclose(pinch_offset([-0.07, 0.0, -0.02], 0.05, 0.03), [0.05, 0.0, 0.03])
+    d = pinch_offset([0.03, 0.04, -0.5], 0.05, 0.03)  # only the table-plane heading counts
+    np.testing.assert_allclose(d, [-0.03, -0.04, 0.03])
+    assert pinch_offset([0.005, 0.01, -0.07], 0.05, 0.03) is None  # near vertical: no heading
+    assert pinch_offset([np.nan, 0.0, 0.0], 0.05, 0.03) is None
+    assert pinch_offset(None, 0.05, 0.03) is None
+
+
+def test_with_the_hand_model_the_offset_along_the_fold_axis_is_the_pinch():
+    from drake_fold.control.mpc_core import fold_geometry, grip_offset_sample
+
+    rng = np.random.default_rng(3)
+    geom = fold_geometry(demo_plan())  # fold axis −y
+    pinch = geom.human_corner + [-0.012, -0.018, 0.0]  # grabbed 1-2 cm inside the corner
+    u = np.array([-1.0, 0.3, 0.0]) / np.hypot(1.0, 0.3)
+    hand = pinch - 0.05 * u + [0.0, 0.0, 0.03]  # the palm joint behind and above the pinch
+    line = 0.07 * u - [0.0, 0.0, 0.02]
+    plain = grip_offset_sample(hand, geom)
+    np.testing.assert_allclose(plain, hand - geom.human_corner)
+    s = grip_offset_sample(hand, geom, line, (0.05, 0.03))
+    corner = hand - s  # the point the robot mirrors
+    assert corner @ geom.fold_axis == pytest.approx(pinch @ geom.fold_axis)  # exact along
+    assert corner[0] == pytest.approx(geom.human_corner[0])  # across: the plan's corner
+    # Averaged over noisy estimates while the person waits, the offset stays that sample's.
+    st = latch_plan(FollowerState(started=True), demo_plan(), hand, 0.0, 0.0, line, (0.05, 0.03))
+    for _ in range(250):
+        noisy = hand + rng.normal(0.0, 0.004, 3)
+        st = refine_grip_offset(st, noisy, False, H, 1.0, 0.05, line + rng.normal(0, 0.003, 3),
+                                (0.05, 0.03))
+    assert abs((st.hand_to_corner - s) @ geom.fold_axis) < 0.002
+    # Without a usable hand line the plan's corner is used, as without the model.
+    np.testing.assert_allclose(grip_offset_sample(hand, geom, None, (0.05, 0.03)), plain)

@@ -50,16 +50,18 @@ _SPEED_DIRECTIONS = np.vstack([
 _SPEED_POLYTOPE_OUTER = math.sqrt(1.0 + (math.sqrt(3.0) - 1.0) ** 2)
 
 
-#: The last (joint bytes, R, p, J) of :func:`grasp_kinematics`: one control period asks for the
-#: same joints' kinematics from several systems (IK, safety, the pose output); a memo, not state.
-_LAST_KINEMATICS: tuple = (b"", None, None, None)
+#: The last few (R, p, J) of :func:`grasp_kinematics` by joint bytes: one control period asks
+#: for the kinematics of the same two or three joint vectors (measured, commanded) from several
+#: systems (IK, safety, the pose output); a memo of a pure function, not state.
+_KINEMATICS_MEMO: dict[bytes, tuple] = {}
+_KINEMATICS_MEMO_SIZE = 4
 
 
 def grasp_kinematics(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Grasp-point pose and Jacobian by the DH table with scalar math.
 
-    The result for the last joint vector is remembered (returned as fresh copies), so the
-    systems of one control period that ask about the same joints compute it once.
+    The results for the last few joint vectors are remembered (returned as fresh copies), so
+    the systems of one control period that ask about the same joints compute them once.
 
     Args:
         q: joint angles (7) [rad].
@@ -68,13 +70,14 @@ def grasp_kinematics(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]
         ``(R_WG (3×3), p_WG (3) [m], J (6×7) rows [ω; v] in W)``; equal to
         :func:`drake_fold.kinematics.grasp_point_pose` / ``grasp_point_jacobian``.
     """
-    global _LAST_KINEMATICS
     key = np.asarray(q, dtype=float).tobytes()
-    last = _LAST_KINEMATICS
-    if key == last[0]:
-        return last[1].copy(), last[2].copy(), last[3].copy()
-    R, p, J = _grasp_kinematics(q)
-    _LAST_KINEMATICS = (key, R, p, J)
+    hit = _KINEMATICS_MEMO.get(key)
+    if hit is None:
+        hit = _grasp_kinematics(q)
+        if len(_KINEMATICS_MEMO) >= _KINEMATICS_MEMO_SIZE:
+            del _KINEMATICS_MEMO[next(iter(_KINEMATICS_MEMO))]
+        _KINEMATICS_MEMO[key] = hit
+    R, p, J = hit
     return R.copy(), p.copy(), J.copy()
 
 

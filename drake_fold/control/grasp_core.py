@@ -33,6 +33,7 @@ from enum import IntEnum
 import numpy as np
 
 from drake_fold.config.task import GraspConfig
+from drake_fold.frozen import replace
 
 #: Reflex One presets [f1, f2, f3, preshape1, preshape2] [rad] (the original's shell helpers).
 GRIPPER_OPEN = np.zeros(5)
@@ -133,7 +134,7 @@ def grasp_begin(t: float, grasp_W: np.ndarray, cfg: GraspConfig) -> GraspState:
 
 
 def _goto(s: GraspState, step: GraspStep, t: float, **kw) -> GraspState:
-    return dataclasses.replace(s, step=int(step), since=t, **kw)
+    return replace(s, step=int(step), since=t, **kw)
 
 
 def _fail(s: GraspState, t: float, why: str) -> GraspState:
@@ -162,7 +163,7 @@ def grasp_update(s: GraspState, t: float, dt: float, ee_W: np.ndarray, force_W: 
     elapsed = t - s.since
     step = GraspStep(s.step)
     if step == GraspStep.PRESHAPE:
-        acc = dataclasses.replace(s, force_sum=tuple(np.add(s.force_sum, f)), force_n=s.force_n + 1)
+        acc = replace(s, force_sum=tuple(np.add(s.force_sum, f)), force_n=s.force_n + 1)
         if elapsed >= cfg.settle_time and reached:
             base = tuple(np.asarray(acc.force_sum) / acc.force_n)
             return _goto(acc, GraspStep.DESCEND, t, baseline_W=base, force_sum=(0.0, 0.0, 0.0),
@@ -182,7 +183,7 @@ def grasp_update(s: GraspState, t: float, dt: float, ee_W: np.ndarray, force_W: 
             floor_since = t
         if math.isfinite(floor_since) and t - floor_since >= 1.0:
             return _fail(s, t, f"no contact within travel (down to z = {floor:.3f} m)")
-        return dataclasses.replace(s, target_W=(target[0], target[1], z), floor_since=floor_since)
+        return replace(s, target_W=(target[0], target[1], z), floor_since=floor_since)
     durations = {GraspStep.PRESS: cfg.press_time, GraspStep.LIFT_CORNER: cfg.lift_time,
                  GraspStep.CENTRE: cfg.centre_time, GraspStep.PINCH: cfg.pinch_time}
     if step in durations:
@@ -195,20 +196,20 @@ def grasp_update(s: GraspState, t: float, dt: float, ee_W: np.ndarray, force_W: 
                          force_n=0)
         if elapsed > cfg.raise_timeout:
             return _fail(s, t, "raise after the pinch not reached")
-        return dataclasses.replace(s, target_W=tuple(new_target))
+        return replace(s, target_W=tuple(new_target))
     if step == GraspStep.CHECK_LOAD:
-        acc = dataclasses.replace(s, force_sum=tuple(np.add(s.force_sum, f)), force_n=s.force_n + 1)
+        acc = replace(s, force_sum=tuple(np.add(s.force_sum, f)), force_n=s.force_n + 1)
         if elapsed < cfg.lift_check_time:
             return acc
         load = abs(acc.force_sum[2] / acc.force_n - s.baseline_W[2])
         c = None if finger_contact is None else np.asarray(finger_contact, dtype=float)
         if cfg.contact_grasp_check and c is not None and np.all(np.isfinite(c)):
             if not np.any(c > 0.5):
-                return _fail(dataclasses.replace(acc, load=load), t,
+                return _fail(replace(acc, load=load), t,
                              f"corner not held: no finger contact (load {load:.3f} N)")
             return _goto(acc, GraspStep.DONE, t, load=load)
         if cfg.min_lift_force > 0.0 and load < cfg.min_lift_force:
-            return _fail(dataclasses.replace(acc, load=load), t,
+            return _fail(replace(acc, load=load), t,
                          f"corner not lifted: load {load:.3f} N < {cfg.min_lift_force} N")
         return _goto(acc, GraspStep.DONE, t, load=load)
     return s

@@ -23,8 +23,6 @@ state's last solution.
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
@@ -44,12 +42,14 @@ from drake_fold.control.mpc_core import (
     predict_hand,
     refine_grip_offset,
     seed_yaw,
+    smooth_velocity,
     step_plan_and_start,
     with_outputs,
     wrap_angle,
     yaw_track_step,
 )
 from drake_fold.decision.phases import ControlMode
+from drake_fold.frozen import replace
 
 
 class MpcFollowerCore:
@@ -86,15 +86,16 @@ class MpcFollowerCore:
         (:func:`~.mpc_core.seed_yaw`), so the fold starts from the grasp's yaw.
         """
         m = self.preset.mpc
+        pinch = (m.pinch_forward, m.pinch_drop) if m.grip_point == "hand_model" else None
         try:
             state = step_plan_and_start(state, plan, hand_p, ee_p, ee_yaw,
-                                        np.deg2rad(m.yaw_offset_deg), hand_line)
+                                        np.deg2rad(m.yaw_offset_deg), hand_line, pinch)
         except ValueError:
             return braking_step(state, self.h, m.max_acceleration, MPC_BAD_INPUT)
         if not state.started:
-            return dataclasses.replace(state, status=MPC_BAD_INPUT)
+            return replace(state, status=MPC_BAD_INPUT)
         state = refine_grip_offset(state, hand_p, collaborating, self.h,
-                                   m.grip_offset_window, m.grip_offset_radius)
+                                   m.grip_offset_window, m.grip_offset_radius, hand_line, pinch)
         if collaborating is False:
             state = seed_yaw(state, ee_yaw, ee_p, hand_p)
         if state.plan is None:
@@ -102,7 +103,7 @@ class MpcFollowerCore:
         if not finite(hand_p, hand_v):
             return braking_step(state, self.h, m.max_acceleration, MPC_BAD_INPUT)
         if finite(ee_p) and np.linalg.norm(state.p - ee_p) > m.resync_distance:
-            state = dataclasses.replace(state, p=np.array(ee_p, dtype=float), v=np.zeros(3),
+            state = replace(state, p=np.array(ee_p, dtype=float), v=np.zeros(3),
                                         warm=None)
         geom = state.plan
         adm = self.admittance.step(state.admittance or AdmittanceState(),
@@ -110,7 +111,9 @@ class MpcFollowerCore:
         offset = grip_offset(state, hand_line) if m.rotate_grip_offset else state.hand_to_corner
         corner_now = np.asarray(hand_p) - offset
         lead = m.latency_compensation + (hand_age if m.frame_age_compensation else 0.0)
-        corner, corner_vel = predict_hand(corner_now, np.asarray(hand_v), self.times, lead,
+        hand_v = smooth_velocity(state.hand_velocity, np.asarray(hand_v, dtype=float), self.h,
+                                 m.hand_velocity_time_constant)
+        corner, corner_vel = predict_hand(corner_now, hand_v, self.times, lead,
                                           m.max_extrapolation)
         ref = corner + state.edge
         ref[:, :2] += adm.offset
@@ -128,7 +131,7 @@ class MpcFollowerCore:
                                                linearize_at=shifted)
         if status == MPC_SOLVER_FAILED:
             held = braking_step(state, self.h, m.max_acceleration, MPC_SOLVER_FAILED)
-            return dataclasses.replace(held, admittance=adm, warm=None)
+            return replace(held, admittance=adm, warm=None, hand_velocity=hand_v)
         frac = min(1.0, self.h / self.mpc.h)
         a_h = m.max_acceleration * self.h  # exact per-tick bound despite solver tolerance
         v_new = state.v + np.clip((v_plan[0] - state.v) * frac, -a_h, a_h)
@@ -139,7 +142,7 @@ class MpcFollowerCore:
                                        m.max_yaw_rate, m.max_yaw_acceleration)
         return with_outputs(state, MPC_OK if status == MPC_OK else MPC_INACCURATE, p=p_new,
                             v=v_new, yaw=yaw, yaw_rate=yaw_rate, admittance=adm,
-                            warm=self.mpc.last_solution())
+                            warm=self.mpc.last_solution(), hand_velocity=hand_v)
 
 
 class FollowerSystem(LeafSystem):

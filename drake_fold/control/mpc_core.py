@@ -28,6 +28,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from drake_fold.control.diff_ik_core import INACCURATE, MAX_ITER, OSQP_INF, SOLVED, OsqpWorkspace
+from drake_fold.frozen import replace
 
 #: Edge-constraint directions are refreshed when one turned by more than this [rad].
 NORMAL_UPDATE_ANGLE = math.radians(2.0)
@@ -118,6 +119,22 @@ def yaw_track_step(yaw: float, rate: float, yaw_ref: float, h: float, max_rate: 
     return wrap_angle(yaw + 0.5 * h * (rate + new_rate)), new_rate
 
 
+def smooth_velocity(previous: np.ndarray | None, v: np.ndarray, h: float,
+                    time_constant: float) -> np.ndarray:
+    """One tick of length ``h`` [s] of a first-order low-pass (``time_constant`` [s]) on the
+    hand velocity [m/s] the reference is extrapolated with; ``v`` itself when the constant is
+    0 or there is no finite previous value.
+
+    The extrapolation multiplies the velocity by up to ``max_extrapolation`` (0.4 s), so the
+    metres-per-second swing one Kinect jump gives the tracker's velocity for a frame or two
+    moved the whole horizon's reference by centimetres; a hand folding cloth changes its
+    velocity over about a second, so a 0.1-0.2 s low-pass costs it little.
+    """
+    if time_constant <= 0.0 or previous is None or not finite(previous):
+        return v
+    return previous + min(1.0, h / time_constant) * (v - previous)
+
+
 def predict_hand(p: np.ndarray, v: np.ndarray, times: np.ndarray, latency: float,
                  max_extrapolation: float) -> tuple[np.ndarray, np.ndarray]:
     """Hand positions/velocities (len(times), 3) extrapolated ``latency + t`` ahead (capped)."""
@@ -147,6 +164,8 @@ class FollowerState:
         admittance: the admittance state (:class:`~.admittance.AdmittanceState`).
         warm: the last QP solution (MPC) for warm starts.
         last_hand: hand position at the previous command tick (original follower) [m].
+        hand_velocity: the low-passed hand velocity the MPC extrapolates with [m/s]
+            (:func:`smooth_velocity`; None before the first MPC tick).
         plan_source: the plan object last seen (identity only: the same object needs no
             re-reading; a copy with the same content is recognised by ``plan_key``).
         target, twist, status: the outputs (7, 6, code).
@@ -169,6 +188,7 @@ class FollowerState:
     warm: np.ndarray | None = None
     last_hand: np.ndarray | None = None
     plan_source: object = None
+    hand_velocity: np.ndarray | None = None
     target: np.ndarray = dataclasses.field(default_factory=lambda: np.full(7, np.nan))
     twist: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(6))
     status: int = MPC_NO_PLAN
@@ -191,7 +211,7 @@ def start_state(state: FollowerState, ee_position: np.ndarray, ee_yaw: float | N
     if state.started or not finite(ee_position):
         return state
     yaw = float(ee_yaw) if ee_yaw is not None and math.isfinite(ee_yaw) else state.yaw
-    return dataclasses.replace(state, started=True, p=np.array(ee_position, dtype=float),
+    return replace(state, started=True, p=np.array(ee_position, dtype=float),
                                v=np.zeros(3), yaw=yaw, yaw_rate=0.0)
 
 
@@ -216,27 +236,64 @@ def grip_offset(state: FollowerState, hand_line) -> np.ndarray:
     return np.array([c * o[0] - s * o[1], s * o[0] + c * o[1], o[2]])
 
 
+def pinch_offset(hand_line, forward: float, drop: float) -> np.ndarray | None:
+    """HandRight − pinch point [m] from the hand model, or None without a usable hand line.
+
+    The thumb–index pinch lies ``forward`` [m] ahead of the Kinect's HandRight joint (the
+    palm centre) along the table-plane direction of the hand line (WristRight → HandRight,
+    ``hand_line`` [m]) and ``drop`` [m] below it. None when the hand line is missing or its
+    table-plane part is under 2 cm (a near-vertical hand has no heading).
+    """
+    if hand_line is None or not finite(hand_line):
+        return None
+    n = math.hypot(float(hand_line[0]), float(hand_line[1]))
+    if n < 0.02:
+        return None
+    return np.array([-forward * float(hand_line[0]) / n, -forward * float(hand_line[1]) / n,
+                     drop])
+
+
+def grip_offset_sample(hand, geom: FoldGeometry, hand_line=None,
+                       pinch: tuple[float, float] | None = None) -> np.ndarray:
+    """One sample [m] of the hand-to-corner offset: hand minus the plan's operator corner.
+
+    With a ``pinch`` model ``(forward, drop)`` [m] (see :func:`pinch_offset`) and a usable
+    hand line, the component along the fold axis is the model's HandRight − pinch instead:
+    along the fold axis the robot then mirrors where the hand actually pinches (people grab
+    1–3 cm inside the corner, which the plan's corner does not know); across it, the plan's
+    corner keeps the held edge at its planned length.
+    """
+    sample = np.asarray(hand, dtype=float) - geom.human_corner
+    model = pinch_offset(hand_line, *pinch) if pinch is not None else None
+    if model is None:
+        return sample
+    a = geom.fold_axis
+    return sample + a * float(a @ (model - sample))
+
+
 def refine_grip_offset(state: FollowerState, hand, collaborating: bool | None, h: float,
-                       window: float, radius: float) -> FollowerState:
+                       window: float, radius: float, hand_line=None,
+                       pinch: tuple[float, float] | None = None) -> FollowerState:
     """Average the hand-to-corner offset over the first ``window`` [s] after the plan latch.
 
     The offset latched with the plan comes from one hand estimate, so its error (the
     estimate's noise at that instant, up to a few cm with a Kinect glitch) would bias the
     whole fold. While the task is not collaborating yet (``collaborating`` False: the person
-    has just grabbed their corner and waits) each tick's estimate within ``radius`` [m] of the
-    current offset joins a plain mean, for ``window`` seconds' worth of ticks of length ``h``
-    [s]; then the offset is fixed for the fold (a mean up to the fold also took in the hand
-    setting off 0.3-0.5 s before the task enters Collaborate). Once collaborating, or when
-    ``collaborating`` is None (no mode input), nothing changes.
+    has just grabbed their corner and waits) each tick's sample (:func:`grip_offset_sample`
+    with ``hand_line`` and ``pinch``) within ``radius`` [m] of the current offset joins a
+    plain mean, for ``window`` seconds' worth of ticks of length ``h`` [s]; then the offset is
+    fixed for the fold (a mean up to the fold also took in the hand setting off 0.3-0.5 s
+    before the task enters Collaborate). Once collaborating, or when ``collaborating`` is
+    None (no mode input), nothing changes.
     """
     if (collaborating is None or collaborating or window <= 0.0 or state.plan is None
             or state.offset_samples * h >= window or not finite(hand)):
         return state
-    sample = np.asarray(hand, dtype=float) - state.plan.human_corner
+    sample = grip_offset_sample(hand, state.plan, hand_line, pinch)
     if state.offset_samples > 0 and float(np.linalg.norm(sample - state.hand_to_corner)) > radius:
         return state
     n = state.offset_samples + 1
-    return dataclasses.replace(state, offset_samples=n,
+    return replace(state, offset_samples=n,
                                hand_to_corner=state.hand_to_corner + (
                                    sample - state.hand_to_corner) / n)
 
@@ -256,16 +313,18 @@ def seed_yaw(state: FollowerState, ee_yaw: float | None, ee_position, hand) -> F
     angle = heading(np.asarray(ee_position, dtype=float) - (np.asarray(hand, dtype=float)
                                                               - state.hand_to_corner)
                     ) if finite(ee_position, hand) else math.nan
-    return dataclasses.replace(state, yaw0=float(ee_yaw), yaw=float(ee_yaw), yaw_rate=0.0,
+    return replace(state, yaw0=float(ee_yaw), yaw=float(ee_yaw), yaw_rate=0.0,
                                edge_angle0=angle if math.isfinite(angle) else state.edge_angle0)
 
 
 def latch_plan(state: FollowerState, plan, hand: np.ndarray, yaw_offset: float,
-               ee_yaw: float | None, hand_line=None) -> FollowerState:
-    """Latch a new fold plan: edge vector, hand-to-corner offset, yaw references."""
+               ee_yaw: float | None, hand_line=None,
+               pinch: tuple[float, float] | None = None) -> FollowerState:
+    """Latch a new fold plan: edge vector, hand-to-corner offset (:func:`grip_offset_sample`
+    with ``pinch``), yaw references."""
     geom = fold_geometry(plan)
     if geom is None:
-        return dataclasses.replace(state, plan=None, plan_key=0)
+        return replace(state, plan=None, plan_key=0)
     e = geom.robot_start - geom.human_corner
     n = float(np.linalg.norm(e))
     if n > geom.held_edge_length:
@@ -277,12 +336,12 @@ def latch_plan(state: FollowerState, plan, hand: np.ndarray, yaw_offset: float,
         yaw0 = state.yaw
     else:
         yaw0 = wrap_angle(angle0 + yaw_offset)
-    offset = hand - geom.human_corner if finite(hand) else np.zeros(3)
+    offset = grip_offset_sample(hand, geom, hand_line, pinch) if finite(hand) else np.zeros(3)
     yaw = state.yaw if state.started and state.plan is not None else yaw0
-    return dataclasses.replace(state, plan=geom, plan_key=plan_key(geom), hand_to_corner=offset,
+    return replace(state, plan=geom, plan_key=plan_key(geom), hand_to_corner=offset,
                                offset_samples=1 if finite(hand) else 0,
                                hand_yaw0=heading(hand_line), edge=e, edge_angle0=angle0,
-                               yaw0=yaw0, yaw=yaw, warm=None)
+                               yaw0=yaw0, yaw=yaw, warm=None, hand_velocity=None)
 
 
 def braking_step(state: FollowerState, h: float, max_accel: float, status: int
@@ -301,7 +360,7 @@ def with_outputs(state: FollowerState, status: int, **changes) -> FollowerState:
     half = 0.5 * changes.get("yaw", state.yaw)
     target = np.array([p[0], p[1], p[2], 0.0, math.cos(half), math.sin(half), 0.0])
     twist = np.array([0.0, 0.0, changes.get("yaw_rate", state.yaw_rate), v[0], v[1], v[2]])
-    return dataclasses.replace(state, target=target, twist=twist, status=int(status), **changes)
+    return replace(state, target=target, twist=twist, status=int(status), **changes)
 
 
 def plan_key(geom: FoldGeometry) -> int:
@@ -312,19 +371,21 @@ def plan_key(geom: FoldGeometry) -> int:
 
 
 def step_plan_and_start(state: FollowerState, plan, hand, ee_position, ee_yaw,
-                        yaw_offset: float, hand_line=None) -> FollowerState:
-    """Start from the measurement and (re-)latch the plan when a new plan object arrives."""
+                        yaw_offset: float, hand_line=None,
+                        pinch: tuple[float, float] | None = None) -> FollowerState:
+    """Start from the measurement and (re-)latch the plan (:func:`latch_plan`, ``pinch``
+    model) when a new plan object arrives."""
     state = start_state(state, ee_position, ee_yaw)
     if plan is None:
         if state.plan is not None:
-            state = dataclasses.replace(state, plan=None, plan_key=0, plan_source=None)
+            state = replace(state, plan=None, plan_key=0, plan_source=None)
         return state
     if plan is state.plan_source and state.plan is not None:
         return state  # the very plan object latched before (plans are immutable)
     geom = fold_geometry(plan)
     if state.plan is None or geom is None or state.plan_key != plan_key(geom):
-        state = latch_plan(state, plan, hand, yaw_offset, ee_yaw, hand_line)
-    return dataclasses.replace(state, plan_source=plan if state.plan is not None else None)
+        state = latch_plan(state, plan, hand, yaw_offset, ee_yaw, hand_line, pinch)
+    return replace(state, plan_source=plan if state.plan is not None else None)
 
 
 class CollaborativeMpcCore:

@@ -141,6 +141,11 @@ class MpcPreset:
                                                    "in steps")
     max_extrapolation: float = spec(0.4, lo=0.0, hi=3.0,
                                     doc="hand extrapolation never exceeds this [s]")
+    hand_velocity_time_constant: float = spec(
+        0.0, lo=0.0, hi=2.0,
+        doc="time constant of the first-order low-pass on the hand velocity the reference is "
+            "extrapolated with (the position is not filtered); 0 = the tracker's velocity as "
+            "it is [s]")
     yaw_offset_deg: float = spec(0.0, lo=-180.0, hi=180.0,
                                  doc="gripper yaw relative to the held-edge direction [deg]")
     max_yaw_rate: float = spec(0.6, lo=0.0, lo_open=True, doc="yaw rate bound [rad/s]")
@@ -161,6 +166,17 @@ class MpcPreset:
         0.05, lo=0.0, lo_open=True, hi=0.5,
         doc="hand estimates farther than this from the refined offset are left out of it (a "
             "spike, or the hand setting off before the fold starts) [m]")
+    grip_point: str = spec(
+        "plan_corner", choices=("plan_corner", "hand_model"),
+        doc="where the operator's grip is taken to be when the hand-to-corner offset is "
+            "latched: at the plan's corner, or (hand_model) along the fold axis at the pinch "
+            "point the hand model puts pinch_forward ahead of HandRight along the hand line "
+            "and pinch_drop below it (across the axis the plan's corner stays)")
+    pinch_forward: float = spec(0.05, lo=-0.2, hi=0.2,
+                                doc="pinch point ahead of the HandRight joint along the "
+                                    "table-plane hand line [m]")
+    pinch_drop: float = spec(0.03, lo=-0.2, hi=0.2,
+                             doc="pinch point below the HandRight joint [m]")
     max_iterations: int = spec(400, lo=10, hi=10000, doc="osqp iteration cap [-]")
     solver_tolerance: float = spec(
         1e-4, lo=1e-9, hi=1e-2,

@@ -24,7 +24,6 @@ lost (before the grace time turns that into the Hold phase).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -62,6 +61,7 @@ from drake_fold.decision.task_state import (
     start_approach,
     transition,
 )
+from drake_fold.frozen import replace
 
 
 def _setup(s: TaskState, u: TaskInputs, cfg: TaskConfig, X_WC: object) -> TaskState:
@@ -90,7 +90,7 @@ def _setup(s: TaskState, u: TaskInputs, cfg: TaskConfig, X_WC: object) -> TaskSt
 def _wait(s: TaskState, u: TaskInputs, cfg: TaskConfig) -> TaskState:
     grab, i = update_grab(s.grab, u.t, u.hand_tip_W, u.hand_state, u.tracking_lost, s.corners_W,
                           cfg.grab)
-    s = dataclasses.replace(s, grab=grab)
+    s = replace(s, grab=grab)
     if i >= 0:
         label = ("BR", "BL", "TL", "TR")[i] if len(s.corners_W) == 4 else f"P{i}"
         return transition(s, u.t, Phase.Decide, f"operator holds corner {label}", grabbed=i)
@@ -112,17 +112,17 @@ def _decide(s: TaskState, u: TaskInputs, cfg: TaskConfig) -> TaskState:
                                plan.corners_W[(k + 1) % n])
     g = grasp_point_W(plan.robot_start_W, inward, cfg.grasp)
     q = tuple(down_quaternion_wxyz(grasp_yaw(inward)))
-    s = dataclasses.replace(s, plan=plan, inward_W=tuple(inward), quat_wxyz=q, attempts=1)
+    s = replace(s, plan=plan, inward_W=tuple(inward), quat_wxyz=q, attempts=1)
     return start_approach(s, u, cfg, f"fold {s.fold_index + 1}: {plan.describe()}", g)
 
 
 def _approach(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig) -> TaskState:
     goal = np.asarray(s.waypoints[s.waypoint])
     target = ramp_toward(np.asarray(s.target_W), goal, cfg.grasp.travel_speed * dt)
-    s = dataclasses.replace(s, target_W=tuple(target))
+    s = replace(s, target_W=tuple(target))
     if np.allclose(target, goal) and np.linalg.norm(u.ee_position_W - goal) <= cfg.grasp.reach_tolerance:
         if s.waypoint + 1 < len(s.waypoints):
-            return dataclasses.replace(s, waypoint=s.waypoint + 1)
+            return replace(s, waypoint=s.waypoint + 1)
         g = grasp_begin(u.t, np.asarray(s.grasp_W), cfg.grasp)
         return transition(s, u.t, Phase.Grasp, f"pre-grasp pose reached (attempt {s.attempts})",
                           grasp=g, target_W=g.target_W,
@@ -143,7 +143,7 @@ def held_down_load(g: GraspState) -> float:
 def _grasp(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig) -> TaskState:
     g = grasp_update(s.grasp, u.t, dt, u.ee_position_W, u.force_W, u.contact_force_step,
                      cfg.grasp, u.gripper_contact)
-    s = dataclasses.replace(s, grasp=g, target_W=g.target_W,
+    s = replace(s, grasp=g, target_W=g.target_W,
                             gripper=tuple(grasp_gripper_command(g, cfg.grasp)))
     if g.step == GraspStep.DONE:
         return transition(s, u.t, Phase.Collaborate,
@@ -168,10 +168,10 @@ def _finished_in_hold(s: TaskState, u: TaskInputs, cfg: TaskConfig, ok: bool) ->
     at_end = (ok and not u.tracking_lost and s.plan is not None and float(np.linalg.norm(
         (u.hand_tip_W - s.plan.human_end_W)[:2])) <= cfg.end_radius)
     if not at_end:
-        return dataclasses.replace(s, end_since=math.nan)
+        return replace(s, end_since=math.nan)
     since = s.end_since if math.isfinite(s.end_since) else u.t
     if u.t - since < cfg.resume_dwell:
-        return dataclasses.replace(s, end_since=since)
+        return replace(s, end_since=since)
     return transition(s, u.t, Phase.Release,
                       f"operator finished the fold during the hold ({s.hold_reason})",
                       release_step=0, mode=int(ControlMode.POSE), grab=GrabState(),
@@ -195,16 +195,16 @@ def _hold(s: TaskState, u: TaskInputs, cfg: TaskConfig) -> TaskState:
         if not near and not u.tracking_lost and not s.left_anchor:
             # The hand went away: coming back later is a new grab (e.g. of the next corner),
             # not the same fold, so this hold never resumes collaborating.
-            s = dataclasses.replace(s, left_anchor=True)
+            s = replace(s, left_anchor=True)
         good = good and near and not s.left_anchor
     if not good:
-        return dataclasses.replace(s, good_since=math.nan)
+        return replace(s, good_since=math.nan)
     since = s.good_since if math.isfinite(s.good_since) else t
     if t - since < cfg.resume_dwell:
-        return dataclasses.replace(s, good_since=since)
+        return replace(s, good_since=since)
     why = f"resume after hold ({s.hold_reason})"
     if came_from in (Phase.RobotApproach, Phase.Grasp):
-        s = dataclasses.replace(s, target_W=tuple(float(x) for x in u.ee_position_W))
+        s = replace(s, target_W=tuple(float(x) for x in u.ee_position_W))
         return start_approach(s, u, cfg, why + ": re-approach", np.asarray(s.grasp_W))
     if came_from == Phase.Collaborate:
         return transition(s, t, Phase.Collaborate, why, mode=int(ControlMode.COLLABORATE),
@@ -222,9 +222,9 @@ def task_step(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig, X_WC: obj
     if phase in (Phase.Done, Phase.Abort):
         return s
     if not np.all(np.isfinite(s.target_W)) and np.all(np.isfinite(u.ee_position_W)):
-        s = dataclasses.replace(s, target_W=tuple(float(x) for x in u.ee_position_W))
+        s = replace(s, target_W=tuple(float(x) for x in u.ee_position_W))
     if not np.all(np.isfinite(s.home_W)) and np.all(np.isfinite(u.ee_position_W)):
-        s = dataclasses.replace(s, home_W=tuple(float(x) for x in u.ee_position_W))
+        s = replace(s, home_W=tuple(float(x) for x in u.ee_position_W))
     if u.safety_status == SafetyStatus.ABORT:
         return abort(s, u, "safety supervisor: abort")
     if phase == Phase.Hold:
@@ -240,7 +240,7 @@ def task_step(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig, X_WC: obj
     else:
         problem = None
     if phase in (Phase.Release, Phase.Setup) and u.hand_state == HandState.Open and not s.grab.armed:
-        s = dataclasses.replace(s, grab=GrabState(armed=True))
+        s = replace(s, grab=GrabState(armed=True))
     if phase == Phase.Setup:
         return _setup(s, u, cfg, X_WC)
     if phase == Phase.WaitForOperator:

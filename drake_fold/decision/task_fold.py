@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -25,6 +24,7 @@ from drake_fold.decision.task_state import (
     retry_or_abort,
     transition,
 )
+from drake_fold.frozen import replace
 
 
 def _xy_dist(a: np.ndarray, b: np.ndarray) -> float:
@@ -65,7 +65,7 @@ def collaborate_step(s: TaskState, u: TaskInputs, cfg: TaskConfig,
     """One tick of the fold: the collaborative controller follows the hand while all is well."""
     t, plan = u.t, s.plan
     hand_ok = not u.tracking_lost and u.hand_state != HandState.Open
-    s = dataclasses.replace(
+    s = replace(
         s, target_W=tuple(float(x) for x in u.ee_position_W),
         gripper=tuple(pinch_command(cfg.grasp)),
         mode=int(ControlMode.COLLABORATE if hand_ok else ControlMode.HOLD),
@@ -95,7 +95,7 @@ def collaborate_step(s: TaskState, u: TaskInputs, cfg: TaskConfig,
     slip, slipped, load = update_slip(s.slip, t, u.force_W, np.asarray(s.baseline_W), height,
                                       cfg.grasp, toward, fold_progress(plan, u))
     contact, lost = watch_contact(s.contact, t, u.gripper_contact, cfg.grasp)
-    s = dataclasses.replace(s, end_since=end_since, slip=slip, contact=contact)
+    s = replace(s, end_since=end_since, slip=slip, contact=contact)
     if slipped or lost:
         why = (f"slip during the fold (no finger contact for {t - contact.lost_since:.2f} s)"
                if lost else f"slip during the fold (load {load:.3f} N)")
@@ -125,14 +125,14 @@ def release_step(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig) -> Tas
         if t - s.end_since < cfg.open_time:
             return s
         goal = np.asarray(s.target_W) + [0.0, 0.0, cfg.retreat_height]
-        return dataclasses.replace(s, release_step=2, waypoints=(tuple(goal),), end_since=math.nan)
+        return replace(s, release_step=2, waypoints=(tuple(goal),), end_since=math.nan)
     goal = np.asarray(s.waypoints[0])
     target = ramp_toward(np.asarray(s.target_W), goal, cfg.grasp.travel_speed * dt)
-    s = dataclasses.replace(s, target_W=tuple(target))
+    s = replace(s, target_W=tuple(target))
     ramped = bool(np.allclose(target, goal))
     miss = float(np.linalg.norm(u.ee_position_W - goal))
     if s.release_step != 1 and ramped and not math.isfinite(s.end_since):
-        s = dataclasses.replace(s, end_since=t)  # the place/rise/park target has arrived
+        s = replace(s, end_since=t)  # the place/rise/park target has arrived
     # No move of the release needs more precision than the cloth does: an arm that settles near
     # its goal (e.g. a wrist at its joint limit a centimetre or two off) counts once it has had
     # ``release_settle_time`` to get there; the corner is then laid where the arm stopped.
@@ -141,9 +141,9 @@ def release_step(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig) -> Tas
     if not (ramped and miss <= tol) and not settled:
         return s
     if s.release_step == 0:
-        return dataclasses.replace(s, release_step=1, end_since=t, gripper=tuple(GRIPPER_OPEN))
+        return replace(s, release_step=1, end_since=t, gripper=tuple(GRIPPER_OPEN))
     if s.release_step == 2 and cfg.park_after_release and np.all(np.isfinite(s.home_W)):
-        return dataclasses.replace(s, release_step=3, waypoints=(tuple(s.home_W),),
+        return replace(s, release_step=3, waypoints=(tuple(s.home_W),),
                                    end_since=math.nan)
     if s.fold_index + 1 < cfg.folds:
         return transition(s, t, Phase.Setup, f"fold {s.fold_index + 1} done",

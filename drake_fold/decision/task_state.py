@@ -22,6 +22,7 @@ from drake_fold.decision.corners import cloth_corner_problem, label_corners_worl
 from drake_fold.decision.fold_plan import FoldPlan
 from drake_fold.decision.grab_detector import GrabState, nearest_corner
 from drake_fold.decision.phases import ControlMode, Phase, TaskEvent, TaskInputs
+from drake_fold.frozen import replace
 
 _NAN3 = (math.nan, math.nan, math.nan)
 #: Phases in which the operator must be holding the cloth.
@@ -80,7 +81,7 @@ class TaskState:
 def transition(s: TaskState, t: float, to: Phase, reason: str, **kw) -> TaskState:
     """Enter phase ``to`` at time t, logging the reason."""
     ev = TaskEvent(float(t), Phase(s.phase), Phase(to), reason)
-    return dataclasses.replace(s, phase=int(to), since=float(t), events=(*s.events, ev),
+    return replace(s, phase=int(to), since=float(t), events=(*s.events, ev),
                                good_since=math.nan, open_since=math.nan, lost_since=math.nan,
                                end_since=math.nan, **kw)
 
@@ -129,7 +130,7 @@ def operator_problem(s: TaskState, u: TaskInputs, cfg: TaskConfig) -> tuple[Task
     lost_since = (s.lost_since if math.isfinite(s.lost_since) else t) if u.tracking_lost else math.nan
     is_open = not u.tracking_lost and u.hand_state == HandState.Open
     open_since = (s.open_since if math.isfinite(s.open_since) else t) if is_open else math.nan
-    s = dataclasses.replace(s, lost_since=lost_since, open_since=open_since)
+    s = replace(s, lost_since=lost_since, open_since=open_since)
     if math.isfinite(lost_since) and t - lost_since >= cfg.tracking_grace:
         return s, "hand tracking lost"
     if math.isfinite(open_since) and t - open_since >= cfg.hand_open_grace:
@@ -159,7 +160,7 @@ def retry_or_abort(s: TaskState, u: TaskInputs, cfg: TaskConfig, why: str) -> Ta
     inward = np.asarray(s.inward_W)
     g = grasp_point_W(corner, inward, cfg.grasp) + (
         s.attempts * cfg.grasp.retry_extra_inset) * inward
-    s = dataclasses.replace(s, attempts=s.attempts + 1)
+    s = replace(s, attempts=s.attempts + 1)
     return start_approach(s, u, cfg, f"grasp failed: {why}; retry {s.attempts - 1}", g)
 
 

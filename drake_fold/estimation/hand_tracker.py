@@ -42,6 +42,7 @@ from drake_fold.body import BodyFrame, HandState, empty_body_frame
 from drake_fold.config.estimation import HandStateFusionConfig, TrackerConfig
 from drake_fold.config.validation import validate
 from drake_fold.estimation.fast_copy import Snapshot
+from drake_fold.estimation.hand_geometry import hand_line_angles
 from drake_fold.estimation.hand_tracker_core import HandEstimate, HandTrackerCore
 
 UNKNOWN_COVARIANCE = 1.0  # [m²] reported per axis before the first measurement
@@ -102,7 +103,7 @@ class HandTracker(LeafSystem):
             ("hand_tip_W", 3, lambda e: self._point_W(e.hand_tip)),
             ("wrist_W", 3, lambda e: self._point_W(e.wrist)),
             ("hand_line_W", 3, lambda e: self._vector_W(e.hand_line)),
-            ("hand_line_angles_C", 3, lambda e: _finite_or_zero(e.hand_line_angles)),
+            ("hand_line_angles_C", 3, lambda e: _finite_or_zero(hand_line_angles(e.hand_line))),
             ("hand_prediction_W", 3, lambda e: self._point_W(e.prediction)),
             ("tracking_lost", 1, lambda e: np.array([1.0 if e.tracking_lost else 0.0])),
             ("hand_state", 1, lambda e: np.array([float(e.hand_state)])),

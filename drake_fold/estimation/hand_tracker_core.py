@@ -13,7 +13,7 @@ import numpy as np
 from drake_fold.body import BodyFrame, HandState, JointType, TrackingState
 from drake_fold.config.estimation import HandStateFusionConfig, TrackerConfig
 from drake_fold.estimation.fast_copy import fast_deepcopy
-from drake_fold.estimation.hand_geometry import hand_line, hand_line_angles, select_operator
+from drake_fold.estimation.hand_geometry import hand_line, select_operator
 from drake_fold.estimation.joint_filter import JointFilter, MeasurementResult
 from drake_fold.perception.hand_state_fusion import HandStateFusion, classifier_vote, kinect_vote
 
@@ -35,7 +35,6 @@ class HandEstimate:
         covariance: HandRight position covariance (3×3) [m²].
         hand_tip, wrist, thumb: filtered joint positions [m].
         hand_line: wrist → hand vector [m].
-        hand_line_angles: angles of the hand line to the sensor axes [rad] (paper eqs 4–6).
         prediction: HandRight at time + sensor latency + prediction horizon [m].
         tracking_lost: True when no operator or no recent accepted HandRight measurement.
         hand_state: fused HandState (Open, Closed or Unknown).
@@ -50,7 +49,6 @@ class HandEstimate:
     wrist: np.ndarray
     thumb: np.ndarray
     hand_line: np.ndarray
-    hand_line_angles: np.ndarray
     prediction: np.ndarray
     tracking_lost: bool
     hand_state: int
@@ -179,7 +177,6 @@ class HandTrackerCore:
             covariance=hand.position_covariance(),
             hand_tip=self.filters[JointType.HandTipRight].position(), wrist=wrist,
             thumb=self.filters[JointType.ThumbRight].position(), hand_line=v_line,
-            hand_line_angles=hand_line_angles(v_line),
             prediction=hand.predict_position(look_ahead), tracking_lost=lost,
             hand_state=int(self.fusion.state) if not lost else int(HandState.Unknown),
             operator_id=-1 if self.operator_id is None else int(self.operator_id))
