@@ -51,7 +51,7 @@ mpc:
   min_height_over_table: 0.015
   edge_margin: 0.0
   edge_slack_weight: 10000.0
-  latency_compensation: 0.06  # the arm's own IK/servo lag; the estimate's age (Kinect 60 ms + frame age + poll) is added by frame_age_compensation
+  latency_compensation: 0.035  # the arm's own IK/servo lag; the estimate's age (Kinect 60 ms + frame age + poll) is added by frame_age_compensation
   frame_age_compensation: true
   max_extrapolation: 0.4
   yaw_offset_deg: 0.0
@@ -60,6 +60,9 @@ mpc:
   resync_distance: 0.05
   max_iterations: 400
   solver_tolerance: 1.0e-4
+  grip_point: hand_model  # along the fold axis, mirror the pinch the hand model finds, not the plan's corner
+  pinch_forward: 0.05
+  pinch_drop: 0.03
 safety:
   joint_margin_deg: 1.0
   velocity_fraction: 1.0

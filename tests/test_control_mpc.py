@@ -215,20 +215,3 @@ def test_estimate_age_is_bounded_and_zero_when_unknown():
     assert estimate_age(2.0, np.array([2.5]), 0.4) == 0.0
     assert estimate_age(2.0, None, 0.4) == 0.0
 
-
-def test_the_extrapolation_velocity_low_pass_damps_a_one_frame_swing():
-    from drake_fold.control.mpc_core import smooth_velocity
-
-    h, tau = 0.004, 0.15
-    v = np.array([0.1, 0.0, 0.0])
-    assert smooth_velocity(None, v, h, tau) is v  # no history: as it is
-    assert smooth_velocity(np.zeros(3), v, h, 0.0) is v  # off
-    np.testing.assert_allclose(smooth_velocity(np.zeros(3), v, h, tau), v * h / tau)
-    # A Kinect jump swings the tracker's velocity by 1.5 m/s for one frame (1/30 s): the
-    # filtered velocity moves by under a fifth of it, then settles back to the true 0.1 m/s.
-    f, peak = v.copy(), 0.0
-    for k in range(250):
-        raw = v + ([1.5, 0.0, 0.0] if k < 8 else 0.0)
-        f = smooth_velocity(f, raw, h, tau)
-        peak = max(peak, float(f[0]))
-    assert peak - 0.1 < 0.3 and abs(f[0] - 0.1) < 1e-3

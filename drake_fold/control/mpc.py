@@ -42,7 +42,6 @@ from drake_fold.control.mpc_core import (
     predict_hand,
     refine_grip_offset,
     seed_yaw,
-    smooth_velocity,
     step_plan_and_start,
     with_outputs,
     wrap_angle,
@@ -111,9 +110,7 @@ class MpcFollowerCore:
         offset = grip_offset(state, hand_line) if m.rotate_grip_offset else state.hand_to_corner
         corner_now = np.asarray(hand_p) - offset
         lead = m.latency_compensation + (hand_age if m.frame_age_compensation else 0.0)
-        hand_v = smooth_velocity(state.hand_velocity, np.asarray(hand_v, dtype=float), self.h,
-                                 m.hand_velocity_time_constant)
-        corner, corner_vel = predict_hand(corner_now, hand_v, self.times, lead,
+        corner, corner_vel = predict_hand(corner_now, np.asarray(hand_v), self.times, lead,
                                           m.max_extrapolation)
         ref = corner + state.edge
         ref[:, :2] += adm.offset
@@ -131,7 +128,7 @@ class MpcFollowerCore:
                                                linearize_at=shifted)
         if status == MPC_SOLVER_FAILED:
             held = braking_step(state, self.h, m.max_acceleration, MPC_SOLVER_FAILED)
-            return replace(held, admittance=adm, warm=None, hand_velocity=hand_v)
+            return replace(held, admittance=adm, warm=None)
         frac = min(1.0, self.h / self.mpc.h)
         a_h = m.max_acceleration * self.h  # exact per-tick bound despite solver tolerance
         v_new = state.v + np.clip((v_plan[0] - state.v) * frac, -a_h, a_h)
@@ -142,7 +139,7 @@ class MpcFollowerCore:
                                        m.max_yaw_rate, m.max_yaw_acceleration)
         return with_outputs(state, MPC_OK if status == MPC_OK else MPC_INACCURATE, p=p_new,
                             v=v_new, yaw=yaw, yaw_rate=yaw_rate, admittance=adm,
-                            warm=self.mpc.last_solution(), hand_velocity=hand_v)
+                            warm=self.mpc.last_solution())
 
 
 class FollowerSystem(LeafSystem):

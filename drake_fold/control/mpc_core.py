@@ -119,22 +119,6 @@ def yaw_track_step(yaw: float, rate: float, yaw_ref: float, h: float, max_rate: 
     return wrap_angle(yaw + 0.5 * h * (rate + new_rate)), new_rate
 
 
-def smooth_velocity(previous: np.ndarray | None, v: np.ndarray, h: float,
-                    time_constant: float) -> np.ndarray:
-    """One tick of length ``h`` [s] of a first-order low-pass (``time_constant`` [s]) on the
-    hand velocity [m/s] the reference is extrapolated with; ``v`` itself when the constant is
-    0 or there is no finite previous value.
-
-    The extrapolation multiplies the velocity by up to ``max_extrapolation`` (0.4 s), so the
-    metres-per-second swing one Kinect jump gives the tracker's velocity for a frame or two
-    moved the whole horizon's reference by centimetres; a hand folding cloth changes its
-    velocity over about a second, so a 0.1-0.2 s low-pass costs it little.
-    """
-    if time_constant <= 0.0 or previous is None or not finite(previous):
-        return v
-    return previous + min(1.0, h / time_constant) * (v - previous)
-
-
 def predict_hand(p: np.ndarray, v: np.ndarray, times: np.ndarray, latency: float,
                  max_extrapolation: float) -> tuple[np.ndarray, np.ndarray]:
     """Hand positions/velocities (len(times), 3) extrapolated ``latency + t`` ahead (capped)."""
@@ -164,8 +148,6 @@ class FollowerState:
         admittance: the admittance state (:class:`~.admittance.AdmittanceState`).
         warm: the last QP solution (MPC) for warm starts.
         last_hand: hand position at the previous command tick (original follower) [m].
-        hand_velocity: the low-passed hand velocity the MPC extrapolates with [m/s]
-            (:func:`smooth_velocity`; None before the first MPC tick).
         plan_source: the plan object last seen (identity only: the same object needs no
             re-reading; a copy with the same content is recognised by ``plan_key``).
         target, twist, status: the outputs (7, 6, code).
@@ -188,7 +170,6 @@ class FollowerState:
     warm: np.ndarray | None = None
     last_hand: np.ndarray | None = None
     plan_source: object = None
-    hand_velocity: np.ndarray | None = None
     target: np.ndarray = dataclasses.field(default_factory=lambda: np.full(7, np.nan))
     twist: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(6))
     status: int = MPC_NO_PLAN
@@ -341,7 +322,7 @@ def latch_plan(state: FollowerState, plan, hand: np.ndarray, yaw_offset: float,
     return replace(state, plan=geom, plan_key=plan_key(geom), hand_to_corner=offset,
                                offset_samples=1 if finite(hand) else 0,
                                hand_yaw0=heading(hand_line), edge=e, edge_angle0=angle0,
-                               yaw0=yaw0, yaw=yaw, warm=None, hand_velocity=None)
+                               yaw0=yaw0, yaw=yaw, warm=None)
 
 
 def braking_step(state: FollowerState, h: float, max_accel: float, status: int

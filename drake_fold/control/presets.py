@@ -141,11 +141,6 @@ class MpcPreset:
                                                    "in steps")
     max_extrapolation: float = spec(0.4, lo=0.0, hi=3.0,
                                     doc="hand extrapolation never exceeds this [s]")
-    hand_velocity_time_constant: float = spec(
-        0.0, lo=0.0, hi=2.0,
-        doc="time constant of the first-order low-pass on the hand velocity the reference is "
-            "extrapolated with (the position is not filtered); 0 = the tracker's velocity as "
-            "it is [s]")
     yaw_offset_deg: float = spec(0.0, lo=-180.0, hi=180.0,
                                  doc="gripper yaw relative to the held-edge direction [deg]")
     max_yaw_rate: float = spec(0.6, lo=0.0, lo_open=True, doc="yaw rate bound [rad/s]")
