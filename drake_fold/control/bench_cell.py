@@ -37,6 +37,7 @@ from drake_fold.decision.phases import ControlMode, Phase
 from drake_fold.decision.task_state import TaskState
 from drake_fold.estimation.wrench_filter import gravity_wrench_S, sensor_rotation
 from drake_fold.scenario import Scenario
+from drake_fold.sim.operator_body import hand_joints
 from drake_fold.station.plant_setup import kinect_pose, tool_mass_properties
 
 #: Period of the operator's back-and-forth carry [s].
@@ -81,16 +82,16 @@ def hand_W(plan, t: float) -> np.ndarray:
 
 
 def body_frame(plan, t_capture: float, X_CW: np.ndarray, operator_W: np.ndarray) -> BodyFrame:
-    """A Kinect frame of the operator (25 joints in C) with the right hand at :func:`hand_W`."""
+    """A Kinect frame of the operator (25 joints in C) pinching the corner at :func:`hand_W`."""
     hand = hand_W(plan, t_capture)
     toward = operator_W[:2] - hand[:2]
     toward = np.r_[toward / max(np.linalg.norm(toward), 1e-9), 0.0]
     p = np.tile(operator_W, (NUM_JOINTS, 1))
     p[:, 2] += np.linspace(-0.5, 0.6, NUM_JOINTS)  # a standing column of joints
-    p[JointType.HandRight] = hand
-    p[JointType.WristRight] = hand + 0.07 * toward + [0.0, 0.0, 0.02]
-    p[JointType.HandTipRight] = hand - 0.06 * toward
-    p[JointType.ThumbRight] = hand - 0.03 * toward + [0.0, 0.03, 0.0]
+    # The corner is pinched at ``hand``; the hand's joints sit around the pinch as the
+    # simulated operator's do (the hand line points from the person to the corner).
+    for joint, position in hand_joints(hand, -toward).items():
+        p[joint] = position
     p[JointType.ElbowRight] = hand + 0.3 * toward + [0.0, 0.0, 0.15]
     p_C = p @ X_CW[:3, :3].T + X_CW[:3, 3]
     body = Body(1, p_C, np.full(NUM_JOINTS, 2), hand_right=int(HandState.Closed),
