@@ -46,7 +46,10 @@ from drake_fold.station.sim_station import make_sim_station
 G = 9.81
 HANG_HEIGHT = 0.35  # grasp point above the table at the hang pose [m]
 TARE = (3.0, 4.0)  # gripper closed, nothing held [s]
-MEASURE = (13.0, 14.0)  # cloth hanging, settled [s]
+#: Cloth hanging, settled [s]. The part on the table slips a little now and then after the
+#: lift (contact is sensitive to floating-point rounding): on one machine the cloth's kinetic
+#: energy was 3e-5 J over 13-14 s and 1.8e-6 J over 16-17 s, so the window starts at 16 s.
+MEASURE = (16.0, 17.0)
 
 
 def _keyframes(corner: np.ndarray, table: float, start: np.ndarray):
