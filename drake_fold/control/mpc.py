@@ -103,7 +103,7 @@ class MpcFollowerCore:
             return braking_step(state, self.h, m.max_acceleration, MPC_BAD_INPUT)
         if finite(ee_p) and np.linalg.norm(state.p - ee_p) > m.resync_distance:
             state = replace(state, p=np.array(ee_p, dtype=float), v=np.zeros(3),
-                                        warm=None)
+                            warm=None)
         geom = state.plan
         adm = self.admittance.step(state.admittance or AdmittanceState(),
                                    force if force is not None else np.zeros(3), geom.fold_axis)

@@ -193,7 +193,7 @@ def start_state(state: FollowerState, ee_position: np.ndarray, ee_yaw: float | N
         return state
     yaw = float(ee_yaw) if ee_yaw is not None and math.isfinite(ee_yaw) else state.yaw
     return replace(state, started=True, p=np.array(ee_position, dtype=float),
-                               v=np.zeros(3), yaw=yaw, yaw_rate=0.0)
+                   v=np.zeros(3), yaw=yaw, yaw_rate=0.0)
 
 
 def heading(v) -> float:
@@ -275,7 +275,7 @@ def refine_grip_offset(state: FollowerState, hand, collaborating: bool | None, h
         return state
     n = state.offset_samples + 1
     return replace(state, offset_samples=n,
-                               hand_to_corner=state.hand_to_corner + (
+                   hand_to_corner=state.hand_to_corner + (
                                    sample - state.hand_to_corner) / n)
 
 
@@ -295,7 +295,7 @@ def seed_yaw(state: FollowerState, ee_yaw: float | None, ee_position, hand) -> F
                                                               - state.hand_to_corner)
                     ) if finite(ee_position, hand) else math.nan
     return replace(state, yaw0=float(ee_yaw), yaw=float(ee_yaw), yaw_rate=0.0,
-                               edge_angle0=angle if math.isfinite(angle) else state.edge_angle0)
+                   edge_angle0=angle if math.isfinite(angle) else state.edge_angle0)
 
 
 def latch_plan(state: FollowerState, plan, hand: np.ndarray, yaw_offset: float,
@@ -320,9 +320,9 @@ def latch_plan(state: FollowerState, plan, hand: np.ndarray, yaw_offset: float,
     offset = grip_offset_sample(hand, geom, hand_line, pinch) if finite(hand) else np.zeros(3)
     yaw = state.yaw if state.started and state.plan is not None else yaw0
     return replace(state, plan=geom, plan_key=plan_key(geom), hand_to_corner=offset,
-                               offset_samples=1 if finite(hand) else 0,
-                               hand_yaw0=heading(hand_line), edge=e, edge_angle0=angle0,
-                               yaw0=yaw0, yaw=yaw, warm=None)
+                   offset_samples=1 if finite(hand) else 0,
+                   hand_yaw0=heading(hand_line), edge=e, edge_angle0=angle0,
+                   yaw0=yaw0, yaw=yaw, warm=None)
 
 
 def braking_step(state: FollowerState, h: float, max_accel: float, status: int

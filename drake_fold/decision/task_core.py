@@ -144,7 +144,7 @@ def _grasp(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig) -> TaskState
     g = grasp_update(s.grasp, u.t, dt, u.ee_position_W, u.force_W, u.contact_force_step,
                      cfg.grasp, u.gripper_contact)
     s = replace(s, grasp=g, target_W=g.target_W,
-                            gripper=tuple(grasp_gripper_command(g, cfg.grasp)))
+                gripper=tuple(grasp_gripper_command(g, cfg.grasp)))
     if g.step == GraspStep.DONE:
         return transition(s, u.t, Phase.Collaborate,
                           f"corner {s.plan.robot_start_label} grasped (load {g.load:.3f} N)",

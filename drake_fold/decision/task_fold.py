@@ -144,7 +144,7 @@ def release_step(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig) -> Tas
         return replace(s, release_step=1, end_since=t, gripper=tuple(GRIPPER_OPEN))
     if s.release_step == 2 and cfg.park_after_release and np.all(np.isfinite(s.home_W)):
         return replace(s, release_step=3, waypoints=(tuple(s.home_W),),
-                                   end_since=math.nan)
+                       end_since=math.nan)
     if s.fold_index + 1 < cfg.folds:
         return transition(s, t, Phase.Setup, f"fold {s.fold_index + 1} done",
                           fold_index=s.fold_index + 1, mode=int(ControlMode.HOLD))

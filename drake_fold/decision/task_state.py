@@ -82,8 +82,8 @@ def transition(s: TaskState, t: float, to: Phase, reason: str, **kw) -> TaskStat
     """Enter phase ``to`` at time t, logging the reason."""
     ev = TaskEvent(float(t), Phase(s.phase), Phase(to), reason)
     return replace(s, phase=int(to), since=float(t), events=(*s.events, ev),
-                               good_since=math.nan, open_since=math.nan, lost_since=math.nan,
-                               end_since=math.nan, **kw)
+                   good_since=math.nan, open_since=math.nan, lost_since=math.nan,
+                   end_since=math.nan, **kw)
 
 
 def _stop_pose(s: TaskState, u: TaskInputs, keep_yaw: bool) -> dict:
