@@ -86,15 +86,20 @@ def scalar_chain(q) -> tuple[tuple[float, ...], tuple[float, float, float], tupl
         and for each joint i the base-frame ``(z_i, o_i)`` of DH frame i (6 floats: its z axis
         and origin [m]), as the Jacobian needs them.
     """
+    return memoized(_CHAIN_MEMO, _CHAIN_MEMO_SIZE, q, _scalar_chain)
+
+
+def memoized(memo: dict, size: int, q, compute):
+    """``compute(q)`` for joints ``q``, from ``memo`` (keyed by the joints' bytes) when there;
+    the memo keeps the last ``size`` results (the oldest is dropped first)."""
     key = np.asarray(q, dtype=float).tobytes()
-    hit = _CHAIN_MEMO.get(key)
-    if hit is not None:
-        return hit
-    result = _scalar_chain(q)
-    if len(_CHAIN_MEMO) >= _CHAIN_MEMO_SIZE:
-        del _CHAIN_MEMO[next(iter(_CHAIN_MEMO))]
-    _CHAIN_MEMO[key] = result
-    return result
+    hit = memo.get(key)
+    if hit is None:
+        hit = compute(q)
+        if len(memo) >= size:
+            del memo[next(iter(memo))]
+        memo[key] = hit
+    return hit
 
 
 def _scalar_chain(q) -> tuple[tuple[float, ...], tuple[float, float, float], tuple[tuple, ...]]:

@@ -70,14 +70,7 @@ def grasp_kinematics(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]
         ``(R_WG (3×3), p_WG (3) [m], J (6×7) rows [ω; v] in W)``; equal to
         :func:`drake_fold.kinematics.grasp_point_pose` / ``grasp_point_jacobian``.
     """
-    key = np.asarray(q, dtype=float).tobytes()
-    hit = _KINEMATICS_MEMO.get(key)
-    if hit is None:
-        hit = _grasp_kinematics(q)
-        if len(_KINEMATICS_MEMO) >= _KINEMATICS_MEMO_SIZE:
-            del _KINEMATICS_MEMO[next(iter(_KINEMATICS_MEMO))]
-        _KINEMATICS_MEMO[key] = hit
-    R, p, J = hit
+    R, p, J = kin.memoized(_KINEMATICS_MEMO, _KINEMATICS_MEMO_SIZE, q, _grasp_kinematics)
     return R.copy(), p.copy(), J.copy()
 
 
