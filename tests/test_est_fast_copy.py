@@ -105,3 +105,23 @@ def test_snapshot_copies_are_shared_and_thaw_is_independent():
     q = np.deg2rad([0.0, -16.1, 0.0, 70.0, 0.0, -93.9, 0.0])
     thawed.step(0.0, np.array([0.0, 0.0, -10.5, 0.0, 0.0, 0.0]), q)
     assert thawed._tare_count == 1 and core._tare_count == 0
+
+
+def test_wrench_filter_copy_lists_every_array_field():
+    """WrenchFilterCore.copy copies its array fields by name: a new array field must be listed
+    (else the copy and the original would share it, and an in-place write would leak)."""
+    from drake_fold.estimation import wrench_filter
+
+    core = WrenchFilterCore(WrenchFilterConfig())
+    q = np.deg2rad([0.0, -16.1, 0.0, 70.0, 0.0, -93.9, 0.0])
+    for k in range(120):  # tared, filtering
+        core.step(0.002 * k, np.array([0.1, 0.0, -10.5, 0.0, 0.01, 0.0]), q)
+    arrays = {k for k, v in vars(core).items() if isinstance(v, np.ndarray)}
+    assert arrays == set(wrench_filter._ARRAY_FIELDS)
+    twin = core.copy()
+    for name in arrays:
+        assert getattr(twin, name) is not getattr(core, name)
+    assert twin.accel._stage1 is not core.accel._stage1 and twin.accel._p is not core.accel._p
+    assert twin.config is core.config
+    accel_arrays = {k for k, v in vars(core.accel).items() if isinstance(v, np.ndarray)}
+    assert accel_arrays == {"_stage1", "accel", "raw"}

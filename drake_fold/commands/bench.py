@@ -18,8 +18,10 @@ Times, with the real cores and ``time.perf_counter``:
   whose modules are missing are skipped and listed under ``tick_parts_missing``.
 
 Each as ``{"p50", "p99", "max"}`` in ms, written to ``DIR/bench.json``. Before each timed loop
-the heap is collected and frozen (:func:`settle_heap`), as the hardware run does before its
-loop, so a full collection of the start-up objects (~40 ms here) is not timed as a tick.
+the heap is collected and frozen (:func:`settle_heap`), so a full collection of the start-up
+objects (~40 ms here) is not timed as a tick. The Diagram's loop runs like ``drake-fold
+hardware run``: automatic garbage collection off, the young generation collected between the
+periods (:class:`drake_fold.realtime.SlackCollector`).
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ from drake_fold.control.mpc import MpcFollowerCore
 from drake_fold.control.mpc_core import FollowerState, yaw_quaternion
 from drake_fold.control.presets import load_preset
 from drake_fold.control.safety_core import SafetyCore, SafetyInputs
+from drake_fold.realtime import SlackCollector
 
 Q_START = np.deg2rad([0.0, -30.0, 0.0, 70.0, 0.0, -80.0, 0.0])
 
@@ -215,19 +218,20 @@ def bench_diagram_tick(preset, ticks: int, scenario_name: str = "two_folds"
 
     cell = bench_cell.make_bench_cell(load_scenario(scenario_name), preset)
     out, preempted, phases = [], [], set()
-    settle_heap()
-    for _ in range(ticks):
-        n0 = involuntary_switches()
-        t0 = time.perf_counter()
-        bench_cell.advance(cell)
-        out.append(time.perf_counter() - t0)
-        preempted.append(involuntary_switches() > n0)
-        bench_cell.follow(cell)
-        phases.add(bench_cell.phase(cell))
+    with SlackCollector() as collector:  # as `drake-fold hardware run` does
+        for _ in range(ticks):
+            n0 = involuntary_switches()
+            t0 = time.perf_counter()
+            bench_cell.advance(cell)
+            out.append(time.perf_counter() - t0)
+            preempted.append(involuntary_switches() > n0)
+            bench_cell.follow(cell)
+            phases.add(bench_cell.phase(cell))
+            collector.after_step()
     status = cell.parts.follower.GetOutputPort("mpc_status").Eval(
         cell.parts.follower.GetMyContextFromRoot(cell.context))
     return out, {"phases": sorted(phases), "final_mpc_status": int(status[0]),
-                 "preempted": preempted}
+                 "preempted": preempted, "cycles_collected": collector.collected}
 
 
 def run_bench(out_dir: Path, preset_name: str = "default", ticks: int = 5000) -> dict:

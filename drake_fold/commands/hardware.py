@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import gc
 import json
 import sys
 import threading
@@ -85,6 +84,7 @@ def run_run(args: argparse.Namespace) -> int:
     from pydrake.systems.framework import DiagramBuilder
 
     from drake_fold.config.hardware import load_hardware_config
+    from drake_fold.realtime import SlackCollector
     from drake_fold.scenario import load_scenario
     from drake_fold.station.hardware_station import make_hardware_station
 
@@ -101,13 +101,15 @@ def run_run(args: argparse.Namespace) -> int:
           file=sys.stderr)
     sim.Initialize()
     sim.ResetStatistics()
-    # Everything built so far lives as long as the run: freeze it out of the collector, so
-    # no full collection (~40 ms on the bench machine, ten 250 Hz ticks) stalls the loop.
-    gc.collect()
-    gc.freeze()
+    # Everything built so far lives as long as the run: frozen out of the collector, so no
+    # full collection (~40 ms on the bench machine, ten 250 Hz ticks) stalls the loop; and
+    # the collector runs after each step, in its slack, not inside a control period.
+    collector = SlackCollector()
+    sim.set_monitor(collector.monitor)
     duration = args.duration or scenario.duration_limit
     try:
-        sim.AdvanceTo(duration)
+        with collector:
+            sim.AdvanceTo(duration)
     except KeyboardInterrupt:
         print("interrupted: the drivers hold the arm once commands stop", file=sys.stderr)
     print(f"ran {sim.get_context().get_time():.2f} s at real-time rate "

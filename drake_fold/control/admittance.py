@@ -25,6 +25,8 @@ import math
 
 import numpy as np
 
+from drake_fold import vec
+
 
 @dataclasses.dataclass(frozen=True)
 class AdmittanceState:
@@ -45,7 +47,7 @@ def low_pass(previous: np.ndarray, sample: np.ndarray, cutoff: float, h: float) 
 
 def vector_dead_zone(e: np.ndarray, dead_zone: float) -> np.ndarray:
     """``e`` shortened by ``dead_zone`` along its direction (zero inside) [same unit as e]."""
-    n = float(np.linalg.norm(e))
+    n = vec.norm(e)
     if n <= dead_zone:
         return np.zeros_like(e)
     return e * ((n - dead_zone) / n)
@@ -53,7 +55,7 @@ def vector_dead_zone(e: np.ndarray, dead_zone: float) -> np.ndarray:
 
 def saturate(e: np.ndarray, limit: float) -> np.ndarray:
     """``e`` scaled down to magnitude ``limit`` if longer."""
-    n = float(np.linalg.norm(e))
+    n = vec.norm(e)
     return e * (limit / n) if n > limit else e
 
 
@@ -116,7 +118,7 @@ class AdmittanceCore:
         v = (v + h * (e - pr.stiffness * x) / pr.mass) / (1.0 + h * pr.damping / pr.mass)
         v = saturate(v, pr.max_speed)
         x_new = x + h * v
-        n = float(np.linalg.norm(x_new))
+        n = vec.norm(x_new)
         if n > pr.max_offset:
             x_new = x_new * (pr.max_offset / n)
             radial = x_new / max(pr.max_offset, 1e-12)

@@ -27,6 +27,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
+from drake_fold import vec
 from drake_fold.control.admittance import AdmittanceCore, AdmittanceFollowerCore, AdmittanceState
 from drake_fold.control.mpc_core import (
     MPC_BAD_INPUT,
@@ -101,7 +102,7 @@ class MpcFollowerCore:
             return braking_step(state, self.h, m.max_acceleration, MPC_NO_PLAN)
         if not finite(hand_p, hand_v):
             return braking_step(state, self.h, m.max_acceleration, MPC_BAD_INPUT)
-        if finite(ee_p) and np.linalg.norm(state.p - ee_p) > m.resync_distance:
+        if finite(ee_p) and vec.norm(state.p - ee_p) > m.resync_distance:
             state = replace(state, p=np.array(ee_p, dtype=float), v=np.zeros(3),
                             warm=None)
         geom = state.plan
@@ -131,7 +132,7 @@ class MpcFollowerCore:
             return replace(held, admittance=adm, warm=None)
         frac = min(1.0, self.h / self.mpc.h)
         a_h = m.max_acceleration * self.h  # exact per-tick bound despite solver tolerance
-        v_new = state.v + np.clip((v_plan[0] - state.v) * frac, -a_h, a_h)
+        v_new = state.v + vec.clip((v_plan[0] - state.v) * frac, -a_h, a_h)
         p_new = state.p + 0.5 * self.h * (state.v + v_new)
         d = p_new - corner_now
         yaw_ref = state.yaw0 + wrap_angle(np.arctan2(d[1], d[0]) - state.edge_angle0)

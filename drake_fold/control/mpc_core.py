@@ -27,6 +27,7 @@ import math
 import numpy as np
 import scipy.sparse as sp
 
+from drake_fold import vec
 from drake_fold.control.diff_ik_core import INACCURATE, MAX_ITER, OSQP_INF, SOLVED, OsqpWorkspace
 from drake_fold.frozen import replace
 
@@ -271,7 +272,7 @@ def refine_grip_offset(state: FollowerState, hand, collaborating: bool | None, h
             or state.offset_samples * h >= window or not finite(hand)):
         return state
     sample = grip_offset_sample(hand, state.plan, hand_line, pinch)
-    if state.offset_samples > 0 and float(np.linalg.norm(sample - state.hand_to_corner)) > radius:
+    if state.offset_samples > 0 and vec.norm(sample - state.hand_to_corner) > radius:
         return state
     n = state.offset_samples + 1
     return replace(state, offset_samples=n,
@@ -447,6 +448,11 @@ class CollaborativeMpcCore:
         self.lower = np.zeros(self.m)
         self.upper = np.zeros(self.m)
         self._fill_constant_bounds()
+        # shift(): knot k takes knot k + 1's values, the last knot repeats (one gather).
+        nxt = np.minimum(np.arange(N) + 1, N - 1)
+        knots3 = (3 * nxt[:, None] + np.arange(3)).reshape(-1)
+        self._shift_index = np.concatenate([knots3, self.ip + knots3, self.isl + nxt])
+        self._cos_update = math.cos(NORMAL_UPDATE_ANGLE)
         self.qp = OsqpWorkspace(P, np.zeros(n), A, self.lower, self.upper,
                                 eps_abs=pr.solver_tolerance, eps_rel=pr.solver_tolerance,
                                 max_iter=pr.max_iterations)
@@ -507,11 +513,11 @@ class CollaborativeMpcCore:
             base = linearize_at if linearize_at is not None else warm
             guess = base[self.ip:self.isl].reshape(N, 3) if base is not None else ref_pos
             d = guess - corner_pos
-            norms = np.linalg.norm(d, axis=1)
+            norms = np.sqrt((d * d).sum(axis=1))  # np.linalg.norm(d, axis=1)
             good = norms > 1e-6
             new = np.where(good[:, None], d / np.maximum(norms, 1e-6)[:, None], self.normals)
-            if np.arccos(np.clip(np.sum(new * self.normals, axis=1), -1, 1)).max() > \
-                    NORMAL_UPDATE_ANGLE:
+            # a direction turned by more than NORMAL_UPDATE_ANGLE (arccos is decreasing)
+            if (new * self.normals).sum(axis=1).min() < self._cos_update:
                 self.normals = new
                 self.A.data[self._edge_data_idx.reshape(-1)] = new.reshape(-1)
                 Ax = self.A.data
@@ -561,12 +567,7 @@ class CollaborativeMpcCore:
 
     def shift(self, x: np.ndarray) -> np.ndarray:
         """A solution shifted one horizon step (for warm starts; last step repeated)."""
-        N = self.N
-        v = x[:3 * N].reshape(N, 3)
-        p = x[self.ip:self.isl].reshape(N, 3)
-        s = x[self.isl:]
-        return np.concatenate([np.vstack([v[1:], v[-1:]]).reshape(-1),
-                               np.vstack([p[1:], p[-1:]]).reshape(-1), np.r_[s[1:], s[-1:]]])
+        return x[self._shift_index]
 
     def last_solution(self) -> np.ndarray | None:
         """The raw primal solution of the last solve (n)."""

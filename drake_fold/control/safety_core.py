@@ -42,6 +42,7 @@ import math
 import numpy as np
 
 from drake_fold import kinematics as kin
+from drake_fold import vec
 from drake_fold.control.diff_ik_core import grasp_kinematics
 
 STATUS_OK, STATUS_HOLD, STATUS_ABORT = 0, 1, 2
@@ -174,21 +175,21 @@ class SafetyCore:
                 found["joint_step"] = f"step[{j}] = {step[j]:.4f} rad in one tick"
         if ok("q_measured") and ok("v_estimated"):
             _, _, J = grasp_kinematics(x.q_measured)
-            speed = float(np.linalg.norm(J[3:] @ x.v_estimated))
+            speed = vec.norm(J[3:] @ x.v_estimated)
             if speed > p.ee_speed_limit:
                 found["ee_speed"] = f"measured {speed:.3f} m/s"
         if ok("q_command"):
             pos_cmd = self._grasp_position(np.asarray(x.q_command, dtype=float))
             pos_prev = self._grasp_position(np.asarray(state.q_out, dtype=float))
             if state.status == STATUS_OK:
-                speed = float(np.linalg.norm(pos_cmd - pos_prev)) / h
+                speed = vec.norm(pos_cmd - pos_prev) / h
                 if speed > p.ee_speed_limit:
                     found.setdefault("ee_speed", f"commanded {speed:.3f} m/s")
             out_cmd = self._outside(pos_cmd)
             if out_cmd > 0.0 and out_cmd > self._outside(pos_prev) + 1e-9:
                 found["workspace"] = f"grasp point {np.round(pos_cmd, 3).tolist()} outside box"
         if ok("force_W"):
-            f = float(np.linalg.norm(x.force_W))
+            f = vec.norm(x.force_W)
             if f > p.tension_limit:
                 found["tension"] = f"|force_W| = {f:.1f} N"
         if ok("wrench_measured"):

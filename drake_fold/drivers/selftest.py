@@ -33,6 +33,7 @@ from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, Leaf
 
 from drake_fold.drivers.base import LatestMessage, LcmPump
 from drake_fold.drivers.lcmtypes import lcmt_df_driver_status
+from drake_fold.realtime import SlackCollector
 from drake_fold.scenario import Scenario, load_scenario
 from drake_fold.station.hardware_station import make_hardware_station
 
@@ -194,8 +195,11 @@ def run_phase(link: str, duration: float, out_dir: Path, scenario: Scenario,
                 timers.append(threading.Timer(frac * duration, inject))
         for t in timers:
             t.start()
+        collector = SlackCollector()  # the collector in the slack, as `hardware run` does
+        sim.set_monitor(collector.monitor)
         t_start = time.monotonic()
-        sim.AdvanceTo(duration)
+        with collector:
+            sim.AdvanceTo(duration)
         wall = time.monotonic() - t_start
         for t in timers:
             t.cancel()

@@ -28,10 +28,10 @@ from filterpy.kalman import KalmanFilter
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
-from drake_fold import kinematics
+from drake_fold import kinematics, vec
 from drake_fold.config.estimation import WrenchFilterConfig
 from drake_fold.config.validation import validate
-from drake_fold.estimation.fast_copy import Snapshot, fast_deepcopy
+from drake_fold.estimation.fast_copy import Snapshot, copy_kalman
 
 
 def gravity_wrench_S(R_WS: np.ndarray, masses: list[tuple[float, np.ndarray]],
@@ -113,7 +113,16 @@ class PointAccelerationEstimator:
     """
 
     def __deepcopy__(self, memo):
-        return fast_deepcopy(self, memo)
+        return self.copy()
+
+    def copy(self) -> PointAccelerationEstimator:
+        """An independent copy (the sample lists copied; their arrays are never written)."""
+        new = object.__new__(PointAccelerationEstimator)
+        d = new.__dict__
+        d.update(self.__dict__)
+        d["_t"], d["_p"] = list(self._t), list(self._p)
+        d["_stage1"], d["accel"], d["raw"] = self._stage1.copy(), self.accel.copy(), self.raw.copy()
+        return new
 
     def __init__(self, cutoff_hz: float, max_accel: float) -> None:
         if not (cutoff_hz > 0.0 and max_accel > 0.0):
@@ -141,7 +150,7 @@ class PointAccelerationEstimator:
             return self.accel
         dt1, dt2 = self._t[1] - self._t[0], self._t[2] - self._t[1]
         self.raw = second_difference(self._p[0], self._p[1], self._p[2], dt1, dt2)
-        if float(np.linalg.norm(self.raw)) > self.max_accel:
+        if vec.norm(self.raw) > self.max_accel:
             self.held += 1
             return self.accel
         alpha = 1.0 - np.exp(-2.0 * np.pi * self.cutoff_hz * dt2)
@@ -150,12 +159,29 @@ class PointAccelerationEstimator:
         return self.accel
 
 
+#: The array fields of :class:`WrenchFilterCore` (copied by :meth:`WrenchFilterCore.copy`).
+_ARRAY_FIELDS = ("bias", "_tare_sum", "wrench_S", "R_WS", "last_force_W")
+
+
 class WrenchFilterCore:
     """Tare + gravity and inertial compensation + per-axis random-walk Kalman filter."""
 
     def __deepcopy__(self, memo):
-        # Drake copies the state at every update: skip copy.deepcopy's generic machinery.
-        return fast_deepcopy(self, memo)
+        return self.copy()
+
+    def copy(self) -> WrenchFilterCore:
+        """An independent copy, made at every update (the state is copy on write): each
+        field copied as what it is, without :func:`copy.deepcopy`'s generic machinery. The
+        configuration is shared (never changed); the filterpy filter shares its arrays
+        (:func:`~.fast_copy.copy_kalman`: filterpy binds new arrays, never writes into them)."""
+        new = object.__new__(WrenchFilterCore)
+        d = new.__dict__
+        d.update(self.__dict__)
+        for name in _ARRAY_FIELDS:
+            d[name] = d[name].copy()
+        d["kf"] = copy_kalman(self.kf) if self.kf is not None else None
+        d["accel"] = self.accel.copy()
+        return new
 
     def __init__(self, config: WrenchFilterConfig) -> None:
         self.config = config
@@ -250,7 +276,7 @@ class WrenchFilterCore:
                 self.kf.update(z.reshape(6, 1))
             self.wrench_S = self.kf.x[:, 0].copy()
         f_W = self.R_WS @ self.wrench_S[:3]
-        self.force_step = float(np.linalg.norm(f_W - self.last_force_W))
+        self.force_step = vec.norm(f_W - self.last_force_W)
         self.last_force_W = f_W
         return True
 
@@ -314,7 +340,8 @@ class WrenchFilter(LeafSystem):
         return calc
 
     def _update(self, context, state) -> EventStatus:
-        core, request = context.get_abstract_state(self._state).get_value().thaw()
+        frozen_core, request = context.get_abstract_state(self._state).get_value().value
+        core = frozen_core.copy()  # the stored snapshot is never changed
         if self._tare.HasValue(context):
             last_request, request = request, float(self._tare.Eval(context)[0])
             if request > 0.5 >= last_request:
