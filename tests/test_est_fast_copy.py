@@ -117,9 +117,9 @@ def test_wrench_filter_copy_lists_every_array_field():
     for k in range(120):  # tared, filtering
         core.step(0.002 * k, np.array([0.1, 0.0, -10.5, 0.0, 0.01, 0.0]), q)
     arrays = {k for k, v in vars(core).items() if isinstance(v, np.ndarray)}
-    assert arrays == set(wrench_filter._ARRAY_FIELDS)
+    assert arrays == set(wrench_filter._ARRAY_FIELDS) | set(wrench_filter._SHARED_ARRAYS)
     twin = core.copy()
-    for name in arrays:
+    for name in wrench_filter._ARRAY_FIELDS:
         assert getattr(twin, name) is not getattr(core, name)
     assert twin.accel._stage1 is not core.accel._stage1 and twin.accel._p is not core.accel._p
     assert twin.config is core.config

@@ -29,6 +29,7 @@ import math
 import numpy as np
 import osqp
 import scipy.sparse as sp
+from scipy.linalg.lapack import dgesdd as _gesdd
 
 from drake_fold import kinematics as kin
 from drake_fold.control.wrist_yaw import joint_aware_rotation_error
@@ -93,7 +94,7 @@ def _grasp_kinematics(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray
 
 def quaternion_to_rotation(quat_wxyz: np.ndarray) -> np.ndarray:
     """Rotation matrix of a (not necessarily unit) quaternion [w, x, y, z]."""
-    w, x, y, z = (float(v) for v in quat_wxyz)
+    w, x, y, z = np.asarray(quat_wxyz, dtype=float).tolist()
     n = math.sqrt(w * w + x * x + y * y + z * z)
     if not n > 1e-9:
         raise ValueError(f"quaternion has no direction: {quat_wxyz}")
@@ -108,9 +109,10 @@ def quaternion_to_rotation(quat_wxyz: np.ndarray) -> np.ndarray:
 def rotation_error(R_target: np.ndarray, R: np.ndarray) -> np.ndarray:
     """Rotation vector (3) [rad] of ``R_target Rᵀ`` (world frame), angle in [0, π]."""
     E = R_target @ R.T
-    cos_angle = max(-1.0, min(1.0, 0.5 * (E[0, 0] + E[1, 1] + E[2, 2] - 1.0)))
+    (e00, e01, e02), (e10, e11, e12), (e20, e21, e22) = E.tolist()  # Python floats: cheaper
+    cos_angle = max(-1.0, min(1.0, 0.5 * (e00 + e11 + e22 - 1.0)))
     angle = math.acos(cos_angle)
-    axis = np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])
+    axis = np.array([e21 - e12, e02 - e20, e10 - e01])
     s = math.sin(angle)
     if s > 1e-6:
         return axis * (angle / (2.0 * s))
@@ -201,10 +203,14 @@ class DiffIkCore:
         self.q_max = kin.Q_MAX - np.deg2rad(preset.joint_margin_deg)
         self.v_max = kin.V_MAX * preset.velocity_fraction
         self.a_max = np.asarray(preset.acceleration_limit, dtype=float)
+        self._a_h = self.a_max * self.h  # velocity change per tick [rad/s]
+        self._v_min = -self.v_max
+        self._a_twice = np.r_[self.a_max, self.a_max]  # for both limits in one call
         self.q_nominal = np.asarray(preset.nominal_q, dtype=float)
         w = np.r_[[preset.orientation_weight] * 3, [preset.position_weight] * 3]
         self.w = w
         self.w_sqrt = np.sqrt(w)
+        self._w_column = self.w_sqrt[:, None]
         self.use_speed_cap = preset.cartesian_speed_limit > 0.0
         self.speed_rhs = preset.cartesian_speed_limit / _SPEED_POLYTOPE_OUTER
         n_rows = 7 + (len(_SPEED_DIRECTIONS) if self.use_speed_cap else 0)
@@ -226,16 +232,19 @@ class DiffIkCore:
             self._u[7:] = self.speed_rhs
         self._A_full = np.zeros((n_rows, 7))
         self._A_full[:7] = np.eye(7)
+        # The same orders as flat (row-major) indices: one np.take per update.
+        self._P_flat = self._P_rows * 7 + self._P_cols
+        self._A_flat = self._A_rows * 7 + self._A_cols
         self.qp = OsqpWorkspace(P0, np.zeros(7), A_pattern, -np.ones(n_rows), np.ones(n_rows),
                                 eps_abs=1e-7, eps_rel=1e-7, max_iter=400)
 
     def velocity_box(self, q: np.ndarray, v_prev: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Joint velocity bounds ``lo, hi`` (7 each) [rad/s] for the next tick."""
-        h, a = self.h, self.a_max
-        hi = np.minimum(np.minimum(self.v_max, v_prev + a * h),
-                        braking_velocity_bound(self.q_max - q, a, h))
-        lo = np.maximum(np.maximum(-self.v_max, v_prev - a * h),
-                        -braking_velocity_bound(q - self.q_min, a, h))
+        # braking bounds toward the upper limits (first 7) and the lower ones (last 7)
+        room = np.concatenate((self.q_max - q, q - self.q_min))
+        brake = braking_velocity_bound(room, self._a_twice, self.h)
+        hi = np.minimum(np.minimum(self.v_max, v_prev + self._a_h), brake[:7])
+        lo = np.maximum(np.maximum(self._v_min, v_prev - self._a_h), -brake[7:])
         # Guard against a state outside the invariant (e.g. a measured start beyond a margin):
         # keep the box non-empty, position limits first.
         bad = lo > hi
@@ -274,8 +283,11 @@ class DiffIkCore:
                        V: np.ndarray) -> tuple[np.ndarray, int]:
         """Joint velocities (7) [rad/s] that best realise twist ``V``; and a status code."""
         p = self.preset
-        Jw = J * self.w_sqrt[:, None]
-        _, sv, Vt = np.linalg.svd(Jw)
+        Jw = J * self._w_column
+        # LAPACK's gesdd directly (what np.linalg.svd calls, without its wrapper's overhead)
+        _, sv, Vt, info = _gesdd(Jw, compute_uv=1, full_matrices=1)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"SVD of the Jacobian did not converge (gesdd info {info})")
         sigma_min = float(sv[-1])
         thr = p.singular_threshold
         lam = p.damping * (1.0 - (sigma_min / thr) ** 2) if sigma_min < thr else 0.0
@@ -292,8 +304,8 @@ class DiffIkCore:
         if self.use_speed_cap:
             self._A_full[7:] = _SPEED_DIRECTIONS @ J[3:]
         x, status_val = self.qp.solve(
-            q=qvec, lower=self._l, upper=self._u, Px=P[self._P_rows, self._P_cols],
-            Ax=self._A_full[self._A_rows, self._A_cols] if self.use_speed_cap else None,
+            q=qvec, lower=self._l, upper=self._u, Px=P.take(self._P_flat),
+            Ax=self._A_full.take(self._A_flat) if self.use_speed_cap else None,
             x0=np.minimum(np.maximum(v_prev, lo), hi))
         if status_val == SOLVED and np.isfinite(x).all():
             return np.minimum(np.maximum(x, lo), hi), STATUS_OK

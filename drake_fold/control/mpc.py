@@ -72,6 +72,9 @@ class MpcFollowerCore:
         # step: the last solution as it is warm-starts osqp in half the iterations of the
         # one-step shift (same solution to the solver tolerance).
         self.shift_warm_start = self.h >= 0.5 * H
+        m = preset.mpc
+        self._pinch = (m.pinch_forward, m.pinch_drop) if m.grip_point == "hand_model" else None
+        self._yaw_offset = np.deg2rad(m.yaw_offset_deg)
 
     def step(self, state: FollowerState, hand_p, hand_v, plan, ee_p, force, ee_yaw=None,
              solver_fault: bool = False, hand_line=None, hand_age: float = 0.0,
@@ -85,11 +88,10 @@ class MpcFollowerCore:
         (:func:`~.mpc_core.refine_grip_offset`) and the yaw follows the gripper's
         (:func:`~.mpc_core.seed_yaw`), so the fold starts from the grasp's yaw.
         """
-        m = self.preset.mpc
-        pinch = (m.pinch_forward, m.pinch_drop) if m.grip_point == "hand_model" else None
+        m, pinch = self.preset.mpc, self._pinch
         try:
-            state = step_plan_and_start(state, plan, hand_p, ee_p, ee_yaw,
-                                        np.deg2rad(m.yaw_offset_deg), hand_line, pinch)
+            state = step_plan_and_start(state, plan, hand_p, ee_p, ee_yaw, self._yaw_offset,
+                                        hand_line, pinch)
         except ValueError:
             return braking_step(state, self.h, m.max_acceleration, MPC_BAD_INPUT)
         if not state.started:

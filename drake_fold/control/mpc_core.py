@@ -124,9 +124,8 @@ def predict_hand(p: np.ndarray, v: np.ndarray, times: np.ndarray, latency: float
                  max_extrapolation: float) -> tuple[np.ndarray, np.ndarray]:
     """Hand positions/velocities (len(times), 3) extrapolated ``latency + t`` ahead (capped)."""
     t = np.asarray(times, dtype=float) + latency
-    t_eff = np.minimum(t, max_extrapolation)
-    pos = p[None, :] + t_eff[:, None] * v[None, :]
-    vel = np.where((t < max_extrapolation)[:, None], v[None, :], 0.0)
+    pos = p + np.minimum(t, max_extrapolation)[:, None] * v
+    vel = np.where((t < max_extrapolation)[:, None], v, 0.0)
     return pos, vel
 
 
@@ -453,6 +452,14 @@ class CollaborativeMpcCore:
         knots3 = (3 * nxt[:, None] + np.arange(3)).reshape(-1)
         self._shift_index = np.concatenate([knots3, self.ip + knots3, self.isl + nxt])
         self._cos_update = math.cos(NORMAL_UPDATE_ANGLE)
+        # Rows of the blocks solve() rewrites, and its constant cost factors.
+        self._dyn_row, self._accel_row = self.row["dyn"][0], self.row["accel"][0]
+        self._box_rows, self._edge_rows = self.row["box"], self.row["edge"]
+        self._q_template = np.zeros(n)
+        self._q_template[self.isl:] = 0.1 * pr.edge_slack_weight
+        self._q_velocity = -2.0 * pr.velocity_weight
+        self._q_accel = -2.0 * pr.acceleration_weight
+        self._q_position = -2.0 * self.wpos
         self.qp = OsqpWorkspace(P, np.zeros(n), A, self.lower, self.upper,
                                 eps_abs=pr.solver_tolerance, eps_rel=pr.solver_tolerance,
                                 max_iter=pr.max_iterations)
@@ -494,21 +501,21 @@ class CollaborativeMpcCore:
         pr, N, h = self.preset, self.N, self.h
         a_h = pr.max_acceleration * h
         # bounds that depend on the state
-        a, _ = self.row["dyn"]
+        a = self._dyn_row
         self.lower[a:a + 3] = self.upper[a:a + 3] = p0 + 0.5 * h * v0
         self.lower[a + 3:a + 3 * N] = self.upper[a + 3:a + 3 * N] = 0.0
-        a, _ = self.row["accel"]
+        a = self._accel_row
         self.lower[a:a + 3], self.upper[a:a + 3] = v0 - a_h, v0 + a_h
         # the box, widened only as far as a command already outside/heading out must go to stop
         d_stop = v0 * v0 / (2.0 * pr.max_acceleration)
         lo = np.minimum(self.box_lo, p0 - np.where(v0 < 0.0, d_stop, 0.0))
         hi = np.maximum(self.box_hi, p0 + np.where(v0 > 0.0, d_stop, 0.0))
-        a, b = self.row["box"]
+        a, b = self._box_rows
         self.lower[a:b].reshape(N, 3)[:] = lo
         self.upper[a:b].reshape(N, 3)[:] = hi
         # edge normals: directions from the operator's corner to the robot in the last plan
         Ax = None
-        a, b = self.row["edge"]
+        a, b = self._edge_rows
         if edge_limit > 0.0:
             base = linearize_at if linearize_at is not None else warm
             guess = base[self.ip:self.isl].reshape(N, 3) if base is not None else ref_pos
@@ -526,13 +533,12 @@ class CollaborativeMpcCore:
         else:
             self.upper[a:b] = OSQP_INF
         # linear cost
-        q = np.zeros(self.n)
-        q[:3 * N] = -2.0 * pr.velocity_weight * ref_vel.reshape(-1)
-        q[:3] += -2.0 * pr.acceleration_weight * v0
-        q[self.ip:self.isl] = -2.0 * self.wpos * ref_pos.reshape(-1)
-        # plus a linear (exact-penalty) slack cost, so small violations are not traded for
-        # tracking: any slack costs at least edge_slack_weight/10 per metre
-        q[self.isl:] = 0.1 * pr.edge_slack_weight
+        # (the template holds a linear, exact-penalty slack cost, so small violations are not
+        # traded for tracking: any slack costs at least edge_slack_weight/10 per metre)
+        q = self._q_template.copy()
+        q[:3 * N] = self._q_velocity * ref_vel.reshape(-1)
+        q[:3] += self._q_accel * v0
+        q[self.ip:self.isl] = self._q_position * ref_pos.reshape(-1)
         x, status_val = self.qp.solve(q=q, lower=self.lower, upper=self.upper, Ax=Ax, x0=warm)
         result = self._accept(x, status_val, v0)
         if result is not None:

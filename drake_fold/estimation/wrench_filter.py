@@ -161,6 +161,8 @@ class PointAccelerationEstimator:
 
 #: The array fields of :class:`WrenchFilterCore` (copied by :meth:`WrenchFilterCore.copy`).
 _ARRAY_FIELDS = ("bias", "_tare_sum", "wrench_S", "R_WS", "last_force_W")
+#: Arrays of :class:`WrenchFilterCore` that are never written after they are bound (shared).
+_SHARED_ARRAYS = ("_tool_com_S", "_held_point_S", "_q_matrix")
 
 
 class WrenchFilterCore:
@@ -197,6 +199,11 @@ class WrenchFilterCore:
         self.force_step = 0.0
         self.rejected = 0
         self.accel = PointAccelerationEstimator(config.accel_cutoff_hz, config.max_tool_accel)
+        # Constants of the configuration, as arrays once (the configuration never changes).
+        self._tool_com_S = np.asarray(config.tool_com_S, dtype=float)
+        self._held_point_S = np.asarray(config.held_mass_point_S, dtype=float)
+        self._q_dt = float("nan")  # the sample period of the cached process noise _q_matrix
+        self._q_matrix = np.zeros((6, 6))
 
     def request_tare(self) -> None:
         """Start a new tare over the next ``tare_samples`` samples."""
@@ -209,9 +216,9 @@ class WrenchFilterCore:
         c = self.config
         if not c.gravity_compensation:
             return np.zeros(6)
-        masses = [(c.tool_mass, np.asarray(c.tool_com_S))]
+        masses = [(c.tool_mass, self._tool_com_S)]
         if held_mass > 0.0:
-            masses.append((held_mass, np.asarray(c.held_mass_point_S)))
+            masses.append((held_mass, self._held_point_S))
         return gravity_wrench_S(R_WS, masses, c.gravity)
 
     def _process_noise(self, dt: float) -> np.ndarray:
@@ -255,7 +262,7 @@ class WrenchFilterCore:
         self.R_WS, p_WS = sensor_pose(q)
         raw = w - self._gravity(self.R_WS, max(float(held_mass), 0.0))
         if c.inertial_compensation:
-            com_S = np.asarray(c.tool_com_S, float)
+            com_S = self._tool_com_S
             a_W = self.accel.update(t, p_WS + self.R_WS @ com_S)
             raw = raw - inertial_wrench_S(self.R_WS, c.tool_mass, com_S, a_W)
         if not self.tared:
@@ -272,7 +279,9 @@ class WrenchFilterCore:
             if self.kf is None:
                 self.kf = self._make_filter(z, dt)
             else:
-                self.kf.predict(Q=np.diag(self._process_noise(dt)))
+                if dt != self._q_dt:  # the same period sample after sample: build Q once
+                    self._q_dt, self._q_matrix = dt, np.diag(self._process_noise(dt))
+                self.kf.predict(Q=self._q_matrix)
                 self.kf.update(z.reshape(6, 1))
             self.wrench_S = self.kf.x[:, 0].copy()
         f_W = self.R_WS @ self.wrench_S[:3]

@@ -1,0 +1,52 @@
+"""The slack collector (garbage collection between loop steps) and the small-vector helpers."""
+
+from __future__ import annotations
+
+import gc
+
+import numpy as np
+import pytest
+
+from drake_fold import vec
+from drake_fold.realtime import SlackCollector
+
+
+def test_norm_and_clip_equal_numpy_bit_for_bit():
+    rng = np.random.default_rng(11)
+    for n in (2, 3, 6, 7):
+        for _ in range(200):
+            v = rng.normal(0.0, 10.0 ** rng.uniform(-6, 3), n)
+            assert vec.norm(v) == float(np.linalg.norm(v))
+            lo, hi = -abs(rng.normal()), abs(rng.normal())
+            np.testing.assert_array_equal(vec.clip(v, lo, hi), np.clip(v, lo, hi))
+    assert vec.norm([3.0, 4.0]) == 5.0  # a sequence works too
+    assert np.isnan(vec.norm(np.array([1.0, np.nan])))
+    assert np.isnan(vec.clip(np.array([np.nan]), -1.0, 1.0)[0])
+
+
+def test_slack_collector_turns_automatic_collection_off_and_collects_cycles():
+    assert gc.isenabled()
+    collector = SlackCollector(middle_every=3, full_every=0)
+    with collector:
+        assert not gc.isenabled()
+        for _ in range(6):
+            a, b = [], []
+            a.append(b)
+            b.append(a)  # a reference cycle: only the collector frees it
+            del a, b
+            collector.after_step()
+        assert collector.steps == 6
+        assert collector.collected >= 6  # each cycle (two lists) was found
+    assert gc.isenabled()  # restored
+
+
+def test_slack_collector_monitor_and_arguments():
+    from pydrake.systems.framework import EventStatus
+
+    collector = SlackCollector()
+    status = collector.monitor(None)
+    assert isinstance(status, EventStatus) and collector.steps == 1
+    with pytest.raises(ValueError):
+        SlackCollector(middle_every=0)
+    with pytest.raises(ValueError):
+        SlackCollector(full_every=-1)
