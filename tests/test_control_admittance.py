@@ -100,6 +100,11 @@ def test_bench_writes_the_three_timings(tmp_path):
         assert set(data[key]) == {"p50", "p99", "max"}
         assert 0 < data[key]["p50"] <= data[key]["p99"] <= data[key]["max"]
     assert "safety" in result["tick_parts"]
+    # The timed loops run with the collector in the slack: a period makes no reference cycles
+    # (so turning automatic collection off in the loop leaks nothing), and it is back on after.
+    assert result["controller_tick"]["cycles_collected"] == 0
+    import gc
+    assert gc.isenabled()
     # The periods the OS did not preempt are a subset: their max cannot exceed the overall one.
     assert 0.0 <= data["controller_tick_preempted"] <= 1.0
     calm = data["controller_tick_unpreempted_ms"]

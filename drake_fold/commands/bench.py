@@ -17,16 +17,15 @@ Times, with the real cores and ``time.perf_counter``:
   WrenchFilterCore → the decision's ``task_step`` → MPC follower → diff-IK → SafetyCore. Parts
   whose modules are missing are skipped and listed under ``tick_parts_missing``.
 
-Each as ``{"p50", "p99", "max"}`` in ms, written to ``DIR/bench.json``. Before each timed loop
-the heap is collected and frozen (:func:`settle_heap`), so a full collection of the start-up
-objects (~40 ms here) is not timed as a tick. The Diagram's loop runs like ``drake-fold
-hardware run``: automatic garbage collection off, the young generation collected between the
-periods (:class:`drake_fold.realtime.SlackCollector`).
+Each as ``{"p50", "p99", "max"}`` in ms, written to ``DIR/bench.json``. Every timed loop runs
+as ``drake-fold hardware run`` runs its loop (:class:`drake_fold.realtime.SlackCollector`):
+the start-up heap collected and frozen, so a full collection of it (~40 ms here) is never
+timed as a tick; automatic garbage collection off, the young generation collected between
+the ticks, outside the timed part.
 """
 
 from __future__ import annotations
 
-import gc
 import json
 import os
 import platform
@@ -45,13 +44,6 @@ from drake_fold.control.safety_core import SafetyCore, SafetyInputs
 from drake_fold.realtime import SlackCollector
 
 Q_START = np.deg2rad([0.0, -30.0, 0.0, 70.0, 0.0, -80.0, 0.0])
-
-
-def settle_heap() -> None:
-    """Collect, then move every live object out of the collector's generations (gc.freeze):
-    what was built before a control loop is never scanned again, so no long pause in it."""
-    gc.collect()
-    gc.freeze()
 
 
 def involuntary_switches() -> int:
@@ -90,27 +82,30 @@ def bench_diff_ik(preset, ticks: int) -> list[float]:
     q, v = Q_START.copy(), np.zeros(7)
     _, p0, _ = grasp_kinematics(q)
     out = []
-    settle_heap()
-    for i in range(ticks):
-        t = i * preset.period
-        target = np.r_[p0 + 0.05 * np.array([np.sin(t), np.sin(0.7 * t), 0.5 * np.sin(1.3 * t)]),
-                       yaw_quaternion(np.pi + 0.2 * np.sin(0.5 * t))]
-        t0 = time.perf_counter()
-        q, v, _ = core.step(q, v, target, np.zeros(6))
-        out.append(time.perf_counter() - t0)
+    with SlackCollector() as collector:
+        for i in range(ticks):
+            t = i * preset.period
+            target = np.r_[p0 + 0.05 * np.array([np.sin(t), np.sin(0.7 * t),
+                                                 0.5 * np.sin(1.3 * t)]),
+                           yaw_quaternion(np.pi + 0.2 * np.sin(0.5 * t))]
+            t0 = time.perf_counter()
+            q, v, _ = core.step(q, v, target, np.zeros(6))
+            out.append(time.perf_counter() - t0)
+            collector.after_step()
     return out
 
 
 def bench_mpc(preset, ticks: int) -> list[float]:
     core = MpcFollowerCore(preset, preset.period)
     st, plan, out = FollowerState(), demo_plan(), []
-    settle_heap()
-    for i in range(ticks):
-        hp, hv = hand_motion(i * preset.period)
-        ee = st.p if st.started else np.array([0.485, 0.25, 0.22])
-        t0 = time.perf_counter()
-        st = core.step(st, hp, hv, plan, ee, np.array([0.0, 1.5, 0.0]))
-        out.append(time.perf_counter() - t0)
+    with SlackCollector() as collector:
+        for i in range(ticks):
+            hp, hv = hand_motion(i * preset.period)
+            ee = st.p if st.started else np.array([0.485, 0.25, 0.22])
+            t0 = time.perf_counter()
+            st = core.step(st, hp, hv, plan, ee, np.array([0.0, 1.5, 0.0]))
+            out.append(time.perf_counter() - t0)
+            collector.after_step()
     return out
 
 
@@ -176,26 +171,27 @@ def bench_tick(preset, ticks: int) -> tuple[list[float], list[str], list[str]]:
     q, v = Q_START.copy(), np.zeros(7)
     sst = safety.start(q)
     out = []
-    settle_heap()
-    for i in range(ticks):
-        t = 1.0 + i * h
-        hand_true, hv_true = hand_motion(i * h)
-        t0 = time.perf_counter()
-        hp, hv = hand_true, hv_true
-        if "estimator" in parts and i % max(1, round(1.0 / (30.0 * h))) == 0:
-            est = parts["estimator"](t, hand_true)
-            hp = getattr(est, "position_W", hp) if est is not None else hp
-        if "wrench_filter" in parts:
-            parts["wrench_filter"](t, q)
-        R, ee, _ = grasp_kinematics(q)
-        if "decision" in parts:
-            parts["decision"](t, hp, ee)
-        fst = mpc.step(fst, hand_true, hv, plan, ee, np.array([0.0, 1.5, 0.0]))
-        q_cmd, v, _ = ik.step(q, v, fst.target, fst.twist)
-        sst = safety.step(sst, t, SafetyInputs(q_cmd, q, v, np.zeros(6), np.zeros(3), t, t,
-                                               0.0, 5.0))
-        q = sst.q_out
-        out.append(time.perf_counter() - t0)
+    with SlackCollector() as collector:
+        for i in range(ticks):
+            t = 1.0 + i * h
+            hand_true, hv_true = hand_motion(i * h)
+            t0 = time.perf_counter()
+            hp, hv = hand_true, hv_true
+            if "estimator" in parts and i % max(1, round(1.0 / (30.0 * h))) == 0:
+                est = parts["estimator"](t, hand_true)
+                hp = getattr(est, "position_W", hp) if est is not None else hp
+            if "wrench_filter" in parts:
+                parts["wrench_filter"](t, q)
+            R, ee, _ = grasp_kinematics(q)
+            if "decision" in parts:
+                parts["decision"](t, hp, ee)
+            fst = mpc.step(fst, hand_true, hv, plan, ee, np.array([0.0, 1.5, 0.0]))
+            q_cmd, v, _ = ik.step(q, v, fst.target, fst.twist)
+            sst = safety.step(sst, t, SafetyInputs(q_cmd, q, v, np.zeros(6), np.zeros(3), t, t,
+                                                   0.0, 5.0))
+            q = sst.q_out
+            out.append(time.perf_counter() - t0)
+            collector.after_step()
     return out, sorted(parts), missing
 
 

@@ -168,6 +168,7 @@ class FollowerSystem(LeafSystem):
         self._mode = self.DeclareVectorInputPort("control_mode", 1)
         self._state = self.DeclareAbstractState(AbstractValue.Make(FollowerState()))
         self._solver_faults: tuple = ()
+        self._is_mpc = isinstance(core, MpcFollowerCore)
         self.DeclarePeriodicUnrestrictedUpdateEvent(self.period, 0.0, self._update)
         deps = {self.abstract_state_ticket(self._state)}
         self.DeclareVectorOutputPort("ee_target_W", 7, self._calc_target, deps)
@@ -195,14 +196,14 @@ class FollowerSystem(LeafSystem):
                 None if yaw is None else float(yaw[0]))
         t = context.get_time()
         kw = {}
-        if isinstance(self.core, MpcFollowerCore):
+        if self._is_mpc:
             kw["hand_line"] = self._read(self._hand_line, context)
             kw["hand_age"] = estimate_age(t, self._read(self._hand_time, context),
                                           self.core.preset.mpc.max_extrapolation)
             mode = self._read(self._mode, context)
             if mode is not None and np.isfinite(mode[0]):
                 kw["collaborating"] = int(round(float(mode[0]))) == int(ControlMode.COLLABORATE)
-            if any(b <= t < e for b, e in self._solver_faults):
+            if self._solver_faults and any(b <= t < e for b, e in self._solver_faults):
                 kw["solver_fault"] = True
         new = self.core.step(*args, **kw)
         state.get_mutable_abstract_state(self._state).set_value(new)
