@@ -45,6 +45,9 @@ class SafetySupervisor(LeafSystem):
         self.core = SafetyCore(safety, self.period)
         self._inputs = {name: self.DeclareVectorInputPort(name, n)
                         for name, n in _VECTOR_INPUTS.items()}
+        #: (field name, port, read as a float) in SafetyInputs field order.
+        self._ports = tuple((name, port, _VECTOR_INPUTS[name] == 1)
+                            for name, port in self._inputs.items())
         initial = SafetyState() if q_initial is None else self.core.start(q_initial)
         self._state = self.DeclareAbstractState(AbstractValue.Make(initial))
         self.DeclarePeriodicUnrestrictedUpdateEvent(self.period, 0.0, self._update)
@@ -57,13 +60,16 @@ class SafetySupervisor(LeafSystem):
 
     def _read(self, context) -> SafetyInputs:
         values = {}
-        for name, port in self._inputs.items():
+        for name, port, scalar in self._ports:
             if port.HasValue(context):
                 v = port.Eval(context)  # a new float array (pydrake copies the value)
-                values[name] = float(v[0]) if v.size == 1 else v
+                values[name] = float(v[0]) if scalar else v
             else:
                 values[name] = None
-        return SafetyInputs(**values)
+        # Every field given: the frozen dataclass's __init__ would only set them one by one.
+        x = object.__new__(SafetyInputs)
+        x.__dict__.update(values)
+        return x
 
     def _initialize(self, context, state) -> EventStatus:
         current = context.get_abstract_state(self._state).get_value()

@@ -87,15 +87,55 @@ class SafetyState:
         return self
 
 
+_F64 = np.dtype(float)
+#: The inputs in :class:`SafetyInputs` order (the order of the ``nan`` detail).
+_INPUT_NAMES = ("q_command", "q_measured", "v_estimated", "wrench_measured", "force_W",
+                "kinect_timestamp", "ft_timestamp", "tracking_lost", "task_phase")
+#: The grasp point in the flange frame [m] (as :mod:`~drake_fold.control.diff_ik_core` uses it).
+_GX, _GY, _GZ = (float(v) for v in kin.P_F_GRASP)
+
+
 def _finite(v) -> bool:
-    """A scalar or array has only finite values (``np.all(np.isfinite(v))``, cheaper)."""
+    """A scalar or array has only finite values (``np.all(np.isfinite(v))``, cheaper).
+
+    A float vector whose sum is finite has only finite entries (a NaN or ±inf makes the sum
+    NaN or ±inf); a non-finite sum can also be an overflow, which the full test then settles.
+    """
     if isinstance(v, float):
         return math.isfinite(v)
+    if type(v) is np.ndarray and v.ndim == 1 and v.dtype is _F64 and math.isfinite(
+            sum(v.tolist())):
+        return True
     return bool(np.isfinite(v).all())
 
 
 def _vec(x) -> np.ndarray | None:
     return None if x is None else np.asarray(x, dtype=float).reshape(-1)
+
+
+def _as_list(v) -> list:
+    """The entries of a vector input as Python floats (same values, for per-joint loops)."""
+    return (v if type(v) is np.ndarray else np.asarray(v, dtype=float)).tolist()
+
+
+def _beyond(values: list, lo: list, hi: list) -> bool:
+    """Any ``values[i] < lo[i]`` or ``values[i] > hi[i]`` (same lengths required)."""
+    return any([a < a_lo or a > a_hi for a, a_lo, a_hi in zip(values, lo, hi, strict=True)])
+
+
+def _over(values: list, limits: list) -> bool:
+    """Any ``|values[i]| > limits[i]`` (same lengths required)."""
+    return any([abs(a) > limit for a, limit in zip(values, limits, strict=True)])
+
+
+def new_state(started: bool, q_out: np.ndarray, v_out: np.ndarray, status: int,
+              active: frozenset, hold_since: float, clear_since: float,
+              events: tuple) -> SafetyState:
+    """``SafetyState(...)`` with every field given, without the frozen ``__init__``'s cost."""
+    new = object.__new__(SafetyState)
+    new.__dict__.update(started=started, q_out=q_out, v_out=v_out, status=status, active=active,
+                        hold_since=hold_since, clear_since=clear_since, events=events)
+    return new
 
 
 class SafetyCore:
@@ -117,93 +157,107 @@ class SafetyCore:
         self.box_hi = np.array(p.workspace_max, dtype=float)
         self.vision_phases = {int(x) for x in p.vision_phases}
         self.tracking_limit = math.radians(p.tracking_error_deg)
+        # The limits as Python floats for the per-joint loops of violations (same values).
+        self._q_min_l, self._q_max_l = self.q_min.tolist(), self.q_max.tolist()
+        self._joint_min_l, self._joint_max_l = kin.Q_MIN.tolist(), kin.Q_MAX.tolist()
+        self._v_max_l = self.v_max.tolist()
+        self._step_max_l = (self.v_max * self.h * (1.0 + 1e-6)).tolist()
+        self._box_lo_l, self._box_hi_l = self.box_lo.tolist(), self.box_hi.tolist()
         # Pure memo of _grasp_position (results depend only on q; not state).
-        self._positions: dict[bytes, np.ndarray] = {}
+        self._positions: dict[bytes, tuple[np.ndarray, float]] = {}
 
-    def _outside(self, pos: np.ndarray) -> float:
-        return max(0.0, float(np.maximum(self.box_lo - pos, pos - self.box_hi).max()))
+    def _outside(self, x: float, y: float, z: float) -> float:
+        """How far the finite point (x, y, z) [m] is outside the workspace box [m] (0 inside):
+        ``max(0, max(box_lo − p, p − box_hi))`` in scalar math."""
+        (lo_x, lo_y, lo_z), (hi_x, hi_y, hi_z) = self._box_lo_l, self._box_hi_l
+        return max(0.0, lo_x - x, lo_y - y, lo_z - z, x - hi_x, y - hi_y, z - hi_z)
 
-    def _grasp_position(self, q: np.ndarray) -> np.ndarray:
-        """Grasp-point position [m] of joints q; memoised for the last few q (the previous
-        tick's command comes back as this tick's ``q_out``)."""
+    def _grasp_position(self, q: np.ndarray) -> tuple[np.ndarray, float]:
+        """Grasp-point position [m] of joints q and its distance outside the box [m]
+        (:meth:`_outside`); memoised for the last few q (the previous tick's command comes
+        back as this tick's ``q_out``). The position is ``grasp_kinematics(q)[1]`` (the same
+        expression) without the rotation and Jacobian."""
         key = q.tobytes()
-        p = self._positions.get(key)
-        if p is None:
-            _, p, _ = grasp_kinematics(q)
+        hit = self._positions.get(key)
+        if hit is None:
+            (r00, r01, r02, r10, r11, r12, r20, r21, r22), (px, py, pz), _ = kin.scalar_chain(q)
+            gx = px + r00 * _GX + r01 * _GY + r02 * _GZ
+            gy = py + r10 * _GX + r11 * _GY + r12 * _GZ
+            gz = pz + r20 * _GX + r21 * _GY + r22 * _GZ
+            hit = (np.array([gx, gy, gz]), self._outside(gx, gy, gz))
             if len(self._positions) >= 4:
                 self._positions.pop(next(iter(self._positions)))
-            self._positions[key] = p
-        return p
+            self._positions[key] = hit
+        return hit
 
     def violations(self, t: float, x: SafetyInputs, state: SafetyState) -> dict[str, str]:
         """Active causes at time ``t`` [s] → one-line detail each."""
         p, h, found = self.preset, self.h, {}
-        named = {"q_command": x.q_command, "q_measured": x.q_measured,
-                 "v_estimated": x.v_estimated, "wrench_measured": x.wrench_measured,
-                 "force_W": x.force_W, "kinect_timestamp": x.kinect_timestamp,
-                 "ft_timestamp": x.ft_timestamp, "tracking_lost": x.tracking_lost,
-                 "task_phase": x.task_phase}
-        bad = [k for k, v in named.items() if v is not None and not _finite(v)]
+        given = (x.q_command, x.q_measured, x.v_estimated, x.wrench_measured, x.force_W,
+                 x.kinect_timestamp, x.ft_timestamp, x.tracking_lost, x.task_phase)
+        bad = [k for k, v in zip(_INPUT_NAMES, given, strict=True) if v is not None and not _finite(v)]
         if x.q_command is None or x.q_measured is None:
-            bad += [k for k in ("q_command", "q_measured") if named[k] is None]
+            bad += [k for k, v in zip(_INPUT_NAMES[:2], given[:2], strict=True) if v is None]
         if bad:
             found["nan"] = "not finite: " + ", ".join(bad)
-        ok = lambda k: k not in bad and named[k] is not None  # noqa: E731
-        if ok("q_command"):
-            qc = x.q_command
-            if (qc < self.q_min).any() or (qc > self.q_max).any():
-                j = int(np.argmax(np.maximum(self.q_min - qc, qc - self.q_max)))
-                found["joint_position"] = f"q_command[{j}] = {qc[j]:.4f} rad beyond its limit"
-        if ok("q_measured"):
-            qm = x.q_measured
-            if (qm < kin.Q_MIN).any() or (qm > kin.Q_MAX).any():
-                found.setdefault("joint_position", "q_measured beyond a joint limit")
-        if ok("q_measured") and state.started:
-            err = np.abs(state.q_out - x.q_measured)
+            # from here on a non-finite input counts as not connected (its checks skipped)
+            given = tuple(None if k in bad else v for k, v in zip(_INPUT_NAMES, given, strict=True))
+        qc, qm, ve, w, force, kinect_t, ft_t, lost, task_phase = given
+        qc_l = None if qc is None else _as_list(qc)
+        qm_l = None if qm is None else _as_list(qm)
+        ve_l = None if ve is None else _as_list(ve)
+        if qc_l is not None and _beyond(qc_l, self._q_min_l, self._q_max_l):
+            j = int(np.argmax(np.maximum(self.q_min - qc, qc - self.q_max)))
+            found["joint_position"] = f"q_command[{j}] = {qc[j]:.4f} rad beyond its limit"
+        if qm_l is not None and _beyond(qm_l, self._joint_min_l, self._joint_max_l):
+            found.setdefault("joint_position", "q_measured beyond a joint limit")
+        q_out_l = state.q_out.tolist() if qm_l is not None or qc_l is not None else None
+        if qm_l is not None and state.started:
             # hysteresis: once raised, it clears below half the limit
             limit = self.tracking_limit * (0.5 if "tracking_error" in state.active else 1.0)
-            if (err > limit).any():
+            if any([abs(a - b) > limit for a, b in zip(q_out_l, qm_l, strict=True)]):
+                err = np.abs(state.q_out - qm)
                 j = int(np.argmax(err))
                 found["tracking_error"] = f"|q_sent - q_measured|[{j}] = {err[j]:.4f} rad"
-        if ok("v_estimated") and (np.abs(x.v_estimated) > self.v_max).any():
-            j = int(np.argmax(np.abs(x.v_estimated) / self.v_max))
-            found["joint_velocity"] = f"v[{j}] = {x.v_estimated[j]:.3f} rad/s"
-        if ok("q_command") and state.status == STATUS_OK:
-            step = np.abs(x.q_command - state.q_out)
-            if (step > self.v_max * h * (1.0 + 1e-6)).any():
-                j = int(np.argmax(step / self.v_max))
-                found["joint_step"] = f"step[{j}] = {step[j]:.4f} rad in one tick"
-        if ok("q_measured") and ok("v_estimated"):
-            _, _, J = grasp_kinematics(x.q_measured)
-            speed = vec.norm(J[3:] @ x.v_estimated)
+        if ve_l is not None and _over(ve_l, self._v_max_l):
+            j = int(np.argmax(np.abs(ve) / self.v_max))
+            found["joint_velocity"] = f"v[{j}] = {ve[j]:.3f} rad/s"
+        if qc_l is not None and state.status == STATUS_OK and any(
+                [abs(a - b) > limit for a, b, limit in
+                 zip(qc_l, q_out_l, self._step_max_l, strict=True)]):
+            step = np.abs(qc - state.q_out)
+            j = int(np.argmax(step / self.v_max))
+            found["joint_step"] = f"step[{j}] = {step[j]:.4f} rad in one tick"
+        if qm_l is not None and ve_l is not None:
+            _, _, J = grasp_kinematics(qm)
+            speed = vec.norm(J[3:] @ ve)
             if speed > p.ee_speed_limit:
                 found["ee_speed"] = f"measured {speed:.3f} m/s"
-        if ok("q_command"):
-            pos_cmd = self._grasp_position(np.asarray(x.q_command, dtype=float))
-            pos_prev = self._grasp_position(np.asarray(state.q_out, dtype=float))
+        if qc_l is not None:
+            pos_cmd, out_cmd = self._grasp_position(np.asarray(qc, dtype=float))
+            pos_prev, out_prev = self._grasp_position(np.asarray(state.q_out, dtype=float))
             if state.status == STATUS_OK:
                 speed = vec.norm(pos_cmd - pos_prev) / h
                 if speed > p.ee_speed_limit:
                     found.setdefault("ee_speed", f"commanded {speed:.3f} m/s")
-            out_cmd = self._outside(pos_cmd)
-            if out_cmd > 0.0 and out_cmd > self._outside(pos_prev) + 1e-9:
+            if out_cmd > 0.0 and out_cmd > out_prev + 1e-9:
                 found["workspace"] = f"grasp point {np.round(pos_cmd, 3).tolist()} outside box"
-        if ok("force_W"):
-            f = vec.norm(x.force_W)
+        if force is not None:
+            f = vec.norm(force)
             if f > p.tension_limit:
                 found["tension"] = f"|force_W| = {f:.1f} N"
-        if ok("wrench_measured"):
-            w = x.wrench_measured
-            if (np.abs(w[:3]) > p.force_overload).any() or (np.abs(w[3:]) >
-                                                              p.torque_overload).any():
+        if w is not None:
+            w_l = _as_list(w)
+            if (any([abs(a) > p.force_overload for a in w_l[:3]])
+                    or any([abs(a) > p.torque_overload for a in w_l[3:]])):
                 found["ft_overload"] = f"wrench {np.round(w, 2).tolist()}"
-        vision = ok("task_phase") and int(round(float(x.task_phase))) in self.vision_phases
+        vision = task_phase is not None and int(round(float(task_phase))) in self.vision_phases
         if t >= p.startup_grace:
-            if vision and ok("kinect_timestamp") and t - x.kinect_timestamp > p.kinect_timeout:
-                found["kinect_stale"] = f"last body frame {t - x.kinect_timestamp:.3f} s ago"
-            if ok("ft_timestamp") and t - x.ft_timestamp > p.ft_timeout:
-                found["ft_stale"] = f"last F/T sample {t - x.ft_timestamp:.3f} s ago"
-        if vision and ok("tracking_lost") and x.tracking_lost > 0.5:
+            if vision and kinect_t is not None and t - kinect_t > p.kinect_timeout:
+                found["kinect_stale"] = f"last body frame {t - kinect_t:.3f} s ago"
+            if ft_t is not None and t - ft_t > p.ft_timeout:
+                found["ft_stale"] = f"last F/T sample {t - ft_t:.3f} s ago"
+        if vision and lost is not None and lost > 0.5:
             found["operator_lost"] = "hand tracking lost during a vision phase"
         return found
 
@@ -238,10 +292,11 @@ class SafetyCore:
             state = dataclasses.replace(self.start(q0), events=state.events)
         found = self.violations(t, x, state)
         events = []
-        for cause in sorted(set(found) - state.active):
-            events.append((t, cause, found[cause]))
-        for cause in sorted(state.active - set(found)):
-            events.append((t, f"{cause}_cleared", ""))
+        if found or state.active:
+            for cause in sorted(set(found) - state.active):
+                events.append((t, cause, found[cause]))
+            for cause in sorted(state.active - set(found)):
+                events.append((t, f"{cause}_cleared", ""))
         status, hold_since, clear_since = state.status, state.hold_since, state.clear_since
         if found:
             clear_since = math.nan
@@ -266,4 +321,4 @@ class SafetyCore:
         else:
             q, v = self._brake(state)
         log = (state.events + tuple(events))[-MAX_EVENTS:] if events else state.events
-        return SafetyState(True, q, v, status, frozenset(found), hold_since, clear_since, log)
+        return new_state(True, q, v, status, frozenset(found), hold_since, clear_since, log)

@@ -96,26 +96,49 @@ class TaskInputs:
         A non-finite hand tip counts as lost tracking; a non-finite hand state as Unknown; a
         non-finite or unknown safety code as HOLD.
         """
-        tip = np.asarray(hand_tip_W, dtype=float).reshape(3)
-        hs = float(np.asarray(hand_state, dtype=float).reshape(-1)[0])
-        lost = float(np.asarray(tracking_lost, dtype=float).reshape(-1)[0])
-        safety = float(np.asarray(safety_status, dtype=float).reshape(-1)[0])
+        tip = _vector(hand_tip_W, 3)
+        hs = _first(hand_state)
+        lost = _first(tracking_lost)
+        safety = _first(safety_status)
         safety_code = int(round(safety)) if math.isfinite(safety) else int(SafetyStatus.HOLD)
         if safety_code not in (0, 1, 2):
             safety_code = int(SafetyStatus.HOLD)
-        step = float(np.asarray(contact_force_step, dtype=float).reshape(-1)[0])
-        return TaskInputs(
+        step = _first(contact_force_step)
+        tip_x, tip_y, tip_z = tip.tolist()
+        tip_finite = math.isfinite(tip_x) and math.isfinite(tip_y) and math.isfinite(tip_z)
+        # Every field given: skip the frozen dataclass's field-by-field __init__.
+        u = object.__new__(TaskInputs)
+        u.__dict__.update(
             t=float(t),
             cloth_corners_W=np.asarray(cloth_corners_W, dtype=float).reshape(-1, 3),
             hand_tip_W=tip,
-            hand_line_W=np.asarray(hand_line_W, dtype=float).reshape(3),
+            hand_line_W=_vector(hand_line_W, 3),
             hand_state=int(round(hs)) if math.isfinite(hs) else int(HandState.Unknown),
-            tracking_lost=bool(not math.isfinite(lost) or lost > 0.5 or not np.all(np.isfinite(tip))),
-            ee_position_W=np.asarray(ee_position_W, dtype=float).reshape(3),
-            force_W=np.asarray(force_W, dtype=float).reshape(3),
+            tracking_lost=bool(not math.isfinite(lost) or lost > 0.5 or not tip_finite),
+            ee_position_W=_vector(ee_position_W, 3),
+            force_W=_vector(force_W, 3),
             contact_force_step=step,
-            gripper_state=np.asarray(gripper_state, dtype=float).reshape(5),
+            gripper_state=_vector(gripper_state, 5),
             safety_status=safety_code,
-            ee_yaw_W=float(np.asarray(ee_yaw_W, dtype=float).reshape(-1)[0]),
-            gripper_contact=np.asarray(gripper_contact, dtype=float).reshape(3),
+            ee_yaw_W=_first(ee_yaw_W),
+            gripper_contact=_vector(gripper_contact, 3),
         )
+        return u
+
+
+_F64 = np.dtype(float)
+
+
+def _vector(x, n: int) -> np.ndarray:
+    """``np.asarray(x, dtype=float).reshape(n)``: a port's float vector as it is (no view)."""
+    if type(x) is np.ndarray and x.shape == (n,) and x.dtype is _F64:
+        return x
+    return np.asarray(x, dtype=float).reshape(n)
+
+
+def _first(x) -> float:
+    """``float(np.asarray(x, dtype=float).reshape(-1)[0])``, without the conversions for a
+    port's float vector."""
+    if type(x) is np.ndarray and x.ndim == 1 and x.dtype is _F64 and x.size:
+        return float(x[0])
+    return float(np.asarray(x, dtype=float).reshape(-1)[0])

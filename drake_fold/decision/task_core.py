@@ -28,6 +28,7 @@ import math
 
 import numpy as np
 
+from drake_fold import vec
 from drake_fold.body import HandState
 from drake_fold.config.task import TaskConfig
 from drake_fold.control.grasp_core import (
@@ -54,7 +55,9 @@ from drake_fold.decision.task_state import (
     HOLDING_PHASES,
     TaskState,
     abort,
+    all_finite,
     enter_hold,
+    float_tuple,
     labelled_corners,
     operator_problem,
     retry_or_abort,
@@ -62,6 +65,9 @@ from drake_fold.decision.task_state import (
     transition,
 )
 from drake_fold.frozen import replace
+
+#: Phase by code (``Phase(code)`` costs microseconds; any other code still goes through it).
+_PHASES = {int(p): p for p in Phase}
 
 
 def _setup(s: TaskState, u: TaskInputs, cfg: TaskConfig, X_WC: object) -> TaskState:
@@ -120,7 +126,7 @@ def _approach(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig) -> TaskSt
     goal = np.asarray(s.waypoints[s.waypoint])
     target = ramp_toward(np.asarray(s.target_W), goal, cfg.grasp.travel_speed * dt)
     s = replace(s, target_W=tuple(target))
-    if np.allclose(target, goal) and np.linalg.norm(u.ee_position_W - goal) <= cfg.grasp.reach_tolerance:
+    if np.allclose(target, goal) and vec.norm(u.ee_position_W - goal) <= cfg.grasp.reach_tolerance:
         if s.waypoint + 1 < len(s.waypoints):
             return replace(s, waypoint=s.waypoint + 1)
         g = grasp_begin(u.t, np.asarray(s.grasp_W), cfg.grasp)
@@ -135,7 +141,7 @@ def _approach(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig) -> TaskSt
 def held_down_load(g: GraspState) -> float:
     """The grasp's load check as a signed load [N]: the mean force change over the check,
     downwards (a held corner's weight pulls the gripper down); NaN without a check."""
-    if g.force_n <= 0 or not np.all(np.isfinite(g.baseline_W)):
+    if g.force_n <= 0 or not all_finite(g.baseline_W):
         return math.nan
     return -(g.force_sum[2] / g.force_n - g.baseline_W[2])
 
@@ -165,8 +171,8 @@ def _finished_in_hold(s: TaskState, u: TaskInputs, cfg: TaskConfig, ok: bool) ->
     """Hold from Collaborate: the operator laid their corner on its end meanwhile (hand seen
     within ``end_radius`` of it for ``resume_dwell``) → Release, where the robot places its own
     corner at travel speed (never towards the hand). Returns ``s`` (timer updated) otherwise."""
-    at_end = (ok and not u.tracking_lost and s.plan is not None and float(np.linalg.norm(
-        (u.hand_tip_W - s.plan.human_end_W)[:2])) <= cfg.end_radius)
+    at_end = (ok and not u.tracking_lost and s.plan is not None and vec.norm(
+        (u.hand_tip_W - s.plan.human_end_W)[:2]) <= cfg.end_radius)
     if not at_end:
         return replace(s, end_since=math.nan)
     since = s.end_since if math.isfinite(s.end_since) else u.t
@@ -182,7 +188,7 @@ def _hold(s: TaskState, u: TaskInputs, cfg: TaskConfig) -> TaskState:
     t = u.t
     if t - s.since > cfg.hold_timeout:
         return abort(s, u, f"held for more than {cfg.hold_timeout} s ({s.hold_reason})")
-    good = u.safety_status == SafetyStatus.OK and bool(np.all(np.isfinite(u.ee_position_W)))
+    good = u.safety_status == SafetyStatus.OK and all_finite(u.ee_position_W)
     came_from = Phase(s.hold_from)
     if came_from == Phase.Collaborate:
         s = _finished_in_hold(s, u, cfg, good)
@@ -190,8 +196,8 @@ def _hold(s: TaskState, u: TaskInputs, cfg: TaskConfig) -> TaskState:
             return s
     if came_from in HOLDING_PHASES:
         good = good and not u.tracking_lost and u.hand_state == HandState.Closed
-    if came_from == Phase.Collaborate and np.all(np.isfinite(s.hand_anchor_W)):
-        near = float(np.linalg.norm(u.hand_tip_W - np.asarray(s.hand_anchor_W))) <= cfg.resume_radius
+    if came_from == Phase.Collaborate and all_finite(s.hand_anchor_W):
+        near = vec.norm(u.hand_tip_W - np.asarray(s.hand_anchor_W)) <= cfg.resume_radius
         if not near and not u.tracking_lost and not s.left_anchor:
             # The hand went away: coming back later is a new grab (e.g. of the next corner),
             # not the same fold, so this hold never resumes collaborating.
@@ -204,7 +210,7 @@ def _hold(s: TaskState, u: TaskInputs, cfg: TaskConfig) -> TaskState:
         return replace(s, good_since=since)
     why = f"resume after hold ({s.hold_reason})"
     if came_from in (Phase.RobotApproach, Phase.Grasp):
-        s = replace(s, target_W=tuple(float(x) for x in u.ee_position_W))
+        s = replace(s, target_W=float_tuple(u.ee_position_W))
         return start_approach(s, u, cfg, why + ": re-approach", np.asarray(s.grasp_W))
     if came_from == Phase.Collaborate:
         return transition(s, t, Phase.Collaborate, why, mode=int(ControlMode.COLLABORATE),
@@ -218,20 +224,22 @@ def _hold(s: TaskState, u: TaskInputs, cfg: TaskConfig) -> TaskState:
 
 def task_step(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig, X_WC: object) -> TaskState:
     """Advance the task by one tick of length dt [s]."""
-    phase = Phase(s.phase)
+    phase = _PHASES.get(s.phase)
+    if phase is None:
+        phase = Phase(s.phase)
     if phase in (Phase.Done, Phase.Abort):
         return s
-    if not np.all(np.isfinite(s.target_W)) and np.all(np.isfinite(u.ee_position_W)):
-        s = replace(s, target_W=tuple(float(x) for x in u.ee_position_W))
-    if not np.all(np.isfinite(s.home_W)) and np.all(np.isfinite(u.ee_position_W)):
-        s = replace(s, home_W=tuple(float(x) for x in u.ee_position_W))
+    if not all_finite(s.target_W) and all_finite(u.ee_position_W):
+        s = replace(s, target_W=float_tuple(u.ee_position_W))
+    if not all_finite(s.home_W) and all_finite(u.ee_position_W):
+        s = replace(s, home_W=float_tuple(u.ee_position_W))
     if u.safety_status == SafetyStatus.ABORT:
         return abort(s, u, "safety supervisor: abort")
     if phase == Phase.Hold:
         return _hold(s, u, cfg)
     if u.safety_status != SafetyStatus.OK:
         return enter_hold(s, u, "safety supervisor: hold")
-    if not np.all(np.isfinite(u.ee_position_W)):
+    if not all_finite(u.ee_position_W):
         return enter_hold(s, u, "end-effector position not finite")
     if phase in HOLDING_PHASES:
         s, problem = operator_problem(s, u, cfg)

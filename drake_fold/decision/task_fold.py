@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from drake_fold import vec
 from drake_fold.body import HandState
 from drake_fold.config.task import TaskConfig
 from drake_fold.control.grasp_core import (
@@ -20,7 +21,9 @@ from drake_fold.decision.phases import ControlMode, Phase, TaskInputs
 from drake_fold.decision.task_state import (
     TaskState,
     abort,
+    all_finite,
     enter_hold,
+    float_tuple,
     retry_or_abort,
     transition,
 )
@@ -28,7 +31,7 @@ from drake_fold.frozen import replace
 
 
 def _xy_dist(a: np.ndarray, b: np.ndarray) -> float:
-    return float(np.linalg.norm(np.asarray(a)[:2] - np.asarray(b)[:2]))
+    return vec.norm(np.asarray(a)[:2] - np.asarray(b)[:2])
 
 
 def place_point_W(s: TaskState, cfg: TaskConfig) -> np.ndarray:
@@ -54,10 +57,17 @@ def fold_progress(plan, u: TaskInputs) -> float:
     if u.tracking_lost:
         return 0.0
     way = (np.asarray(plan.human_end_W) - np.asarray(plan.human_corner_W))[:2]
-    n = float(np.linalg.norm(way))
+    n = vec.norm(way)
     if not n > 1e-6:
         return 0.0
     return _xy_dist(u.hand_tip_W, plan.human_corner_W) / n
+
+
+def _release(s: TaskState, cfg: TaskConfig) -> dict:
+    """The fields a move from Collaborate to Release sets (made only when it happens)."""
+    # The next fold's grab detector starts disarmed: it arms when the hand is seen open from here on.
+    return dict(release_step=0, mode=int(ControlMode.POSE), grab=GrabState(),
+                waypoints=(tuple(place_point_W(s, cfg)),))
 
 
 def collaborate_step(s: TaskState, u: TaskInputs, cfg: TaskConfig,
@@ -66,26 +76,24 @@ def collaborate_step(s: TaskState, u: TaskInputs, cfg: TaskConfig,
     t, plan = u.t, s.plan
     hand_ok = not u.tracking_lost and u.hand_state != HandState.Open
     s = replace(
-        s, target_W=tuple(float(x) for x in u.ee_position_W),
+        s, target_W=float_tuple(u.ee_position_W),
         gripper=tuple(pinch_command(cfg.grasp)),
         mode=int(ControlMode.COLLABORATE if hand_ok else ControlMode.HOLD),
-        hand_anchor_W=(tuple(float(x) for x in u.hand_tip_W) if not u.tracking_lost
-                       else s.hand_anchor_W))
+        hand_anchor_W=float_tuple(u.hand_tip_W) if not u.tracking_lost else s.hand_anchor_W)
     hand_at_end = not u.tracking_lost and _xy_dist(u.hand_tip_W, plan.human_end_W) <= cfg.end_radius
     robot_at_end = _xy_dist(u.ee_position_W, plan.robot_end_W) <= cfg.end_radius
-    # The next fold's grab detector starts disarmed: it arms when the hand is seen open from here on.
-    release = dict(release_step=0, mode=int(ControlMode.POSE), grab=GrabState(),
-                   waypoints=(tuple(place_point_W(s, cfg)),))
     if problem == "operator opened the hand":
         if hand_at_end:
-            return transition(s, t, Phase.Release, "operator released at the end corner", **release)
+            return transition(s, t, Phase.Release, "operator released at the end corner",
+                              **_release(s, cfg))
         return enter_hold(s, u, "operator opened the hand mid-fold")
     if problem is not None:
         return enter_hold(s, u, f"{problem} mid-fold")
     if hand_at_end and robot_at_end:
         since = s.end_since if math.isfinite(s.end_since) else t
         if t - since >= cfg.end_dwell:
-            return transition(s, t, Phase.Release, "hand and robot at their end corners", **release)
+            return transition(s, t, Phase.Release, "hand and robot at their end corners",
+                              **_release(s, cfg))
         end_since = since
     else:
         end_since = math.nan
@@ -130,7 +138,7 @@ def release_step(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig) -> Tas
     target = ramp_toward(np.asarray(s.target_W), goal, cfg.grasp.travel_speed * dt)
     s = replace(s, target_W=tuple(target))
     ramped = bool(np.allclose(target, goal))
-    miss = float(np.linalg.norm(u.ee_position_W - goal))
+    miss = vec.norm(u.ee_position_W - goal)
     if s.release_step != 1 and ramped and not math.isfinite(s.end_since):
         s = replace(s, end_since=t)  # the place/rise/park target has arrived
     # No move of the release needs more precision than the cloth does: an arm that settles near
@@ -142,7 +150,7 @@ def release_step(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig) -> Tas
         return s
     if s.release_step == 0:
         return replace(s, release_step=1, end_since=t, gripper=tuple(GRIPPER_OPEN))
-    if s.release_step == 2 and cfg.park_after_release and np.all(np.isfinite(s.home_W)):
+    if s.release_step == 2 and cfg.park_after_release and all_finite(s.home_W):
         return replace(s, release_step=3, waypoints=(tuple(s.home_W),),
                        end_since=math.nan)
     if s.fold_index + 1 < cfg.folds:

@@ -51,6 +51,9 @@ OPTIONAL_INPUTS: dict[str, np.ndarray] = {
     "ee_yaw_W": np.full(1, np.nan), "gripper_contact": np.full(3, np.nan),
 }
 
+#: The 1-element outputs: ``_out``'s name → TaskState field.
+_SCALAR_OUTPUTS = {"phase": "phase", "fold": "fold_index", "mode": "mode"}
+
 
 class TaskManager(LeafSystem):
     """Phase machine of the collaborative two-fold task.
@@ -82,6 +85,9 @@ class TaskManager(LeafSystem):
                 init, quat_wxyz=tuple(float(v) for v in down_quaternion_wxyz(initial_ee_yaw)))
         self._inputs = {name: self.DeclareVectorInputPort(name, n)
                         for name, n in TASK_INPUTS.items()}
+        #: (port, value when unconnected or None if it must be connected), TASK_INPUTS order.
+        self._reads = tuple((port, OPTIONAL_INPUTS.get(name))
+                            for name, port in self._inputs.items())
         self._state_index = self.DeclareAbstractState(AbstractValue.Make(init))
         self.DeclarePeriodicUnrestrictedUpdateEvent(self._period, 0.0, self._update)
         # Every output is a function of the TaskState alone: recomputed when the state changes
@@ -115,21 +121,22 @@ class TaskManager(LeafSystem):
         return port.Eval(context)
 
     def _update(self, context: Context, state: State) -> EventStatus:
-        r = {name: self._read(context, name) for name in TASK_INPUTS}
-        u = TaskInputs.from_vectors(
-            context.get_time(), r["cloth_corners_W"], r["hand_tip_W"], r["hand_line_W"],
-            r["hand_state"], r["tracking_lost"], r["ee_position_W"], r["force_W"],
-            r["contact_force_step"], r["gripper_state"], r["safety_status"], r["ee_yaw_W"],
-            r["gripper_contact"])
+        # The ports in TASK_INPUTS order, which is from_vectors' argument order.
+        r = [port.Eval(context) if default is None or port.HasValue(context) else default
+             for port, default in self._reads]
+        u = TaskInputs.from_vectors(context.get_time(), *r)
         new = task_step(self.task_state(context), u, self._period, self._cfg, self._X_WC)
         state.get_mutable_abstract_state(self._state_index).set_value(new)
         return EventStatus.Succeeded()
 
     def _out(self, context: Context, output: BasicVector, what: str) -> None:
         s = self.task_state(context)
-        value = {"phase": lambda: [s.phase], "fold": lambda: [s.fold_index],
-                 "target": lambda: s.ee_target, "gripper": lambda: s.gripper,
-                 "mode": lambda: [s.mode]}[what]()
+        if what == "target":
+            value = s.ee_target
+        elif what == "gripper":
+            value = s.gripper
+        else:
+            value = [getattr(s, _SCALAR_OUTPUTS[what])]
         output.SetFromVector(np.asarray(value, dtype=float))
 
     def _calc_plan(self, context: Context, output: AbstractValue) -> None:

@@ -25,6 +25,7 @@ from drake_fold.decision.phases import ControlMode, Phase, TaskEvent, TaskInputs
 from drake_fold.frozen import replace
 
 _NAN3 = (math.nan, math.nan, math.nan)
+_F64 = np.dtype(float)
 #: Phases in which the operator must be holding the cloth.
 HOLDING_PHASES = (Phase.RobotApproach, Phase.Grasp, Phase.Collaborate)
 
@@ -78,6 +79,29 @@ class TaskState:
         return self
 
 
+def all_finite(v) -> bool:
+    """``bool(np.all(np.isfinite(v)))``; in scalar math for a tuple of floats or a float
+    vector (the task's positions), where NumPy's conversions cost several times the test."""
+    if type(v) is np.ndarray and v.ndim == 1 and v.dtype is _F64:
+        v = v.tolist()
+    elif type(v) is not tuple:
+        return bool(np.all(np.isfinite(v)))
+    for x in v:
+        if type(x) is not float:
+            return bool(np.all(np.isfinite(v)))
+        if not math.isfinite(x):
+            return False
+    return True
+
+
+def float_tuple(v) -> tuple[float, ...]:
+    """``tuple(float(x) for x in v)``; for a float vector ``tuple(v.tolist())`` (the same
+    Python floats, without a generator)."""
+    if type(v) is np.ndarray and v.ndim == 1 and v.dtype is _F64:
+        return tuple(v.tolist())
+    return tuple(float(x) for x in v)
+
+
 def transition(s: TaskState, t: float, to: Phase, reason: str, **kw) -> TaskState:
     """Enter phase ``to`` at time t, logging the reason."""
     ev = TaskEvent(float(t), Phase(s.phase), Phase(to), reason)
@@ -92,7 +116,7 @@ def _stop_pose(s: TaskState, u: TaskInputs, keep_yaw: bool) -> dict:
     quaternion is stale there and holding it would swing the wrist back while stopping; in the
     other phases it is the approach/grasp goal a resume needs, so it stays."""
     ee = u.ee_position_W
-    out = {"target_W": tuple(float(x) for x in ee) if np.all(np.isfinite(ee)) else s.target_W}
+    out = {"target_W": float_tuple(ee) if all_finite(ee) else s.target_W}
     if keep_yaw and math.isfinite(u.ee_yaw_W):
         out["quat_wxyz"] = tuple(float(v) for v in down_quaternion_wxyz(u.ee_yaw_W))
     return out
@@ -100,8 +124,7 @@ def _stop_pose(s: TaskState, u: TaskInputs, keep_yaw: bool) -> dict:
 
 def enter_hold(s: TaskState, u: TaskInputs, reason: str) -> TaskState:
     """Stop where the robot is now; remember what to resume."""
-    anchor = (tuple(float(x) for x in u.hand_tip_W) if not u.tracking_lost
-              else s.hand_anchor_W)
+    anchor = float_tuple(u.hand_tip_W) if not u.tracking_lost else s.hand_anchor_W
     return transition(s, u.t, Phase.Hold, reason, hold_from=s.phase, hold_reason=reason,
                       mode=int(ControlMode.HOLD), hand_anchor_W=anchor, left_anchor=False,
                       **_stop_pose(s, u, s.phase == Phase.Collaborate))
@@ -130,7 +153,8 @@ def operator_problem(s: TaskState, u: TaskInputs, cfg: TaskConfig) -> tuple[Task
     lost_since = (s.lost_since if math.isfinite(s.lost_since) else t) if u.tracking_lost else math.nan
     is_open = not u.tracking_lost and u.hand_state == HandState.Open
     open_since = (s.open_since if math.isfinite(s.open_since) else t) if is_open else math.nan
-    s = replace(s, lost_since=lost_since, open_since=open_since)
+    if lost_since is not s.lost_since or open_since is not s.open_since:
+        s = replace(s, lost_since=lost_since, open_since=open_since)
     if math.isfinite(lost_since) and t - lost_since >= cfg.tracking_grace:
         return s, "hand tracking lost"
     if math.isfinite(open_since) and t - open_since >= cfg.hand_open_grace:
@@ -141,7 +165,7 @@ def operator_problem(s: TaskState, u: TaskInputs, cfg: TaskConfig) -> tuple[Task
 def start_approach(s: TaskState, u: TaskInputs, cfg: TaskConfig, reason: str,
                    grasp_W: np.ndarray) -> TaskState:
     wps = approach_waypoints(u.ee_position_W, grasp_W, cfg.grasp)
-    start = s.target_W if np.all(np.isfinite(s.target_W)) else tuple(u.ee_position_W)
+    start = s.target_W if all_finite(s.target_W) else tuple(u.ee_position_W)
     return transition(s, u.t, Phase.RobotApproach, reason, waypoints=tuple(map(tuple, wps)),
                       waypoint=0, grasp=None, grasp_W=tuple(float(x) for x in grasp_W),
                       gripper=tuple(GRIPPER_OPEN), mode=int(ControlMode.POSE),

@@ -167,7 +167,7 @@ class HandTracker(LeafSystem):
             if current.deferred is None:
                 return EventStatus.DidNothing()
             # The poll after a frame: the joints it left (see the module docstring).
-            core = context.get_abstract_state(self._state_index).get_value().thaw()
+            core = self.tracker_core(context).copy()
             core.process_deferred()
             state.get_mutable_abstract_state(self._state_index).set_value(Snapshot(core))
             return EventStatus.Succeeded()
@@ -176,7 +176,7 @@ class HandTracker(LeafSystem):
             c = self._classified.Eval(context)
             if np.isfinite(c).all():
                 classified = (int(round(c[0])), float(c[1]))
-        core = context.get_abstract_state(self._state_index).get_value().thaw()
+        core = self.tracker_core(context).copy()
         core.process(frame, classified, defer=True)
         state.get_mutable_abstract_state(self._state_index).set_value(Snapshot(core))
         return EventStatus.Succeeded()

@@ -20,6 +20,11 @@ from drake_fold.perception.hand_state_fusion import HandStateFusion, classifier_
 #: The joints filtered, in output order.
 TRACKED_JOINTS = (JointType.HandRight, JointType.WristRight, JointType.HandTipRight,
                   JointType.ThumbRight)
+#: How :meth:`HandTrackerCore.copy` copies each attribute ("shared": immutable or never changed
+#: in place; "own": its own copy). A new attribute must be added here (tested).
+COPY_FIELDS = {"config": "shared", "operator_point_C": "shared", "filters": "own",
+               "fusion": "own", "operator_id": "shared", "time": "shared", "raw": "own",
+               "results": "own", "deferred": "shared"}
 #: The joint the follower steers by: always filtered in the frame's own update. The others
 #: (hand line and hand geometry) may wait for the next one (``process(..., defer=True)``).
 PRIMARY_JOINT = JointType.HandRight
@@ -67,6 +72,23 @@ class HandTrackerCore:
     def __deepcopy__(self, memo):
         # Drake copies the state at every update: skip copy.deepcopy's generic machinery.
         return fast_deepcopy(self, memo)
+
+    def copy(self) -> HandTrackerCore:
+        """An independent copy (the LeafSystem's copy on write of its state, per update).
+
+        Each field copied as what it is (:data:`COPY_FIELDS`), without the generic deep copy:
+        the filters and the fusion by their own ``copy``, the joint dictionaries entry by entry
+        (the raw positions as new arrays); the configuration, the operator point and the
+        deferred measurements (never changed once made) are shared.
+        """
+        new = object.__new__(HandTrackerCore)
+        d = new.__dict__
+        d.update(self.__dict__)
+        d["filters"] = {j: f.copy() for j, f in self.filters.items()}
+        d["fusion"] = self.fusion.copy()
+        d["raw"] = {j: p.copy() for j, p in self.raw.items()}
+        d["results"] = dict(self.results)
+        return new
 
     def __init__(self, config: TrackerConfig, fusion_config: HandStateFusionConfig | None = None,
                  operator_point_C: np.ndarray | None = None) -> None:

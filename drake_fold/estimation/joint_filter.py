@@ -19,7 +19,7 @@ from scipy.stats import chi2
 
 from drake_fold.body import TrackingState
 from drake_fold.config.estimation import TrackerConfig
-from drake_fold.estimation.fast_copy import fast_deepcopy
+from drake_fold.estimation.fast_copy import copy_kalman, fast_deepcopy
 
 
 class MeasurementResult(IntEnum):
@@ -64,6 +64,13 @@ def gate_threshold(probability: float, dof: int = 3) -> float:
     return float(chi2.ppf(probability, dof))
 
 
+#: :meth:`JointFilter.copy` per attribute ("shared": never changed in place, e.g. the anchor's
+#: and output shift's arrays; "own": copied). A new attribute must be added (tested).
+COPY_FIELDS = dict.fromkeys(("config", "time", "last_accepted_time", "rejections", "manoeuvring",
+                             "manoeuvre_start", "_gate", "_confirm", "_anchor", "onset_weight",
+                             "_output_shift"), "shared") | {"kf": "own", "_pending": "own"}
+
+
 @dataclasses.dataclass
 class JointFilter:
     """One joint's filter plus its book-keeping (timestamps, rejections).
@@ -99,6 +106,17 @@ class JointFilter:
     def __deepcopy__(self, memo):
         # Drake copies the state at every update: skip copy.deepcopy's generic machinery.
         return fast_deepcopy(self, memo)
+
+    def copy(self) -> JointFilter:
+        """An independent copy (:data:`COPY_FIELDS`): the filterpy filter by
+        :func:`~.fast_copy.copy_kalman`, the pending run (it grows in place) as a new list."""
+        new = object.__new__(JointFilter)
+        d = new.__dict__
+        d.update(self.__dict__)
+        if self.kf is not None:
+            d["kf"] = copy_kalman(self.kf)
+        d["_pending"] = list(self._pending)
+        return new
 
     def __post_init__(self) -> None:
         self._gate = gate_threshold(self.config.gate_probability)

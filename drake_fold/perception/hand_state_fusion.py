@@ -55,6 +55,12 @@ class HandStateFusion:
         # shared, the rest are scalars).
         return fast_deepcopy(self, memo)
 
+    def copy(self) -> HandStateFusion:
+        """An independent copy (every field is immutable: the config is shared)."""
+        new = object.__new__(HandStateFusion)
+        new.__dict__.update(self.__dict__)
+        return new
+
     def update(self, t: float, votes: list[float]) -> int:
         """Add the votes (see :func:`kinect_vote`, :func:`classifier_vote`) cast at time t [s].
 
