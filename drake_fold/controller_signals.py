@@ -9,6 +9,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem, ValueProducer
 
+from drake_fold import vec
 from drake_fold.body import empty_body_frame
 from drake_fold.control.diff_ik_core import grasp_kinematics
 from drake_fold.scenario import Scenario
@@ -46,7 +47,7 @@ def ee_pose_from_q(q: np.ndarray) -> tuple[np.ndarray, float]:
 
 def ee_pose_vector(q: np.ndarray) -> np.ndarray:
     """[grasp-point position (3) [m], yaw [rad]] for joints q; NaN when q is not finite."""
-    if not np.isfinite(q).all():
+    if not vec.all_finite(q):
         return np.full(4, np.nan)
     p, yaw = ee_pose_from_q(q)
     return np.array([p[0], p[1], p[2], yaw])
@@ -99,7 +100,7 @@ def sample_changed(previous: np.ndarray, current: np.ndarray) -> bool:
     """True when a sampled sensor vector differs from the previous one (a new sample)."""
     cur = np.asarray(current, float)
     prev = np.asarray(previous, float)
-    if not np.isfinite(cur).all():
+    if not vec.all_finite(cur):
         return False
     return bool((cur != prev).any())
 

@@ -25,3 +25,24 @@ def norm(v: np.ndarray) -> float:
 def clip(v: np.ndarray, lo, hi) -> np.ndarray:
     """``np.clip(v, lo, hi)`` (elementwise; NaN stays NaN) as ``minimum(maximum(v, lo), hi)``."""
     return np.minimum(np.maximum(v, lo), hi)
+
+
+def all_finite(v) -> bool:
+    """``bool(np.isfinite(v).all())`` for an array, a sequence of numbers, or a number.
+
+    Fast path: the sum of the entries (as Python floats: no floating-point warnings) is
+    finite exactly when every entry is, unless it overflows, which the full test then settles.
+    """
+    if type(v) is np.ndarray:
+        if math.isfinite(sum((v if v.ndim == 1 else v.ravel()).tolist())):
+            return True
+        return bool(np.isfinite(v).all())
+    if type(v) is float:
+        return math.isfinite(v)
+    if type(v) is tuple or type(v) is list:
+        try:
+            if math.isfinite(sum(v)):
+                return True
+        except TypeError:
+            pass
+    return bool(np.isfinite(v).all())

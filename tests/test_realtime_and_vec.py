@@ -24,6 +24,16 @@ def test_norm_and_clip_equal_numpy_bit_for_bit():
     assert np.isnan(vec.clip(np.array([np.nan]), -1.0, 1.0)[0])
 
 
+def test_all_finite_equals_numpy_on_every_kind_of_input():
+    cases = [np.random.default_rng(2).normal(size=7), np.array([1.0, np.nan]), np.array([np.inf]),
+             np.array([1e308, 1e308]), np.array([np.inf, -np.inf]), np.array([]), np.eye(3),
+             np.array([[1.0, np.nan]]), np.array(2.0), np.array([1, 2]), (1.0, 2.0),
+             (1e308, 1e308), (np.float64(1.0), np.nan), [1.0, float("nan")], [[1.0, np.inf]],
+             (), 3.0, float("inf"), 3, np.float64(np.nan)]
+    for v in cases:
+        assert vec.all_finite(v) == bool(np.isfinite(v).all()), v
+
+
 def test_slack_collector_turns_automatic_collection_off_and_collects_cycles():
     assert gc.isenabled()
     collector = SlackCollector(middle_every=3, full_every=0)

@@ -102,7 +102,7 @@ class AdmittanceCore:
         """Advance one tick with the measured force (3 or 2) [N]; NaN forces count as zero."""
         pr, h = self.preset, self.h
         f = np.asarray(force_W, dtype=float)[:2]
-        if not np.isfinite(f).all():
+        if not vec.all_finite(f):
             f = np.zeros(2)
         f_filt = low_pass(state.force, f, pr.filter_cutoff, h)
         e = f_filt - desired_force(pr.pretension, fold_axis)

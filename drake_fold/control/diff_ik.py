@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
+from drake_fold import vec
 from drake_fold.control.diff_ik_core import STATUS_BAD_INPUT, DiffIkCore
 
 # State: [started, q_cmd (7), v_cmd (7), status, q_cmd of the previous tick (7)].
@@ -70,7 +71,7 @@ class DifferentialIK(LeafSystem):
         x = context.get_discrete_state(self._state).CopyToVector()
         if x[0] < 0.5 and self._q_measured.HasValue(context):
             q = self._q_measured.Eval(context)
-            if np.isfinite(q).all():
+            if vec.all_finite(q):
                 x[:] = 0.0
                 x[0], x[1:8], x[15] = 1.0, q, 0.0
                 discrete_state.get_mutable_vector(self._state).SetFromVector(x)
@@ -81,7 +82,7 @@ class DifferentialIK(LeafSystem):
         x = context.get_discrete_state(self._state).CopyToVector()
         if x[0] < 0.5:
             q = self._q_measured.Eval(context) if self._q_measured.HasValue(context) else None
-            if q is None or not np.isfinite(q).all():
+            if q is None or not vec.all_finite(q):
                 return EventStatus.DidNothing()  # nothing to integrate from yet
             x[:] = 0.0
             x[0], x[1:8] = 1.0, q
@@ -89,7 +90,7 @@ class DifferentialIK(LeafSystem):
             q_sent = np.asarray(self._q_sent.Eval(context))
             # Depending on event ordering the supervisor has passed on this tick's or the
             # previous tick's command; anything else means it held or braked the robot.
-            if np.isfinite(q_sent).all() and min(
+            if vec.all_finite(q_sent) and min(
                     np.abs(q_sent - x[1:8]).max(), np.abs(q_sent - x[16:23]).max()
             ) > _REBASE_TOLERANCE:
                 x[1:8], x[8:15] = q_sent, 0.0

@@ -32,6 +32,7 @@ import scipy.sparse as sp
 from scipy.linalg.lapack import dgesdd as _gesdd
 
 from drake_fold import kinematics as kin
+from drake_fold import vec
 from drake_fold.control.wrist_yaw import joint_aware_rotation_error
 
 _GX, _GY, _GZ = (float(v) for v in kin.P_F_GRASP)
@@ -307,9 +308,9 @@ class DiffIkCore:
             q=qvec, lower=self._l, upper=self._u, Px=P.take(self._P_flat),
             Ax=self._A_full.take(self._A_flat) if self.use_speed_cap else None,
             x0=np.minimum(np.maximum(v_prev, lo), hi))
-        if status_val == SOLVED and np.isfinite(x).all():
+        if status_val == SOLVED and vec.all_finite(x):
             return np.minimum(np.maximum(x, lo), hi), STATUS_OK
-        if x is not None and np.isfinite(x).all() and status_val in (INACCURATE, MAX_ITER):
+        if x is not None and vec.all_finite(x) and status_val in (INACCURATE, MAX_ITER):
             v = np.minimum(np.maximum(x, lo), hi)
             if not self.use_speed_cap or (_SPEED_DIRECTIONS @ (J[3:] @ v)).max() <= (
                     self.speed_rhs * 1.001):
@@ -337,7 +338,7 @@ class DiffIkCore:
         """
         q = np.asarray(q, dtype=float)
         v_prev = np.asarray(v_prev, dtype=float)
-        ok = np.isfinite(twist_ff).all() and (target is None or np.isfinite(target).all())
+        ok = vec.all_finite(twist_ff) and (target is None or vec.all_finite(target))
         if ok and target is not None:
             ok = float(np.dot(target[3:7], target[3:7])) > 1e-12
         if not ok:

@@ -32,6 +32,7 @@ from enum import IntEnum
 
 import numpy as np
 
+from drake_fold import vec
 from drake_fold.config.task import GraspConfig
 from drake_fold.frozen import replace
 
@@ -156,7 +157,7 @@ def grasp_update(s: GraspState, t: float, dt: float, ee_W: np.ndarray, force_W: 
         return s
     ee = np.asarray(ee_W, dtype=float)
     f = np.asarray(force_W, dtype=float)
-    if not (np.all(np.isfinite(ee)) and np.all(np.isfinite(f))):
+    if not (vec.all_finite(ee) and vec.all_finite(f)):
         return _fail(s, t, "end-effector position or F/T force not finite")
     target = np.asarray(s.target_W)
     reached = float(np.linalg.norm(ee - target)) <= cfg.reach_tolerance
@@ -203,7 +204,7 @@ def grasp_update(s: GraspState, t: float, dt: float, ee_W: np.ndarray, force_W: 
             return acc
         load = abs(acc.force_sum[2] / acc.force_n - s.baseline_W[2])
         c = None if finger_contact is None else np.asarray(finger_contact, dtype=float)
-        if cfg.contact_grasp_check and c is not None and np.all(np.isfinite(c)):
+        if cfg.contact_grasp_check and c is not None and vec.all_finite(c):
             if not np.any(c > 0.5):
                 return _fail(replace(acc, load=load), t,
                              f"corner not held: no finger contact (load {load:.3f} N)")
@@ -302,7 +303,7 @@ def update_slip(m: SlipMonitor, t: float, force_W: np.ndarray, baseline_W: np.nd
     f = np.asarray(force_W, dtype=float)
     u = pull_direction_W(toward_hand_W)
     low = height_above_cloth < cfg.slip_min_height
-    if not cfg.slip_test or low or not np.all(np.isfinite(f)):
+    if not cfg.slip_test or low or not vec.all_finite(f):
         # A window cut short (the corner dipping under slip_min_height) is not judged: the
         # lay-down, where a short fold's corner comes down, is outside the carry window
         # already, and early in the fold a part window reads the cloth being picked up.
@@ -346,7 +347,7 @@ def watch_contact(w: ContactWatch, t: float, contact: np.ndarray, cfg: GraspConf
         cfg: grasp thresholds (``contact_slip_test``, ``contact_slip_time``).
     """
     c = np.asarray(contact, dtype=float).reshape(-1)
-    if not cfg.contact_slip_test or not np.all(np.isfinite(c)):
+    if not cfg.contact_slip_test or not vec.all_finite(c):
         return w, False
     if np.any(c > 0.5):
         return ContactWatch(seen=True), False

@@ -77,7 +77,7 @@ def fold_geometry(plan) -> FoldGeometry | None:
     axis = fields["fold_axis"]
     if axis.size == 2:
         axis = np.r_[axis, 0.0]
-    if not all(np.isfinite(v).all() for v in fields.values()) or not math.isfinite(length):
+    if not all(vec.all_finite(v) for v in fields.values()) or not math.isfinite(length):
         raise ValueError("fold plan has non-finite values")
     n = float(np.linalg.norm(axis[:2]))
     if n < 1e-9 or not length > 0.0:
@@ -183,7 +183,7 @@ class FollowerState:
 
 def finite(*arrays) -> bool:
     """All given arrays are finite (None counts as not finite)."""
-    return all(a is not None and bool(np.isfinite(a).all()) for a in arrays)
+    return all(a is not None and vec.all_finite(a) for a in arrays)
 
 
 def start_state(state: FollowerState, ee_position: np.ndarray, ee_yaw: float | None
@@ -549,7 +549,7 @@ class CollaborativeMpcCore:
                 ) -> tuple[np.ndarray, np.ndarray, int] | None:
         """``(v, p, status)`` of a usable solution (solved, or inaccurate but feasible), else
         None."""
-        if x is None or not np.isfinite(x).all() or status_val not in (SOLVED, INACCURATE,
+        if x is None or not vec.all_finite(x) or status_val not in (SOLVED, INACCURATE,
                                                                          MAX_ITER):
             return None
         N = self.N

@@ -87,7 +87,6 @@ class SafetyState:
         return self
 
 
-_F64 = np.dtype(float)
 #: The inputs in :class:`SafetyInputs` order (the order of the ``nan`` detail).
 _INPUT_NAMES = ("q_command", "q_measured", "v_estimated", "wrench_measured", "force_W",
                 "kinect_timestamp", "ft_timestamp", "tracking_lost", "task_phase")
@@ -96,17 +95,8 @@ _GX, _GY, _GZ = (float(v) for v in kin.P_F_GRASP)
 
 
 def _finite(v) -> bool:
-    """A scalar or array has only finite values (``np.all(np.isfinite(v))``, cheaper).
-
-    A float vector whose sum is finite has only finite entries (a NaN or ±inf makes the sum
-    NaN or ±inf); a non-finite sum can also be an overflow, which the full test then settles.
-    """
-    if isinstance(v, float):
-        return math.isfinite(v)
-    if type(v) is np.ndarray and v.ndim == 1 and v.dtype is _F64 and math.isfinite(
-            sum(v.tolist())):
-        return True
-    return bool(np.isfinite(v).all())
+    """A scalar or array has only finite values (:func:`drake_fold.vec.all_finite`)."""
+    return vec.all_finite(v)
 
 
 def _vec(x) -> np.ndarray | None:

@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 
+from drake_fold import vec
 from drake_fold.body import HandState
 from drake_fold.config.task import TaskConfig
 from drake_fold.control.grasp_core import (
@@ -80,18 +81,9 @@ class TaskState:
 
 
 def all_finite(v) -> bool:
-    """``bool(np.all(np.isfinite(v)))``; in scalar math for a tuple of floats or a float
-    vector (the task's positions), where NumPy's conversions cost several times the test."""
-    if type(v) is np.ndarray and v.ndim == 1 and v.dtype is _F64:
-        v = v.tolist()
-    elif type(v) is not tuple:
-        return bool(np.all(np.isfinite(v)))
-    for x in v:
-        if type(x) is not float:
-            return bool(np.all(np.isfinite(v)))
-        if not math.isfinite(x):
-            return False
-    return True
+    """``bool(np.all(np.isfinite(v)))`` (:func:`drake_fold.vec.all_finite`: cheaper for the
+    task's tuples and vectors)."""
+    return vec.all_finite(v)
 
 
 def float_tuple(v) -> tuple[float, ...]:

@@ -38,6 +38,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem, ValueProducer
 
+from drake_fold import vec
 from drake_fold.body import BodyFrame, HandState, empty_body_frame
 from drake_fold.config.estimation import HandStateFusionConfig, TrackerConfig
 from drake_fold.config.validation import validate
@@ -127,7 +128,7 @@ class HandTracker(LeafSystem):
 
     # -- internals ----------------------------------------------------------------------------
     def _point_W(self, p_C: np.ndarray) -> np.ndarray:
-        if not np.isfinite(p_C).all():
+        if not vec.all_finite(p_C):
             return np.zeros(3)
         return self._X_WC.multiply(np.asarray(p_C, float))
 
@@ -135,7 +136,7 @@ class HandTracker(LeafSystem):
         return _finite_or_zero(self._R_WC @ _finite_or_zero(v_C))
 
     def _covariance_W(self, e: HandEstimate) -> np.ndarray:
-        if not np.isfinite(e.covariance).all():
+        if not vec.all_finite(e.covariance):
             return (UNKNOWN_COVARIANCE * np.eye(3)).ravel()
         return (self._R_WC @ e.covariance @ self._R_WC.T).ravel()
 
@@ -174,7 +175,7 @@ class HandTracker(LeafSystem):
         classified = None
         if self._classified.HasValue(context):
             c = self._classified.Eval(context)
-            if np.isfinite(c).all():
+            if vec.all_finite(c):
                 classified = (int(round(c[0])), float(c[1]))
         core = self.tracker_core(context).copy()
         core.process(frame, classified, defer=True)

@@ -10,6 +10,7 @@ import dataclasses
 
 import numpy as np
 
+from drake_fold import vec
 from drake_fold.body import BodyFrame, HandState, JointType, TrackingState
 from drake_fold.config.estimation import HandStateFusionConfig, TrackerConfig
 from drake_fold.estimation.fast_copy import fast_deepcopy
@@ -172,7 +173,7 @@ class HandTrackerCore:
         """One joint's measurement at time t [s] (NaN position: no body) through its filter."""
         f = self.filters[j]
         self.raw[j] = p
-        if not np.isfinite(p).all() and tracking == TrackingState.NotTracked:
+        if not vec.all_finite(p) and tracking == TrackingState.NotTracked:
             if f.initialised:
                 f.step(t, p, TrackingState.NotTracked)
             self.results[j] = MeasurementResult.SKIPPED

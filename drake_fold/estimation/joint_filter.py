@@ -17,6 +17,7 @@ import numpy as np
 from filterpy.kalman import KalmanFilter
 from scipy.stats import chi2
 
+from drake_fold import vec
 from drake_fold.body import TrackingState
 from drake_fold.config.estimation import TrackerConfig
 from drake_fold.estimation.fast_copy import copy_kalman, fast_deepcopy
@@ -181,7 +182,7 @@ class JointFilter:
         c = self.config
         p_C = np.asarray(p_C, dtype=float).reshape(3)
         self.onset_weight, self._output_shift = 0.0, None
-        usable = bool(np.isfinite(p_C).all())
+        usable = vec.all_finite(p_C)
         if c.use_tracking_state and tracking == TrackingState.NotTracked:
             usable = False
         if self.kf is not None and not (t > self.time):

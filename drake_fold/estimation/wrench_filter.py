@@ -251,7 +251,7 @@ class WrenchFilterCore:
         c = self.config
         w = np.asarray(wrench_measured_S, float).reshape(6)
         q = np.asarray(q, float).reshape(7)
-        if (not np.isfinite(w).all() or not np.isfinite(q).all()
+        if (not vec.all_finite(w) or not vec.all_finite(q)
                 or (np.abs(w[:3]) > c.max_abs_force).any()
                 or (np.abs(w[3:]) > c.max_abs_torque).any()
                 or (np.isfinite(self.time) and not t > self.time)):
