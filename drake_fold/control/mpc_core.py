@@ -34,6 +34,11 @@ from drake_fold.frozen import replace
 #: Edge-constraint directions are refreshed when one turned by more than this [rad].
 NORMAL_UPDATE_ANGLE = math.radians(2.0)
 
+def _add_rows(M: np.ndarray) -> np.ndarray:
+    """Row sums of a 2-D array (``M.sum(axis=1)``, by the ufunc reduce it calls)."""
+    return np.add.reduce(M, axis=1)
+
+
 #: mpc_status codes.
 MPC_OK, MPC_INACCURATE, MPC_NO_PLAN, MPC_BAD_INPUT, MPC_SOLVER_FAILED = 0, 1, 2, 3, 4
 
@@ -520,16 +525,17 @@ class CollaborativeMpcCore:
             base = linearize_at if linearize_at is not None else warm
             guess = base[self.ip:self.isl].reshape(N, 3) if base is not None else ref_pos
             d = guess - corner_pos
-            norms = np.sqrt((d * d).sum(axis=1))  # np.linalg.norm(d, axis=1)
+            # (np.add / np.minimum .reduce: what .sum / .min call, without their wrappers)
+            norms = np.sqrt(_add_rows(d * d))  # np.linalg.norm(d, axis=1)
             good = norms > 1e-6
             new = np.where(good[:, None], d / np.maximum(norms, 1e-6)[:, None], self.normals)
             # a direction turned by more than NORMAL_UPDATE_ANGLE (arccos is decreasing)
-            if (new * self.normals).sum(axis=1).min() < self._cos_update:
+            if np.minimum.reduce(_add_rows(new * self.normals)) < self._cos_update:
                 self.normals = new
                 self.A.data[self._edge_data_idx.reshape(-1)] = new.reshape(-1)
                 Ax = self.A.data
                 self.refactorisations += 1
-            self.upper[a:b] = edge_limit + np.sum(self.normals * corner_pos, axis=1)
+            self.upper[a:b] = edge_limit + _add_rows(self.normals * corner_pos)
         else:
             self.upper[a:b] = OSQP_INF
         # linear cost
