@@ -96,7 +96,7 @@ def test_bench_writes_the_three_timings(tmp_path):
     from drake_fold.commands.bench import run_bench
     result = run_bench(tmp_path, "default", ticks=200)
     data = json.loads((tmp_path / "bench.json").read_text())
-    for key in ("diff_ik_ms", "mpc_ms", "controller_tick_ms"):
+    for key in ("diff_ik_ms", "mpc_ms", "controller_tick_ms", "host_reference_ms"):
         assert set(data[key]) == {"p50", "p99", "max"}
         assert 0 < data[key]["p50"] <= data[key]["p99"] <= data[key]["max"]
     assert "safety" in result["tick_parts"]

@@ -17,6 +17,10 @@ Times, with the real cores and ``time.perf_counter``:
   WrenchFilterCore → the decision's ``task_step`` → MPC follower → diff-IK → SafetyCore. Parts
   whose modules are missing are skipped and listed under ``tick_parts_missing``.
 
+* ``host_reference_ms`` — a fixed workload that depends on nothing in this project
+  (:func:`host_reference`), timed every :data:`REFERENCE_EVERY` periods of the Diagram's loop:
+  how fast the host runs during the bench (a shared host's speed drifts by up to 2×).
+
 Each as ``{"p50", "p99", "max"}`` in ms, written to ``DIR/bench.json``. Every timed loop runs
 as ``drake-fold hardware run`` runs its loop (:class:`drake_fold.realtime.SlackCollector`):
 the start-up heap collected and frozen, so a full collection of it (~40 ms here) is never
@@ -27,6 +31,7 @@ the ticks, outside the timed part.
 from __future__ import annotations
 
 import json
+import math
 import os
 import platform
 import resource
@@ -195,6 +200,34 @@ def bench_tick(preset, ticks: int) -> tuple[list[float], list[str], list[str]]:
     return out, sorted(parts), missing
 
 
+#: The host reference's fixed inputs (seeded; never changed).
+_REF_RNG = np.random.default_rng(1234)
+_REF_M, _REF_V = _REF_RNG.normal(size=(6, 7)), _REF_RNG.normal(size=7)
+_REF_BIG = _REF_RNG.normal(size=1 << 18)  # 2 MB: beyond the private caches, as a Diagram is
+#: A host-reference sample every this many timed periods (outside their timing).
+REFERENCE_EVERY = 50
+
+
+def host_reference() -> float:
+    """Wall time [s] of a fixed workload like a control period's: one pass over 2 MB (a
+    Diagram's working set is beyond the private caches too), then small NumPy products and
+    bounds, Python float arithmetic, list conversions (~0.2 ms on a fast host).
+
+    It depends on nothing in this project, so its time says how fast the host runs right now:
+    on a shared machine the same code's periods differ by up to 2× between minutes, and
+    ``controller_tick_ms`` over ``host_reference_ms`` stays comparable between runs.
+    """
+    t0 = time.perf_counter()
+    acc = float(_REF_BIG[::8].sum()) * 1e-9  # one pass over every cache line of 2 MB
+    for _ in range(40):
+        b = _REF_M @ _REF_V
+        c = np.minimum(np.maximum(b, -1.0), 1.0)
+        acc += math.sqrt(float(c.dot(c))) + sum(_REF_V.tolist()) * 1e-3
+    if not math.isfinite(acc):  # keeps the loop from being optimised into nothing
+        raise ArithmeticError("host reference is not finite")
+    return time.perf_counter() - t0
+
+
 def bench_diagram_tick(preset, ticks: int, scenario_name: str = "two_folds"
                        ) -> tuple[list[float], dict]:
     """Wall time [s] of each control period of the controller Diagram, mid-fold.
@@ -213,9 +246,11 @@ def bench_diagram_tick(preset, ticks: int, scenario_name: str = "two_folds"
     from drake_fold.scenario import load_scenario
 
     cell = bench_cell.make_bench_cell(load_scenario(scenario_name), preset)
-    out, preempted, phases = [], [], set()
+    out, preempted, phases, reference = [], [], set(), []
     with SlackCollector() as collector:  # as `drake-fold hardware run` does
-        for _ in range(ticks):
+        for i in range(ticks):
+            if i % REFERENCE_EVERY == 0:
+                reference.append(host_reference())
             n0 = involuntary_switches()
             t0 = time.perf_counter()
             bench_cell.advance(cell)
@@ -227,7 +262,8 @@ def bench_diagram_tick(preset, ticks: int, scenario_name: str = "two_folds"
     status = cell.parts.follower.GetOutputPort("mpc_status").Eval(
         cell.parts.follower.GetMyContextFromRoot(cell.context))
     return out, {"phases": sorted(phases), "final_mpc_status": int(status[0]),
-                 "preempted": preempted, "cycles_collected": collector.collected}
+                 "preempted": preempted, "cycles_collected": collector.collected,
+                 "host_reference": reference}
 
 
 def run_bench(out_dir: Path, preset_name: str = "default", ticks: int = 5000) -> dict:
@@ -239,6 +275,7 @@ def run_bench(out_dir: Path, preset_name: str = "default", ticks: int = 5000) ->
     }
     tick, info = bench_diagram_tick(preset, ticks)
     preempted = info.pop("preempted")
+    result["host_reference_ms"] = stats_ms(info.pop("host_reference"))
     result["controller_tick_ms"] = stats_ms(tick)
     calm = [dt for dt, p in zip(tick, preempted, strict=True) if not p]
     result["controller_tick_unpreempted_ms"] = stats_ms(calm) if calm else None
@@ -267,6 +304,10 @@ def _handler(args) -> int:
         if s is not None:
             print(f"{key:30s} p50 {s['p50']:.3f}  p99 {s['p99']:.3f}  max {s['max']:.3f}")
     print(f"controller periods preempted by the OS: {100 * result['controller_tick_preempted']:.1f}%")
+    ref = result["host_reference_ms"]
+    print(f"host reference (a fixed workload timed between the periods: how fast this host runs "
+          f"now) p50 {ref['p50']:.3f} ms; controller_tick p99 / reference p50 = "
+          f"{result['controller_tick_ms']['p99'] / ref['p50']:.1f}")
     print("controller_tick: the controller Diagram over one period (phases "
           f"{result['controller_tick']['phases']}); core_chain_tick: the pure cores only ("
           + ", ".join(result["tick_parts"]) + ")")
