@@ -15,7 +15,8 @@ from drake_fold.control.admittance import (
     proportional_force_step,
     vector_dead_zone,
 )
-from drake_fold.control.mpc_core import MPC_OK, FollowerState
+from drake_fold.control.mpc_core import FollowerState
+from drake_fold.control.mpc_qp import MPC_OK
 from drake_fold.control.original import OriginalFollowerCore, original_displacement_step
 from drake_fold.control.presets import load_preset
 

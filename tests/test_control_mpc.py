@@ -8,15 +8,8 @@ import numpy as np
 import pytest
 
 from drake_fold.control.mpc import MpcFollowerCore
-from drake_fold.control.mpc_core import (
-    MPC_NO_PLAN,
-    MPC_OK,
-    CollaborativeMpcCore,
-    FollowerState,
-    fold_geometry,
-    yaw_quaternion,
-    yaw_track_step,
-)
+from drake_fold.control.mpc_core import FollowerState, fold_geometry, yaw_quaternion, yaw_track_step
+from drake_fold.control.mpc_qp import MPC_NO_PLAN, MPC_OK, CollaborativeMpcCore
 from drake_fold.control.presets import load_preset
 
 H = 0.002

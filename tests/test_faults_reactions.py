@@ -11,7 +11,7 @@ from test_decision_kinematic_cell import Faults, KinematicCell, rectangle
 
 from drake_fold import kinematics as kin
 from drake_fold.config.task import TaskConfig
-from drake_fold.control.mpc_core import MPC_SOLVER_FAILED
+from drake_fold.control.mpc_qp import MPC_SOLVER_FAILED
 from drake_fold.control.presets import load_preset
 from drake_fold.control.safety_core import STATUS_HOLD, STATUS_OK, SafetyCore, SafetyInputs
 from drake_fold.decision.phases import Phase

@@ -1,7 +1,7 @@
 """Cross-check of the analytic loop model against the real numeric controller cores.
 
 The admittance core (:class:`drake_fold.control.admittance.AdmittanceCore`) and the MPC core
-(:class:`drake_fold.control.mpc_core.CollaborativeMpcCore`, osqp) are linearised numerically
+(:class:`drake_fold.control.mpc_qp.CollaborativeMpcCore`, osqp) are linearised numerically
 by central finite differences of their step/solve functions at an operating point away from
 every constraint and outside the dead zone:
 
@@ -101,7 +101,7 @@ def mpc_gains_numeric(mpc_preset, delta: float = 0.004) -> MpcGains:
     """
     import dataclasses
 
-    from drake_fold.control.mpc_core import CollaborativeMpcCore
+    from drake_fold.control.mpc_qp import CollaborativeMpcCore
 
     core = CollaborativeMpcCore(dataclasses.replace(mpc_preset, solver_tolerance=1e-8,
                                                     max_iterations=10000))

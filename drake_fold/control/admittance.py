@@ -155,14 +155,8 @@ class AdmittanceFollowerCore:
         """One tick (hand inputs unused); returns the new FollowerState."""
         import dataclasses as dc
 
-        from drake_fold.control.mpc_core import (
-            MPC_BAD_INPUT,
-            MPC_NO_PLAN,
-            MPC_OK,
-            braking_step,
-            step_plan_and_start,
-            with_outputs,
-        )
+        from drake_fold.control.mpc_core import braking_step, step_plan_and_start, with_outputs
+        from drake_fold.control.mpc_qp import MPC_BAD_INPUT, MPC_NO_PLAN, MPC_OK
 
         m, a = self.preset.mpc, self.preset.mpc.max_acceleration
         try:

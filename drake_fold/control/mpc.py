@@ -30,12 +30,6 @@ from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 from drake_fold import vec
 from drake_fold.control.admittance import AdmittanceCore, AdmittanceFollowerCore, AdmittanceState
 from drake_fold.control.mpc_core import (
-    MPC_BAD_INPUT,
-    MPC_INACCURATE,
-    MPC_NO_PLAN,
-    MPC_OK,
-    MPC_SOLVER_FAILED,
-    CollaborativeMpcCore,
     FollowerState,
     braking_step,
     finite,
@@ -47,6 +41,14 @@ from drake_fold.control.mpc_core import (
     with_outputs,
     wrap_angle,
     yaw_track_step,
+)
+from drake_fold.control.mpc_qp import (
+    MPC_BAD_INPUT,
+    MPC_INACCURATE,
+    MPC_NO_PLAN,
+    MPC_OK,
+    MPC_SOLVER_FAILED,
+    CollaborativeMpcCore,
 )
 from drake_fold.decision.phases import ControlMode
 from drake_fold.frozen import replace

@@ -24,15 +24,8 @@ import numpy as np
 
 from drake_fold.control.admittance import low_pass, proportional_force_step
 from drake_fold.control.mpc import FollowerSystem
-from drake_fold.control.mpc_core import (
-    MPC_BAD_INPUT,
-    MPC_NO_PLAN,
-    MPC_OK,
-    FollowerState,
-    finite,
-    step_plan_and_start,
-    with_outputs,
-)
+from drake_fold.control.mpc_core import FollowerState, finite, step_plan_and_start, with_outputs
+from drake_fold.control.mpc_qp import MPC_BAD_INPUT, MPC_NO_PLAN, MPC_OK
 
 
 def original_displacement_step(delta: np.ndarray, preset) -> np.ndarray:
