@@ -178,8 +178,8 @@ def test_convex_polygon_cloth(seed, n, grabbed, hand_angle):
     assert len(folded_outline(plan)) >= 3
 
 
-@pytest.mark.parametrize("yaw_deg,human,hand", itertools.product(
-    [-30, 0, 30], ["TL", "TR"], [(1.0, 0.0), (0.0, 1.0)]))
+@pytest.mark.parametrize("yaw_deg,human,hand", list(itertools.product(
+    [-30, 0, 30], ["TL", "TR"], [(1.0, 0.0), (0.0, 1.0)])))
 def test_two_folds_leave_a_quarter(yaw_deg, human, hand):
     C = labelled(rectangle(yaw=np.deg2rad(yaw_deg)))
     area = 0.3 * 0.5
