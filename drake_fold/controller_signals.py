@@ -102,7 +102,7 @@ def sample_changed(previous: np.ndarray, current: np.ndarray) -> bool:
     prev = np.asarray(previous, float)
     if not vec.all_finite(cur):
         return False
-    return bool((cur != prev).any())
+    return bool(np.logical_or.reduce(cur != prev))  # .any(), without its wrapper
 
 
 class SampleClock(LeafSystem):

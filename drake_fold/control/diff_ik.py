@@ -23,6 +23,8 @@ from drake_fold.control.diff_ik_core import STATUS_BAD_INPUT, DiffIkCore
 
 # State: [started, q_cmd (7), v_cmd (7), status, q_cmd of the previous tick (7)].
 _N_STATE = 23
+#: ``a.max()`` by the ufunc reduce it calls (without the method's Python wrapper).
+_largest = np.maximum.reduce
 #: The sent command differs from ours (the safety supervisor changed it) beyond this [rad].
 _REBASE_TOLERANCE = 1e-7
 
@@ -91,7 +93,7 @@ class DifferentialIK(LeafSystem):
             # Depending on event ordering the supervisor has passed on this tick's or the
             # previous tick's command; anything else means it held or braked the robot.
             if vec.all_finite(q_sent) and min(
-                    np.abs(q_sent - x[1:8]).max(), np.abs(q_sent - x[16:23]).max()
+                    _largest(np.abs(q_sent - x[1:8])), _largest(np.abs(q_sent - x[16:23]))
             ) > _REBASE_TOLERANCE:
                 x[1:8], x[8:15] = q_sent, 0.0
         x[16:23] = x[1:8]

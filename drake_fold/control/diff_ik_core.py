@@ -249,7 +249,7 @@ class DiffIkCore:
         # Guard against a state outside the invariant (e.g. a measured start beyond a margin):
         # keep the box non-empty, position limits first.
         bad = lo > hi
-        if bad.any():
+        if np.logical_or.reduce(bad):  # bad.any(), without its wrapper
             mid = np.clip(v_prev, -self.v_max, self.v_max)
             lo = np.where(bad, np.minimum(mid, hi), lo)
             hi = np.where(bad, np.maximum(mid, lo), hi)

@@ -159,6 +159,8 @@ class PointAccelerationEstimator:
         return self.accel
 
 
+#: ``a.any()`` by the ufunc reduce it calls (without the method's Python wrapper).
+_any = np.logical_or.reduce
 #: The array fields of :class:`WrenchFilterCore` (copied by :meth:`WrenchFilterCore.copy`).
 _ARRAY_FIELDS = ("bias", "_tare_sum", "wrench_S", "R_WS", "last_force_W")
 #: Arrays of :class:`WrenchFilterCore` that are never written after they are bound (shared).
@@ -252,8 +254,8 @@ class WrenchFilterCore:
         w = np.asarray(wrench_measured_S, float).reshape(6)
         q = np.asarray(q, float).reshape(7)
         if (not vec.all_finite(w) or not vec.all_finite(q)
-                or (np.abs(w[:3]) > c.max_abs_force).any()
-                or (np.abs(w[3:]) > c.max_abs_torque).any()
+                or _any(np.abs(w[:3]) > c.max_abs_force)
+                or _any(np.abs(w[3:]) > c.max_abs_torque)
                 or (np.isfinite(self.time) and not t > self.time)):
             self.rejected += 1
             return False
