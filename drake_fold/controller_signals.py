@@ -88,7 +88,9 @@ class FrameTimestamp(LeafSystem):
         super().__init__()
         self._frames = self.DeclareAbstractInputPort("body_frames",
                                                      AbstractValue.Make(empty_body_frame()))
-        self.DeclareVectorOutputPort("timestamp", BasicVector(1), self._calc)
+        # Recomputed only when a new frame arrives (not at every tick, as all_sources would).
+        self.DeclareVectorOutputPort("timestamp", BasicVector(1), self._calc,
+                                     {self._frames.ticket()})
 
     def _calc(self, context, output) -> None:
         f = self._frames.Eval(context)
