@@ -76,12 +76,20 @@ def grasp_kinematics(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     return R.copy(), p.copy(), J.copy()
 
 
+def grasp_point_of_chain(R: tuple, p: tuple) -> tuple[float, float, float]:
+    """Grasp-point origin [m] from a :func:`~drake_fold.kinematics.scalar_chain` flange pose
+    (``R`` row-major, 9 floats; ``p`` 3 floats), in scalar math."""
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = R
+    return (p[0] + r00 * _GX + r01 * _GY + r02 * _GZ,
+            p[1] + r10 * _GX + r11 * _GY + r12 * _GZ,
+            p[2] + r20 * _GX + r21 * _GY + r22 * _GZ)
+
+
 def _grasp_kinematics(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """:func:`grasp_kinematics` without the memo."""
-    (r00, r01, r02, r10, r11, r12, r20, r21, r22), (px, py, pz), axes = kin.scalar_chain(q)
-    gx = px + r00 * _GX + r01 * _GY + r02 * _GZ
-    gy = py + r10 * _GX + r11 * _GY + r12 * _GZ
-    gz = pz + r20 * _GX + r21 * _GY + r22 * _GZ
+    R_flange, p_flange, axes = kin.scalar_chain(q)
+    (r00, r01, r02, r10, r11, r12, r20, r21, r22) = R_flange
+    gx, gy, gz = grasp_point_of_chain(R_flange, p_flange)
     J = np.empty((6, 7))
     for i, (zx, zy, zz, ax, ay, az) in enumerate(axes):
         dx, dy, dz = gx - ax, gy - ay, gz - az

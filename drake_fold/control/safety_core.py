@@ -43,7 +43,7 @@ import numpy as np
 
 from drake_fold import kinematics as kin
 from drake_fold import vec
-from drake_fold.control.diff_ik_core import grasp_kinematics
+from drake_fold.control.diff_ik_core import grasp_kinematics, grasp_point_of_chain
 
 STATUS_OK, STATUS_HOLD, STATUS_ABORT = 0, 1, 2
 CAUSES = ("nan", "joint_position", "joint_velocity", "joint_step", "ee_speed", "workspace",
@@ -90,8 +90,6 @@ class SafetyState:
 #: The inputs in :class:`SafetyInputs` order (the order of the ``nan`` detail).
 _INPUT_NAMES = ("q_command", "q_measured", "v_estimated", "wrench_measured", "force_W",
                 "kinect_timestamp", "ft_timestamp", "tracking_lost", "task_phase")
-#: The grasp point in the flange frame [m] (as :mod:`~drake_fold.control.diff_ik_core` uses it).
-_GX, _GY, _GZ = (float(v) for v in kin.P_F_GRASP)
 
 
 def _finite(v) -> bool:
@@ -170,10 +168,8 @@ class SafetyCore:
         key = q.tobytes()
         hit = self._positions.get(key)
         if hit is None:
-            (r00, r01, r02, r10, r11, r12, r20, r21, r22), (px, py, pz), _ = kin.scalar_chain(q)
-            gx = px + r00 * _GX + r01 * _GY + r02 * _GZ
-            gy = py + r10 * _GX + r11 * _GY + r12 * _GZ
-            gz = pz + r20 * _GX + r21 * _GY + r22 * _GZ
+            R, p, _ = kin.scalar_chain(q)
+            gx, gy, gz = grasp_point_of_chain(R, p)
             hit = (np.array([gx, gy, gz]), self._outside(gx, gy, gz))
             if len(self._positions) >= 4:
                 self._positions.pop(next(iter(self._positions)))
