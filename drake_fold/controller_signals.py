@@ -7,7 +7,16 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem, ValueProducer
+from pydrake.systems.framework import (
+    BasicVector,
+    Diagram,
+    DiagramBuilder,
+    EventStatus,
+    InputPortIndex,
+    LeafSystem,
+    ValueProducer,
+)
+from pydrake.systems.primitives import ConstantVectorSource, PortSwitch
 
 from drake_fold import vec
 from drake_fold.body import empty_body_frame
@@ -142,41 +151,70 @@ def select_target(mode: int, task_target: np.ndarray, follower_target: np.ndarra
 
     Collaborate → the follower's target and twist; pose and hold → the task's target (frozen
     by the TaskManager in hold) with no feed-forward. A non-finite target stays non-finite,
-    which makes the IK brake to a stop.
+    which makes the IK brake to a stop. (The rule :class:`TargetSelector` applies.)
     """
     if mode == MODE_COLLABORATE:
         return np.asarray(follower_target, float), np.asarray(follower_velocity, float)
     return np.asarray(task_target, float), np.zeros(6)
 
 
-class TargetSelector(LeafSystem):
-    """Chooses the IK target by ``control_mode`` (see :func:`select_target`).
+#: Input ports of the selector's switches, in declaration order: the task's target (with no
+#: feed-forward) and the follower's target and twist. Port 0 of a PortSwitch is its selector.
+TASK_SOURCE, FOLLOWER_SOURCE = InputPortIndex(1), InputPortIndex(2)
 
-    The selection runs once per new input (a cache entry both outputs read).
-    """
+
+def selected_source(mode: float) -> InputPortIndex:
+    """Which switch input the IK takes for a ``control_mode`` value (see :func:`select_target`):
+    :data:`FOLLOWER_SOURCE` in Collaborate, else :data:`TASK_SOURCE` (also for NaN)."""
+    mode = float(mode)
+    if mode == mode and int(mode) == MODE_COLLABORATE:
+        return FOLLOWER_SOURCE
+    return TASK_SOURCE
+
+
+class ControlModeSource(LeafSystem):
+    """``source`` (abstract InputPortIndex): :func:`selected_source` of ``control_mode`` (1)."""
 
     def __init__(self):
         super().__init__()
         self._mode = self.DeclareVectorInputPort("control_mode", 1)
-        self._task = self.DeclareVectorInputPort("task_target_W", 7)
-        self._ft = self.DeclareVectorInputPort("follower_target_W", 7)
-        self._fv = self.DeclareVectorInputPort("follower_velocity_W", 6)
-        self._selection = self.DeclareCacheEntry(
-            "selection", ValueProducer(allocate=lambda: AbstractValue.Make(object()),
-                                       calc=self._select),
-            {p.ticket() for p in (self._mode, self._task, self._ft, self._fv)})
-        deps = {self._selection.ticket()}
-        self.DeclareVectorOutputPort("ee_target_W", BasicVector(7), self._calc_target, deps)
-        self.DeclareVectorOutputPort("ee_velocity_W", BasicVector(6), self._calc_velocity, deps)
+        self.DeclareAbstractOutputPort(
+            "source", lambda: AbstractValue.Make(TASK_SOURCE),
+            lambda context, out: out.set_value(selected_source(self._mode.Eval(context)[0])),
+            {self._mode.ticket()})
 
-    def _select(self, context, value) -> None:
-        mode = self._mode.Eval(context)[0]
-        mode = int(mode) if np.isfinite(mode) else MODE_HOLD
-        value.set_value(select_target(mode, self._task.Eval(context), self._ft.Eval(context),
-                                      self._fv.Eval(context)))
 
-    def _calc_target(self, context, output) -> None:
-        output.SetFromVector(self._selection.Eval(context)[0])
+class TargetSelector(Diagram):
+    """Chooses the IK target by ``control_mode`` (the rule of :func:`select_target`).
 
-    def _calc_velocity(self, context, output) -> None:
-        output.SetFromVector(self._selection.Eval(context)[1])
+    Inputs ``control_mode`` (1), ``task_target_W`` (7), ``follower_target_W`` (7),
+    ``follower_velocity_W`` (6); outputs ``ee_target_W`` (7 [m, quaternion wxyz]) and
+    ``ee_velocity_W`` (6 [rad/s, m/s]). Two of Drake's PortSwitch systems pass the chosen
+    inputs through (in C++, evaluating only the chosen source); a small system turns the mode
+    into the switches' port choice, once per new mode.
+    """
+
+    def __init__(self):
+        super().__init__()
+        b = DiagramBuilder()
+        mode = b.AddNamedSystem("control_mode_source", ControlModeSource())
+        target = b.AddNamedSystem("target_switch", PortSwitch(7))
+        twist = b.AddNamedSystem("twist_switch", PortSwitch(6))
+        no_twist = b.AddNamedSystem("no_feed_forward", ConstantVectorSource(np.zeros(6)))
+        task_in, follower_in = (target.DeclareInputPort(n) for n in ("task", "follower"))
+        hold_in, follower_twist_in = (twist.DeclareInputPort(n) for n in ("task", "follower"))
+        for port in (task_in, hold_in, follower_in, follower_twist_in):
+            expected = TASK_SOURCE if port.get_name() == "task" else FOLLOWER_SOURCE
+            if port.get_index() != expected:
+                raise RuntimeError(f"PortSwitch input {port.get_name()!r} is port "
+                                   f"{int(port.get_index())}, not {int(expected)}")
+        for switch in (target, twist):
+            b.Connect(mode.get_output_port(), switch.get_port_selector_input_port())
+        b.Connect(no_twist.get_output_port(), hold_in)
+        b.ExportInput(mode.get_input_port(), "control_mode")
+        b.ExportInput(task_in, "task_target_W")
+        b.ExportInput(follower_in, "follower_target_W")
+        b.ExportInput(follower_twist_in, "follower_velocity_W")
+        b.ExportOutput(target.get_output_port(), "ee_target_W")
+        b.ExportOutput(twist.get_output_port(), "ee_velocity_W")
+        b.BuildInto(self)

@@ -15,6 +15,8 @@ workspace in the core is scratch memory: every solve is warm-started from the Co
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
@@ -23,8 +25,13 @@ from drake_fold.control.diff_ik_core import STATUS_BAD_INPUT, DiffIkCore
 
 # State: [started, q_cmd (7), v_cmd (7), status, q_cmd of the previous tick (7)].
 _N_STATE = 23
-#: ``a.max()`` by the ufunc reduce it calls (without the method's Python wrapper).
-_largest = np.maximum.reduce
+
+
+def largest_difference(a: list[float], b: list[float]) -> float:
+    """``max(|a − b|)`` of two equally long float lists, NaN when any difference is NaN
+    (as ``np.abs(a − b).max()``, without array temporaries)."""
+    d = [abs(x - y) for x, y in zip(a, b, strict=True)]
+    return math.nan if math.isnan(sum(d)) else max(d)
 #: The sent command differs from ours (the safety supervisor changed it) beyond this [rad].
 _REBASE_TOLERANCE = 1e-7
 
@@ -92,8 +99,9 @@ class DifferentialIK(LeafSystem):
             q_sent = np.asarray(self._q_sent.Eval(context))
             # Depending on event ordering the supervisor has passed on this tick's or the
             # previous tick's command; anything else means it held or braked the robot.
+            sent, xl = q_sent.tolist(), x.tolist()
             if vec.all_finite(q_sent) and min(
-                    _largest(np.abs(q_sent - x[1:8])), _largest(np.abs(q_sent - x[16:23]))
+                    largest_difference(sent, xl[1:8]), largest_difference(sent, xl[16:23])
             ) > _REBASE_TOLERANCE:
                 x[1:8], x[8:15] = q_sent, 0.0
         x[16:23] = x[1:8]

@@ -43,13 +43,19 @@ def gravity_wrench_S(R_WS: np.ndarray, masses: list[tuple[float, np.ndarray]],
         masses: (mass [kg], position in S [m]) pairs.
         g: gravity magnitude [m/s²] (world −z).
     """
-    g_S = -g * R_WS[2]  # R_WSᵀ [0, 0, −g]
-    w = np.zeros(6)
+    ng = -g
+    g0, g1, g2 = (ng * float(x) for x in R_WS[2])  # R_WSᵀ [0, 0, −g]
+    w = [0.0] * 6
     for m, c in masses:
-        f = m * g_S
-        w[:3] += f
-        w[3:] += cross3(c, f)
-    return w
+        f0, f1, f2 = m * g0, m * g1, m * g2
+        c0, c1, c2 = float(c[0]), float(c[1]), float(c[2])
+        w[0] += f0
+        w[1] += f1
+        w[2] += f2
+        w[3] += c1 * f2 - c2 * f1
+        w[4] += c2 * f0 - c0 * f2
+        w[5] += c0 * f1 - c1 * f0
+    return np.array(w)
 
 
 def cross3(a, b) -> np.ndarray:
@@ -135,6 +141,8 @@ class PointAccelerationEstimator:
         self.accel = np.zeros(3)
         self.raw = np.zeros(3)
         self.held = 0
+        self._alpha_dt = float("nan")  # the sample interval of the cached lag factor _alpha
+        self._alpha = 0.0
 
     def reset(self) -> None:
         """Forget the samples; the output restarts at zero."""
@@ -153,14 +161,33 @@ class PointAccelerationEstimator:
         if vec.norm(self.raw) > self.max_accel:
             self.held += 1
             return self.accel
-        alpha = 1.0 - np.exp(-2.0 * np.pi * self.cutoff_hz * dt2)
+        if dt2 != self._alpha_dt:  # samples come at one period: the lag's factor once
+            self._alpha_dt = dt2
+            self._alpha = 1.0 - np.exp(-2.0 * np.pi * self.cutoff_hz * dt2)
+        alpha = self._alpha
         self._stage1 += alpha * (self.raw - self._stage1)
         self.accel = self.accel + alpha * (self._stage1 - self.accel)
         return self.accel
 
 
-#: ``a.any()`` by the ufunc reduce it calls (without the method's Python wrapper).
-_any = np.logical_or.reduce
+
+
+def _within(w: np.ndarray, config: WrenchFilterConfig) -> bool:
+    """True when a finite reading [f; τ] is inside the sensor's range on every axis."""
+    f0, f1, f2, t0, t1, t2 = w.tolist()
+    fmax, tmax = config.max_abs_force, config.max_abs_torque
+    return (abs(f0) <= fmax and abs(f1) <= fmax and abs(f2) <= fmax
+            and abs(t0) <= tmax and abs(t1) <= tmax and abs(t2) <= tmax)
+
+
+def diagonal_inverse(S: np.ndarray) -> np.ndarray:
+    """Inverse of a diagonal matrix (filterpy's ``inv`` hook for the wrench filter's S).
+
+    With F = H = I and diagonal Q, R, P stays diagonal, so the innovation covariance
+    ``S = P + R`` is diagonal too and its inverse is the reciprocal of its diagonal (what
+    LAPACK's LU solve gives for it, without its general machinery).
+    """
+    return np.diag(1.0 / np.diagonal(S))
 #: The array fields of :class:`WrenchFilterCore` (copied by :meth:`WrenchFilterCore.copy`).
 _ARRAY_FIELDS = ("bias", "_tare_sum", "wrench_S", "R_WS", "last_force_W")
 #: Arrays of :class:`WrenchFilterCore` that are never written after they are bound (shared).
@@ -236,6 +263,7 @@ class WrenchFilterCore:
         kf.F = np.eye(6)
         kf.H = np.eye(6)
         kf.R = np.diag(r)
+        kf.inv = diagonal_inverse  # S = P + R is diagonal (see diagonal_inverse)
         # Start at the steady-state posterior of the random walk for this sample period, so
         # the filter does not behave like a running mean over its first samples.
         q = self._process_noise(max(dt, 1e-4))
@@ -253,13 +281,11 @@ class WrenchFilterCore:
         c = self.config
         w = np.asarray(wrench_measured_S, float).reshape(6)
         q = np.asarray(q, float).reshape(7)
-        if (not vec.all_finite(w) or not vec.all_finite(q)
-                or _any(np.abs(w[:3]) > c.max_abs_force)
-                or _any(np.abs(w[3:]) > c.max_abs_torque)
-                or (np.isfinite(self.time) and not t > self.time)):
+        if (not vec.all_finite(w) or not vec.all_finite(q) or not _within(w, c)
+                or (self.time == self.time and not t > self.time)):  # (time is NaN at first)
             self.rejected += 1
             return False
-        dt = t - self.time if np.isfinite(self.time) else 0.0
+        dt = t - self.time if self.time == self.time else 0.0
         self.time = t
         self.R_WS, p_WS = sensor_pose(q)
         raw = w - self._gravity(self.R_WS, max(float(held_mass), 0.0))
@@ -290,6 +316,12 @@ class WrenchFilterCore:
         self.force_step = vec.norm(f_W - self.last_force_W)
         self.last_force_W = f_W
         return True
+
+    def force_W(self) -> np.ndarray:
+        """Compensated, smoothed force [N] in the world frame (``wrench_W()[:3]``)."""
+        if not self.tared:
+            return np.zeros(3)
+        return self.R_WS @ self.wrench_S[:3]
 
     def wrench_W(self) -> np.ndarray:
         """Compensated, smoothed wrench [f; τ] rotated to the world frame (zero until tared)."""
@@ -331,7 +363,7 @@ class WrenchFilter(LeafSystem):
             "wrench_W": self.DeclareVectorOutputPort(
                 "wrench_W", 6, self._calc(lambda c: c.wrench_W()), prerequisites_of_calc=deps),
             "force_W": self.DeclareVectorOutputPort(
-                "force_W", 3, self._calc(lambda c: c.wrench_W()[:3]), prerequisites_of_calc=deps),
+                "force_W", 3, self._calc(lambda c: c.force_W()), prerequisites_of_calc=deps),
             "contact_force_step": self.DeclareVectorOutputPort(
                 "contact_force_step", 1, self._calc(lambda c: np.array([c.force_step])),
                 prerequisites_of_calc=deps),

@@ -1,0 +1,151 @@
+"""Per-tick rewrites that must give exactly what the general NumPy / Python code gave.
+
+Each test compares a fast path with the expression it replaced, bit for bit, on seeded random
+inputs (and on the edge cases where the two could differ: NaN, ±inf, signed zeros).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from pydrake.systems.framework import InputPortIndex
+
+from drake_fold.config.estimation import WrenchFilterConfig
+from drake_fold.control.diff_ik import largest_difference
+from drake_fold.controller_signals import (
+    FOLLOWER_SOURCE,
+    MODE_COLLABORATE,
+    MODE_DONE,
+    MODE_HOLD,
+    MODE_POSE,
+    TASK_SOURCE,
+    TargetSelector,
+    select_target,
+    selected_source,
+)
+from drake_fold.estimation.wrench_filter import (
+    WrenchFilterCore,
+    _within,
+    cross3,
+    diagonal_inverse,
+    gravity_wrench_S,
+)
+
+
+def _gravity_reference(R_WS, masses, g):
+    """The NumPy expression gravity_wrench_S replaced."""
+    g_S = -g * R_WS[2]
+    w = np.zeros(6)
+    for m, c in masses:
+        f = m * g_S
+        w[:3] += f
+        w[3:] += cross3(c, f)
+    return w
+
+
+def _random_rotation(rng):
+    q, r = np.linalg.qr(rng.normal(size=(3, 3)))
+    return q * np.sign(np.diag(r))
+
+
+def test_gravity_wrench_is_the_numpy_expression_bit_for_bit():
+    rng = np.random.default_rng(7)
+    for _ in range(2000):
+        R = _random_rotation(rng)
+        masses = [(float(rng.uniform(0.1, 3.0)), rng.normal(0.0, 0.1, 3))]
+        if rng.random() < 0.5:
+            masses.append((float(rng.uniform(0.0, 1.0)), rng.normal(0.0, 0.2, 3)))
+        g = float(rng.uniform(9.7, 9.9))
+        np.testing.assert_array_equal(gravity_wrench_S(R, masses, g),
+                                      _gravity_reference(R, masses, g))
+
+
+def test_diagonal_inverse_is_lapacks_inverse_bit_for_bit():
+    rng = np.random.default_rng(3)
+    for _ in range(2000):
+        d = rng.uniform(1e-6, 1e3, 6) * rng.choice([1e-4, 1.0, 1e4])
+        S = np.diag(d)
+        np.testing.assert_array_equal(diagonal_inverse(S), np.linalg.inv(S))
+
+
+def test_wrench_filter_smoothing_uses_the_diagonal_inverse():
+    core = WrenchFilterCore(WrenchFilterConfig())
+    q = np.deg2rad([0.0, -30.0, 0.0, 70.0, 0.0, -80.0, 0.0])
+    for k in range(core.config.tare_samples + 3):
+        assert core.step(0.004 * (k + 1), np.r_[0.0, 0.0, 10.0, 0.0, 0.0, 0.0], q)
+    assert core.kf is not None and core.kf.inv is diagonal_inverse
+
+
+def test_range_check_agrees_with_the_array_comparison():
+    cfg = WrenchFilterConfig()
+    rng = np.random.default_rng(5)
+    cases = [rng.normal(0.0, 1.0, 6) * rng.choice([1.0, cfg.max_abs_force, 2 * cfg.max_abs_force])
+             for _ in range(3000)]
+    cases += [np.r_[cfg.max_abs_force, 0, 0, 0, 0, cfg.max_abs_torque],  # on the limits: inside
+              np.r_[0, -np.nextafter(cfg.max_abs_force, np.inf), 0, 0, 0, 0]]
+    for w in cases:
+        expected = not (np.abs(w[:3]) > cfg.max_abs_force).any() and not (
+            np.abs(w[3:]) > cfg.max_abs_torque).any()
+        assert _within(w, cfg) == expected
+
+
+def test_force_output_is_the_wrench_outputs_force():
+    core = WrenchFilterCore(WrenchFilterConfig())
+    rng = np.random.default_rng(11)
+    q = np.deg2rad([10.0, -30.0, 5.0, 70.0, 0.0, -80.0, 20.0])
+    np.testing.assert_array_equal(core.force_W(), np.zeros(3))  # before the tare
+    for k in range(core.config.tare_samples + 40):
+        core.step(0.004 * (k + 1), rng.normal(0.0, 0.3, 6) + [0, 0, -9.0, 0, 0, 0], q)
+        np.testing.assert_array_equal(core.force_W(), core.wrench_W()[:3])
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_largest_difference_is_the_array_maximum(seed):
+    rng = np.random.default_rng(seed)
+    for _ in range(2000):
+        a, b = rng.normal(size=7), rng.normal(size=7)
+        if rng.random() < 0.2:
+            a[rng.integers(7)] = rng.choice([np.nan, np.inf, -np.inf])
+        expected = np.abs(a - b).max()
+        got = largest_difference(a.tolist(), b.tolist())
+        assert (math.isnan(got) and math.isnan(expected)) or got == expected
+
+
+def test_selected_source_follows_the_selection_rule():
+    assert selected_source(MODE_COLLABORATE) == FOLLOWER_SOURCE
+    for mode in (MODE_HOLD, MODE_POSE, MODE_DONE, math.nan, -1.0, 7.0):
+        assert selected_source(mode) == TASK_SOURCE
+    assert selected_source(MODE_COLLABORATE + 0.4) == FOLLOWER_SOURCE  # int() as before
+    assert isinstance(TASK_SOURCE, InputPortIndex)
+
+
+@pytest.mark.parametrize("mode", [MODE_HOLD, MODE_POSE, MODE_COLLABORATE, MODE_DONE, math.nan])
+def test_target_selector_diagram_passes_the_chosen_inputs(mode):
+    rng = np.random.default_rng(1)
+    task_t, follower_t, follower_v = rng.normal(size=7), rng.normal(size=7), rng.normal(size=6)
+    selector = TargetSelector()
+    ctx = selector.CreateDefaultContext()
+    selector.GetInputPort("control_mode").FixValue(ctx, [mode])
+    selector.GetInputPort("task_target_W").FixValue(ctx, task_t)
+    selector.GetInputPort("follower_target_W").FixValue(ctx, follower_t)
+    selector.GetInputPort("follower_velocity_W").FixValue(ctx, follower_v)
+    rule_mode = int(mode) if np.isfinite(mode) else MODE_HOLD
+    want_t, want_v = select_target(rule_mode, task_t, follower_t, follower_v)
+    np.testing.assert_array_equal(selector.GetOutputPort("ee_target_W").Eval(ctx), want_t)
+    np.testing.assert_array_equal(selector.GetOutputPort("ee_velocity_W").Eval(ctx), want_v)
+
+
+def test_target_selector_recomputes_when_the_mode_changes():
+    selector = TargetSelector()
+    ctx = selector.CreateDefaultContext()
+    selector.GetInputPort("task_target_W").FixValue(ctx, np.full(7, 1.0))
+    selector.GetInputPort("follower_target_W").FixValue(ctx, np.full(7, 2.0))
+    selector.GetInputPort("follower_velocity_W").FixValue(ctx, np.full(6, 3.0))
+    port = selector.GetInputPort("control_mode")
+    port.FixValue(ctx, [MODE_COLLABORATE])
+    assert selector.GetOutputPort("ee_target_W").Eval(ctx)[0] == 2.0
+    port.FixValue(ctx, [MODE_HOLD])
+    assert selector.GetOutputPort("ee_target_W").Eval(ctx)[0] == 1.0
+    np.testing.assert_array_equal(selector.GetOutputPort("ee_velocity_W").Eval(ctx), np.zeros(6))
