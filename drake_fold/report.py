@@ -143,7 +143,8 @@ def compute_metrics(result) -> dict:
         "folds": folds,
         "estimation": {"hand_rms_error_cm": error_stats_cm(est_err)["rms"],
                        "kinect_raw_rms_error_cm": error_stats_cm(raw_err)["rms"]},
-        "control": {"period_s": float(result.preset.period), "tick_ms": tick_stats_ms(result.tick_s)},
+        "control": {"period_s": float(result.preset.period), "tick_ms": tick_stats_ms(result.tick_s),
+                    "tick_samples": int(np.size(result.tick_s))},
         "safety": {"events": result.safety_events,
                    "max_joint_velocity_fraction": float(np.max(np.abs(logs["v"]) / V_MAX)),
                    "max_ee_speed_mps": float(np.max(ee_speed)) if ee_speed.size else 0.0,
@@ -204,9 +205,10 @@ def summary_table(metrics: dict) -> str:
             f"{f['max_tension_n']:9.2f}")
     e, c, s, sim = metrics["estimation"], metrics["control"], metrics["safety"], metrics["sim"]
     lines.append(f"hand tracking RMS {e['hand_rms_error_cm']:.2f} cm (raw Kinect "
-                 f"{e['kinect_raw_rms_error_cm']:.2f} cm);  controller tick p50/p99/max "
+                 f"{e['kinect_raw_rms_error_cm']:.2f} cm);  controller period p50/p99/max "
                  f"{c['tick_ms']['p50']:.2f}/{c['tick_ms']['p99']:.2f}/{c['tick_ms']['max']:.2f} ms "
-                 f"at {1 / c['period_s']:.0f} Hz")
+                 f"at {1 / c['period_s']:.0f} Hz (one period from each of "
+                 f"{c.get('tick_samples', '?')} states of the run; the steady loop: drake-fold bench)")
     lines.append(f"safety events {len(s['events'])};  max joint speed "
                  f"{100 * s['max_joint_velocity_fraction']:.0f}% of limit;  max ee speed "
                  f"{s['max_ee_speed_mps']:.3f} m/s;  max tension {s['max_tension_n']:.2f} N")

@@ -119,22 +119,34 @@ def _progress_line(t: float, limit: float, phase: int, fold: int, wall: float) -
 
 
 def _time_controller_ticks(parts: ControllerParts, samples: list) -> np.ndarray:
-    """Wall time [s] of one controller tick from each sampled (time, context, inputs)."""
+    """Wall time [s] of one controller period from each sampled (time, context, inputs).
+
+    Each sample's copy runs one untimed period first, then the timed one, so the figure is a
+    period of a running loop (whose previous period just ran), not the one-off cost of a new
+    Simulator's first step with every cache empty. Inputs hold their sampled values.
+    """
     diagram = parts.diagram
+    h = parts.diff_ik.period
     out = []
     for t, ctx, inputs in samples:
-        for name, value in inputs.items():
-            port = diagram.GetInputPort(name)
-            if name == "kinect.body_frames":
-                port.FixValue(ctx, AbstractValue.Make(value))
-            else:
-                port.FixValue(ctx, value)
         sim = Simulator(diagram, ctx)
+        _fix_inputs(diagram, ctx, inputs)
         sim.Initialize(InitializeParams(suppress_initialization_events=True))
+        sim.AdvanceTo(t + 0.5 * h)  # the warm-up period (untimed)
+        _fix_inputs(diagram, ctx, inputs)
         w0 = time.perf_counter()
-        sim.AdvanceTo(t + 0.5 * parts.diff_ik.period)
+        sim.AdvanceTo(t + 1.5 * h)
         out.append(time.perf_counter() - w0)
     return np.asarray(out)
+
+
+def _fix_inputs(diagram, ctx, inputs: dict) -> None:
+    for name, value in inputs.items():
+        port = diagram.GetInputPort(name)
+        if name == "kinect.body_frames":
+            port.FixValue(ctx, AbstractValue.Make(value))
+        else:
+            port.FixValue(ctx, value)
 
 
 def run_simulation(scenario: Scenario, preset: ControllerPreset | None = None, *,

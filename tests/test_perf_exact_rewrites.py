@@ -149,3 +149,70 @@ def test_target_selector_recomputes_when_the_mode_changes():
     port.FixValue(ctx, [MODE_HOLD])
     assert selector.GetOutputPort("ee_target_W").Eval(ctx)[0] == 1.0
     np.testing.assert_array_equal(selector.GetOutputPort("ee_velocity_W").Eval(ctx), np.zeros(6))
+
+
+def _velocity_box_reference(core, q, v_prev):
+    """The array expression DiffIkCore.velocity_box replaced."""
+    from drake_fold.control.diff_ik_core import braking_velocity_bound
+
+    room = np.concatenate((core.q_max - q, q - core.q_min))
+    brake = braking_velocity_bound(room, np.r_[core.a_max, core.a_max], core.h)
+    hi = np.minimum(np.minimum(core.v_max, v_prev + core._a_h), brake[:7])
+    lo = np.maximum(np.maximum(-core.v_max, v_prev - core._a_h), -brake[7:])
+    bad = lo > hi
+    if bad.any():
+        mid = np.clip(v_prev, -core.v_max, core.v_max)
+        lo = np.where(bad, np.minimum(mid, hi), lo)
+        hi = np.where(bad, np.maximum(mid, lo), hi)
+    return lo, hi
+
+
+def test_velocity_box_is_the_array_expression_bit_for_bit():
+    from drake_fold.control.diff_ik_core import DiffIkCore
+    from drake_fold.control.presets import load_preset
+
+    preset = load_preset("default")
+    core = DiffIkCore(preset.diff_ik, preset.period)
+    rng = np.random.default_rng(13)
+    span = core.q_max - core.q_min
+    for k in range(3000):
+        # inside, near and beyond the (margined) limits; fast and slow previous velocities
+        q = core.q_min + rng.uniform(-0.05, 1.05, 7) * span
+        v = rng.normal(0.0, 1.0, 7) * rng.choice([0.01, 1.0, 3.0])
+        if k % 50 == 0:
+            v[rng.integers(7)] = np.nan
+        with np.errstate(invalid="ignore"):
+            want = _velocity_box_reference(core, q, v)
+        got = core.velocity_box(q, v)
+        for g, w in zip(got, want, strict=True):
+            np.testing.assert_array_equal(g, w)
+
+
+def test_stopping_box_is_the_array_expression_bit_for_bit():
+    from drake_fold.control.mpc_qp import stopping_box
+
+    rng = np.random.default_rng(17)
+    box_lo, box_hi = np.array([0.3, -0.45, 0.215]), np.array([0.95, 0.45, 0.7])
+    two_a = 3.0
+    for k in range(3000):
+        p0 = rng.uniform(0.0, 1.0, 3) * (box_hi - box_lo) * 1.4 + box_lo - 0.2 * (box_hi - box_lo)
+        v0 = rng.normal(0.0, 0.3, 3)
+        if k % 40 == 0:
+            p0[rng.integers(3)] = np.nan
+        d_stop = v0 * v0 / two_a
+        want_lo = np.minimum(box_lo, p0 - np.where(v0 < 0.0, d_stop, 0.0))
+        want_hi = np.maximum(box_hi, p0 + np.where(v0 > 0.0, d_stop, 0.0))
+        lo, hi = stopping_box(p0.tolist(), v0.tolist(), box_lo.tolist(), box_hi.tolist(), two_a)
+        np.testing.assert_array_equal(np.array(lo), want_lo)
+        np.testing.assert_array_equal(np.array(hi), want_hi)
+
+
+def test_float_min_max_propagate_nan_like_numpy():
+    from drake_fold import vec
+
+    values = [-1.0, 0.0, 2.5, np.inf, -np.inf, np.nan]
+    for a in values:
+        for b in values:
+            for fast, ref in ((vec.fmin, np.minimum), (vec.fmax, np.maximum)):
+                got, want = fast(a, b), float(ref(a, b))
+                assert (math.isnan(got) and math.isnan(want)) or got == want

@@ -214,7 +214,10 @@ class DiffIkCore:
         self.a_max = np.asarray(preset.acceleration_limit, dtype=float)
         self._a_h = self.a_max * self.h  # velocity change per tick [rad/s]
         self._v_min = -self.v_max
-        self._a_twice = np.r_[self.a_max, self.a_max]  # for both limits in one call
+        # The limits as float lists, for velocity_box's per-joint float math.
+        self._q_min_l, self._q_max_l = self.q_min.tolist(), self.q_max.tolist()
+        self._v_max_l, self._a_max_l = self.v_max.tolist(), self.a_max.tolist()
+        self._a_h_l = self._a_h.tolist()
         self.q_nominal = np.asarray(preset.nominal_q, dtype=float)
         w = np.r_[[preset.orientation_weight] * 3, [preset.position_weight] * 3]
         self.w = w
@@ -248,16 +251,31 @@ class DiffIkCore:
                                 eps_abs=1e-7, eps_rel=1e-7, max_iter=400)
 
     def velocity_box(self, q: np.ndarray, v_prev: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Joint velocity bounds ``lo, hi`` (7 each) [rad/s] for the next tick."""
-        # braking bounds toward the upper limits (first 7) and the lower ones (last 7)
-        room = np.concatenate((self.q_max - q, q - self.q_min))
-        brake = braking_velocity_bound(room, self._a_twice, self.h)
-        hi = np.minimum(np.minimum(self.v_max, v_prev + self._a_h), brake[:7])
-        lo = np.maximum(np.maximum(self._v_min, v_prev - self._a_h), -brake[7:])
+        """Joint velocity bounds ``lo, hi`` (7 each) [rad/s] for the next tick.
+
+        Per joint, in float math (the values of the array expressions, NaN included):
+        ``hi = min(v_max, v⁻ + a h, brake(q_max − q))``, ``lo = max(−v_max, v⁻ − a h,
+        −brake(q − q_min))`` with :func:`braking_velocity_bound`'s ``brake``.
+        """
+        h = self.h
+        hh = 2.25 * h * h
+        lo_l, hi_l, bad = [], [], False
+        for qi, vi, q_hi, q_lo, a, a_h, v_max in zip(
+                q.tolist(), v_prev.tolist(), self._q_max_l, self._q_min_l, self._a_max_l,
+                self._a_h_l, self._v_max_l, strict=True):
+            # braking bounds toward the upper and the lower limit
+            up = a * (-1.5 * h + math.sqrt(hh + 2.0 * vec.fmax(q_hi - qi, 0.0) / a))
+            down = a * (-1.5 * h + math.sqrt(hh + 2.0 * vec.fmax(qi - q_lo, 0.0) / a))
+            hi = vec.fmin(vec.fmin(v_max, vi + a_h), up)
+            lo = vec.fmax(vec.fmax(-v_max, vi - a_h), -down)
+            bad = bad or lo > hi
+            lo_l.append(lo)
+            hi_l.append(hi)
+        lo, hi = np.array(lo_l), np.array(hi_l)
         # Guard against a state outside the invariant (e.g. a measured start beyond a margin):
         # keep the box non-empty, position limits first.
-        bad = lo > hi
-        if np.logical_or.reduce(bad):  # bad.any(), without its wrapper
+        if bad:
+            bad = lo > hi
             mid = np.clip(v_prev, -self.v_max, self.v_max)
             lo = np.where(bad, np.minimum(mid, hi), lo)
             hi = np.where(bad, np.maximum(mid, lo), hi)

@@ -43,6 +43,20 @@ def _add_rows(M: np.ndarray) -> np.ndarray:
     return np.add.reduce(M, axis=1)
 
 
+def stopping_box(p0: list[float], v0: list[float], box_lo: list[float], box_hi: list[float],
+                 two_a: float) -> tuple[list[float], list[float]]:
+    """The workspace box ``(lo, hi)`` [m] widened, per axis, by the stopping distance
+    ``v²/(2a)`` [m] of a command at ``p0`` [m] moving at ``v0`` [m/s] outward (``two_a`` is 2a
+    [m/s²]): a command already outside or heading out is never asked to stop faster than it can.
+    """
+    lo, hi = [], []
+    for p, v, bl, bh in zip(p0, v0, box_lo, box_hi, strict=True):
+        d_stop = v * v / two_a
+        lo.append(vec.fmin(bl, p - (d_stop if v < 0.0 else 0.0)))
+        hi.append(vec.fmax(bh, p + (d_stop if v > 0.0 else 0.0)))
+    return lo, hi
+
+
 class CollaborativeMpcCore:
     """The sparse osqp MPC, set up once; :meth:`solve` updates vectors and warm-starts.
 
@@ -61,6 +75,7 @@ class CollaborativeMpcCore:
         self.box_hi = np.array(pr.workspace_max, dtype=float)
         if not (self.box_lo < self.box_hi).all():
             raise ValueError("workspace box is empty above the table's minimum height")
+        self._box_lo_l, self._box_hi_l = self.box_lo.tolist(), self.box_hi.tolist()
         vxy = math.sqrt(pr.max_speed ** 2 - pr.max_vertical_speed ** 2)
         ang = (np.arange(S) + 0.5) * 2.0 * math.pi / S
         self.sides = np.c_[np.cos(ang), np.sin(ang)]
@@ -141,6 +156,8 @@ class CollaborativeMpcCore:
 
     def _fill_constant_bounds(self) -> None:
         pr, h = self.preset, self.h
+        a, b = self.row["dyn"]
+        self.lower[a + 3:b], self.upper[a + 3:b] = 0.0, 0.0
         a, b = self.row["speed_xy"]
         self.lower[a:b], self.upper[a:b] = -OSQP_INF, self.side_rhs
         a, b = self.row["speed_z"]
@@ -175,15 +192,13 @@ class CollaborativeMpcCore:
         pr, N, h = self.preset, self.N, self.h
         a_h = pr.max_acceleration * h
         # bounds that depend on the state
-        a = self._dyn_row
+        a = self._dyn_row  # (its rows beyond the first three are constant zeros)
         self.lower[a:a + 3] = self.upper[a:a + 3] = p0 + 0.5 * h * v0
-        self.lower[a + 3:a + 3 * N] = self.upper[a + 3:a + 3 * N] = 0.0
         a = self._accel_row
         self.lower[a:a + 3], self.upper[a:a + 3] = v0 - a_h, v0 + a_h
         # the box, widened only as far as a command already outside/heading out must go to stop
-        d_stop = v0 * v0 / (2.0 * pr.max_acceleration)
-        lo = np.minimum(self.box_lo, p0 - np.where(v0 < 0.0, d_stop, 0.0))
-        hi = np.maximum(self.box_hi, p0 + np.where(v0 > 0.0, d_stop, 0.0))
+        lo, hi = stopping_box(p0.tolist(), v0.tolist(), self._box_lo_l, self._box_hi_l,
+                              2.0 * pr.max_acceleration)
         a, b = self._box_rows
         self.lower[a:b].reshape(N, 3)[:] = lo
         self.upper[a:b].reshape(N, 3)[:] = hi
