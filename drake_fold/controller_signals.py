@@ -110,10 +110,10 @@ class FrameTimestamp(LeafSystem):
 def sample_changed(previous: np.ndarray, current: np.ndarray) -> bool:
     """True when a sampled sensor vector differs from the previous one (a new sample)."""
     cur = np.asarray(current, float)
-    prev = np.asarray(previous, float)
     if not vec.all_finite(cur):
         return False
-    return bool(np.logical_or.reduce(cur != prev))  # .any(), without its wrapper
+    # list comparison: element by element, as ``(cur != prev).any()`` (NaN ≠ anything)
+    return cur.tolist() != np.asarray(previous, float).tolist()
 
 
 class SampleClock(LeafSystem):
@@ -138,7 +138,7 @@ class SampleClock(LeafSystem):
         v = np.asarray(self._in.Eval(context))
         if sample_changed(x[: self._n], v):
             discrete_state.get_mutable_vector(self._state).SetFromVector(
-                np.concatenate([v, [context.get_time()]]))
+                v.tolist() + [context.get_time()])
         return EventStatus.Succeeded()
 
     def _calc(self, context, output) -> None:

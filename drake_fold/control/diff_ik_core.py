@@ -288,23 +288,29 @@ class DiffIkCore:
         With ``q_last`` (joint 7 [rad]) the orientation error's turn about the tool axis goes
         the way that keeps joint 7 inside its limits (:mod:`drake_fold.control.wrist_yaw`).
         """
-        V = np.array(twist_ff, dtype=float)
+        pr = self.preset
+        V = np.asarray(twist_ff, dtype=float).tolist()  # [ω; v], in float math below
         if target is not None:
             R_target = quaternion_to_rotation(target[3:7])
             err = rotation_error(R_target, R)
             if q_last is not None:
                 err = joint_aware_rotation_error(err, R[:, 2], q_last, self.q_min[6],
                                                  self.q_max[6], WRIST_TURN_MARGIN)
-            V[:3] += self.preset.orientation_gain * err
-            V[3:] += self.preset.position_gain * (np.asarray(target[:3]) - p)
+            k_o, k_p = pr.orientation_gain, pr.position_gain
+            for i, (e, goal, now) in enumerate(zip(err.tolist(), np.asarray(target[:3]).tolist(),
+                                                   p.tolist(), strict=True)):
+                V[i] += k_o * e
+                V[3 + i] += k_p * (goal - now)
         w_norm = math.sqrt(V[0] ** 2 + V[1] ** 2 + V[2] ** 2)
-        if w_norm > self.preset.angular_speed_limit:
-            V[:3] *= self.preset.angular_speed_limit / w_norm
-        cap = self.preset.cartesian_speed_limit
+        if w_norm > pr.angular_speed_limit:
+            scale = pr.angular_speed_limit / w_norm
+            V[0], V[1], V[2] = V[0] * scale, V[1] * scale, V[2] * scale
+        cap = pr.cartesian_speed_limit
         v_norm = math.sqrt(V[3] ** 2 + V[4] ** 2 + V[5] ** 2)
         if cap > 0.0 and v_norm > cap:
-            V[3:] *= cap / v_norm
-        return V
+            scale = cap / v_norm
+            V[3], V[4], V[5] = V[3] * scale, V[4] * scale, V[5] * scale
+        return np.array(V)
 
     def solve_velocity(self, q: np.ndarray, v_prev: np.ndarray, J: np.ndarray,
                        V: np.ndarray) -> tuple[np.ndarray, int]:
@@ -319,7 +325,8 @@ class DiffIkCore:
         thr = p.singular_threshold
         lam = p.damping * (1.0 - (sigma_min / thr) ** 2) if sigma_min < thr else 0.0
         # Nullspace projector: right singular vectors beyond the numerical rank.
-        rank = int(np.count_nonzero(sv > 1e-9 * max(float(sv[0]), 1e-12)))
+        floor = 1e-9 * max(float(sv[0]), 1e-12)
+        rank = sum(1 for s in sv.tolist() if s > floor)
         Vn = Vt[rank:]
         N = Vn.T @ Vn
         v_posture = p.posture_gain * (self.q_nominal - q)

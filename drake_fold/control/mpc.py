@@ -23,6 +23,8 @@ state's last solution.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
@@ -136,15 +138,26 @@ class MpcFollowerCore:
             return replace(held, admittance=adm, warm=None)
         frac = min(1.0, self.h / self.mpc.h)
         a_h = m.max_acceleration * self.h  # exact per-tick bound despite solver tolerance
-        v_new = state.v + vec.clip((v_plan[0] - state.v) * frac, -a_h, a_h)
-        p_new = state.p + 0.5 * self.h * (state.v + v_new)
-        d = p_new - corner_now
-        yaw_ref = state.yaw0 + wrap_angle(np.arctan2(d[1], d[0]) - state.edge_angle0)
+        # per axis, in float math (the values of the 3-vector expressions):
+        # v⁺ = v + clip((v_plan[0] − v)·frac, ±a h), p⁺ = p + h/2 (v + v⁺)
+        half_h, v_l, v_new_l, p_new_l = 0.5 * self.h, state.v.tolist(), [], []
+        for vp, v, p in zip(v_plan[0].tolist(), v_l, state.p.tolist(), strict=True):
+            vn = v + vec.fmin(vec.fmax((vp - v) * frac, -a_h), a_h)
+            v_new_l.append(vn)
+            p_new_l.append(p + half_h * (v + vn))
+        v_new, p_new = np.array(v_new_l), np.array(p_new_l)
+        c = corner_now.tolist()
+        yaw_ref = state.yaw0 + wrap_angle(np.arctan2(p_new_l[1] - c[1], p_new_l[0] - c[0])
+                                          - state.edge_angle0)
         yaw, yaw_rate = yaw_track_step(state.yaw, state.yaw_rate, yaw_ref, self.h,
                                        m.max_yaw_rate, m.max_yaw_acceleration)
         return with_outputs(state, MPC_OK if status == MPC_OK else MPC_INACCURATE, p=p_new,
                             v=v_new, yaw=yaw, yaw_rate=yaw_rate, admittance=adm,
                             warm=self.mpc.last_solution())
+
+
+#: The Collaborate control mode's code.
+_COLLABORATE = int(ControlMode.COLLABORATE)
 
 
 class FollowerSystem(LeafSystem):
@@ -203,8 +216,8 @@ class FollowerSystem(LeafSystem):
             kw["hand_age"] = estimate_age(t, self._read(self._hand_time, context),
                                           self.core.preset.mpc.max_extrapolation)
             mode = self._read(self._mode, context)
-            if mode is not None and np.isfinite(mode[0]):
-                kw["collaborating"] = int(round(float(mode[0]))) == int(ControlMode.COLLABORATE)
+            if mode is not None and math.isfinite(mode[0]):
+                kw["collaborating"] = int(round(float(mode[0]))) == _COLLABORATE
             if self._solver_faults and any(b <= t < e for b, e in self._solver_faults):
                 kw["solver_fault"] = True
         new = self.core.step(*args, **kw)
@@ -231,7 +244,7 @@ def estimate_age(t: float, hand_time, cap: float) -> float:
     if hand_time is None:
         return 0.0
     stamp = float(hand_time[0])
-    if not np.isfinite(stamp) or stamp > t:
+    if not math.isfinite(stamp) or stamp > t:
         return 0.0
     return min(t - stamp, cap)
 

@@ -50,7 +50,10 @@ UNKNOWN_COVARIANCE = 1.0  # [m²] reported per axis before the first measurement
 
 
 def _finite_or_zero(v: np.ndarray) -> np.ndarray:
+    """``v`` (as a new float array) with its non-finite entries set to zero."""
     v = np.asarray(v, dtype=float)
+    if vec.all_finite(v):
+        return v.copy()
     return np.where(np.isfinite(v), v, 0.0)
 
 
