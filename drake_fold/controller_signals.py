@@ -20,7 +20,7 @@ from pydrake.systems.primitives import ConstantVectorSource, PortSwitch
 
 from drake_fold import vec
 from drake_fold.body import empty_body_frame
-from drake_fold.control.diff_ik_core import grasp_kinematics
+from drake_fold.control.diff_ik_core import grasp_kinematics_view
 from drake_fold.scenario import Scenario
 
 #: ``control_mode`` codes of the TaskManager.
@@ -50,7 +50,7 @@ def layout_corners_W(scenario: Scenario) -> np.ndarray:
 
 def ee_pose_from_q(q: np.ndarray) -> tuple[np.ndarray, float]:
     """Grasp-point position [m] and yaw [rad] (of the grasp x axis about W z) for joints q."""
-    R, p, _ = grasp_kinematics(np.asarray(q, dtype=float))
+    R, p, _ = grasp_kinematics_view(np.asarray(q, dtype=float))
     return p, float(np.arctan2(R[1, 0], R[0, 0]))
 
 

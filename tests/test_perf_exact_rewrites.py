@@ -216,3 +216,17 @@ def test_float_min_max_propagate_nan_like_numpy():
             for fast, ref in ((vec.fmin, np.minimum), (vec.fmax, np.maximum)):
                 got, want = fast(a, b), float(ref(a, b))
                 assert (math.isnan(got) and math.isnan(want)) or got == want
+
+
+def test_kinematics_view_is_read_only_and_equal_to_the_copies():
+    from drake_fold.control.diff_ik_core import grasp_kinematics, grasp_kinematics_view
+
+    q = np.deg2rad([5.0, -25.0, 10.0, 75.0, -5.0, -70.0, 30.0])
+    views, copies = grasp_kinematics_view(q), grasp_kinematics(q)
+    for view, copy in zip(views, copies, strict=True):
+        np.testing.assert_array_equal(view, copy)
+        assert not view.flags.writeable and copy.flags.writeable
+        with pytest.raises(ValueError):
+            view[0] = 1.0
+    copies[0][0, 0] = 42.0  # a caller's copy is its own
+    assert grasp_kinematics_view(q)[0][0, 0] != 42.0

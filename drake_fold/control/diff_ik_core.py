@@ -72,8 +72,14 @@ def grasp_kinematics(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]
         ``(R_WG (3×3), p_WG (3) [m], J (6×7) rows [ω; v] in W)``; equal to
         :func:`drake_fold.kinematics.grasp_point_pose` / ``grasp_point_jacobian``.
     """
-    R, p, J = kin.memoized(_KINEMATICS_MEMO, _KINEMATICS_MEMO_SIZE, q, _grasp_kinematics)
+    R, p, J = grasp_kinematics_view(q)
     return R.copy(), p.copy(), J.copy()
+
+
+def grasp_kinematics_view(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`grasp_kinematics`'s remembered arrays themselves, read-only (no copies: for the
+    per-tick callers that only read them; writing into one raises ``ValueError``)."""
+    return kin.memoized(_KINEMATICS_MEMO, _KINEMATICS_MEMO_SIZE, q, _grasp_kinematics)
 
 
 def grasp_point_of_chain(R: tuple, p: tuple) -> tuple[float, float, float]:
@@ -98,7 +104,10 @@ def _grasp_kinematics(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray
         J[4, i] = zz * dx - zx * dz
         J[5, i] = zx * dy - zy * dx
     R = np.array([[r00, r01, r02], [r10, r11, r12], [r20, r21, r22]])
-    return R, np.array([gx, gy, gz]), J
+    p = np.array([gx, gy, gz])
+    for a in (R, p, J):  # remembered and shared: never written (grasp_kinematics_view)
+        a.flags.writeable = False
+    return R, p, J
 
 
 def quaternion_to_rotation(quat_wxyz: np.ndarray) -> np.ndarray:
@@ -377,7 +386,7 @@ class DiffIkCore:
         if not ok:
             v = self.braking_velocity(q, v_prev)
             return q + self.h * v, v, STATUS_BAD_INPUT
-        R, p, J = grasp_kinematics(q)
+        R, p, J = grasp_kinematics_view(q)
         V = self.desired_twist(R, p, target, twist_ff, float(q[6]))
         v, status = self.solve_velocity(q, v_prev, J, V)
         return q + self.h * v, v, status

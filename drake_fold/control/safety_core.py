@@ -43,7 +43,7 @@ import numpy as np
 
 from drake_fold import kinematics as kin
 from drake_fold import vec
-from drake_fold.control.diff_ik_core import grasp_kinematics, grasp_point_of_chain
+from drake_fold.control.diff_ik_core import grasp_kinematics_view, grasp_point_of_chain
 
 STATUS_OK, STATUS_HOLD, STATUS_ABORT = 0, 1, 2
 CAUSES = ("nan", "joint_position", "joint_velocity", "joint_step", "ee_speed", "workspace",
@@ -215,7 +215,7 @@ class SafetyCore:
             j = int(np.argmax(step / self.v_max))
             found["joint_step"] = f"step[{j}] = {step[j]:.4f} rad in one tick"
         if qm_l is not None and ve_l is not None:
-            _, _, J = grasp_kinematics(qm)
+            _, _, J = grasp_kinematics_view(qm)
             speed = vec.norm(J[3:] @ ve)
             if speed > p.ee_speed_limit:
                 found["ee_speed"] = f"measured {speed:.3f} m/s"

@@ -187,7 +187,7 @@ def diagonal_inverse(S: np.ndarray) -> np.ndarray:
     ``S = P + R`` is diagonal too and its inverse is the reciprocal of its diagonal (what
     LAPACK's LU solve gives for it, without its general machinery).
     """
-    return np.diag(1.0 / np.diagonal(S))
+    return np.diag(1.0 / S.diagonal())
 #: The array fields of :class:`WrenchFilterCore` (copied by :meth:`WrenchFilterCore.copy`).
 _ARRAY_FIELDS = ("bias", "_tare_sum", "wrench_S", "R_WS", "last_force_W")
 #: Arrays of :class:`WrenchFilterCore` that are never written after they are bound (shared).
@@ -309,7 +309,8 @@ class WrenchFilterCore:
             else:
                 if dt != self._q_dt:  # the same period sample after sample: build Q once
                     self._q_dt, self._q_matrix = dt, np.diag(self._process_noise(dt))
-                self.kf.predict(Q=self._q_matrix)
+                self.kf.Q = self._q_matrix  # (predict's own Q: no per-call argument checks)
+                self.kf.predict()
                 self.kf.update(z.reshape(6, 1))
             self.wrench_S = self.kf.x[:, 0].copy()
         f_W = self.R_WS @ self.wrench_S[:3]
