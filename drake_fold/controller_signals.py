@@ -59,7 +59,7 @@ def ee_pose_vector(q: np.ndarray) -> np.ndarray:
     if not vec.all_finite(q):
         return np.full(4, np.nan)
     p, yaw = ee_pose_from_q(q)
-    return np.array([p[0], p[1], p[2], yaw])
+    return np.array(p.tolist() + [yaw])
 
 
 class EePose(LeafSystem):

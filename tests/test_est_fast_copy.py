@@ -121,7 +121,12 @@ def test_wrench_filter_copy_lists_every_array_field():
     twin = core.copy()
     for name in wrench_filter._ARRAY_FIELDS:
         assert getattr(twin, name) is not getattr(core, name)
-    assert twin.accel._stage1 is not core.accel._stage1 and twin.accel._p is not core.accel._p
+    assert twin.accel._p is not core.accel._p and twin.accel._t is not core.accel._t
     assert twin.config is core.config
     accel_arrays = {k for k, v in vars(core.accel).items() if isinstance(v, np.ndarray)}
-    assert accel_arrays == {"_stage1", "accel", "raw"}
+    assert accel_arrays == {"accel", "raw"}
+    for name in accel_arrays:
+        assert getattr(twin.accel, name) is not getattr(core.accel, name)
+    # the rest of its state is immutable (tuples of floats), so sharing it is safe
+    assert isinstance(core.accel._stage1, tuple)
+    assert all(isinstance(p, tuple) for p in core.accel._p)

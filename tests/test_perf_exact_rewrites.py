@@ -230,3 +230,30 @@ def test_kinematics_view_is_read_only_and_equal_to_the_copies():
             view[0] = 1.0
     copies[0][0, 0] = 42.0  # a caller's copy is its own
     assert grasp_kinematics_view(q)[0][0, 0] != 42.0
+
+
+def test_acceleration_estimator_is_the_array_recursion_bit_for_bit():
+    from drake_fold.estimation.wrench_filter import PointAccelerationEstimator, second_difference
+
+    rng = np.random.default_rng(23)
+    est = PointAccelerationEstimator(cutoff_hz=8.0, max_accel=50.0)
+    t, samples = 0.0, []
+    stage1, accel = np.zeros(3), np.zeros(3)
+    for k in range(3000):
+        t += 0.004 if k % 97 else 0.006  # mostly one period, now and then a late sample
+        p = np.array([0.5, 0.1, 0.3]) + 0.05 * np.sin(np.array([1.0, 1.3, 0.7]) * t) \
+            + rng.normal(0.0, 1e-6, 3)
+        if k == 1500:
+            p = p + 0.5  # a jump: a raw value beyond max_accel is held, not fed in
+        got = est.update(t, p)
+        samples = (samples + [(t, p.copy())])[-3:]
+        if len(samples) == 3:
+            (t0, p0), (t1, p1), (t2, p2) = samples
+            raw = second_difference(p0, p1, p2, t1 - t0, t2 - t1)
+            np.testing.assert_array_equal(est.raw, raw)
+            if np.linalg.norm(raw) <= 50.0:
+                alpha = 1.0 - np.exp(-2.0 * np.pi * 8.0 * (t2 - t1))
+                stage1 = stage1 + alpha * (raw - stage1)
+                accel = accel + alpha * (stage1 - accel)
+        np.testing.assert_array_equal(got, accel)
+    assert est.held > 0

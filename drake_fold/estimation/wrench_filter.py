@@ -126,8 +126,8 @@ class PointAccelerationEstimator:
         new = object.__new__(PointAccelerationEstimator)
         d = new.__dict__
         d.update(self.__dict__)
-        d["_t"], d["_p"] = list(self._t), list(self._p)
-        d["_stage1"], d["accel"], d["raw"] = self._stage1.copy(), self.accel.copy(), self.raw.copy()
+        d["_t"], d["_p"] = list(self._t), list(self._p)  # (their entries are tuples)
+        d["accel"], d["raw"] = self.accel.copy(), self.raw.copy()
         return new
 
     def __init__(self, cutoff_hz: float, max_accel: float) -> None:
@@ -136,8 +136,8 @@ class PointAccelerationEstimator:
         self.cutoff_hz = float(cutoff_hz)
         self.max_accel = float(max_accel)
         self._t: list[float] = []
-        self._p: list[np.ndarray] = []
-        self._stage1 = np.zeros(3)
+        self._p: list[tuple[float, float, float]] = []
+        self._stage1 = (0.0, 0.0, 0.0)  # the first lag's output (immutable)
         self.accel = np.zeros(3)
         self.raw = np.zeros(3)
         self.held = 0
@@ -151,22 +151,27 @@ class PointAccelerationEstimator:
     def update(self, t: float, p: np.ndarray) -> np.ndarray:
         """Add the position p [m] at time t [s] (strictly increasing); returns the estimate."""
         self._t.append(float(t))
-        self._p.append(np.asarray(p, float).reshape(3).copy())
+        self._p.append(tuple(np.asarray(p, float).reshape(3).tolist()))
         if len(self._t) > 3:
             del self._t[0], self._p[0]
         if len(self._t) < 3:
             return self.accel
         dt1, dt2 = self._t[1] - self._t[0], self._t[2] - self._t[1]
-        self.raw = second_difference(self._p[0], self._p[1], self._p[2], dt1, dt2)
+        # second_difference per axis, in float math (the same values)
+        span = dt1 + dt2
+        self.raw = np.array([2.0 * ((c - b) / dt2 - (b - a) / dt1) / span
+                             for a, b, c in zip(*self._p, strict=True)])
         if vec.norm(self.raw) > self.max_accel:
             self.held += 1
             return self.accel
         if dt2 != self._alpha_dt:  # samples come at one period: the lag's factor once
             self._alpha_dt = dt2
-            self._alpha = 1.0 - np.exp(-2.0 * np.pi * self.cutoff_hz * dt2)
+            self._alpha = float(1.0 - np.exp(-2.0 * np.pi * self.cutoff_hz * dt2))
         alpha = self._alpha
-        self._stage1 += alpha * (self.raw - self._stage1)
-        self.accel = self.accel + alpha * (self._stage1 - self.accel)
+        s1 = tuple(s + alpha * (r - s) for s, r in zip(self._stage1, self.raw.tolist(), strict=True))
+        self._stage1 = s1
+        self.accel = np.array([a + alpha * (s - a)
+                               for a, s in zip(self.accel.tolist(), s1, strict=True)])
         return self.accel
 
 
