@@ -25,11 +25,11 @@ from drake_fold.controller_signals import (
     select_target,
     selected_source,
 )
+from drake_fold.estimation import diagonal_linalg
 from drake_fold.estimation.wrench_filter import (
     WrenchFilterCore,
     _within,
     cross3,
-    diagonal_inverse,
     gravity_wrench_S,
 )
 
@@ -62,20 +62,45 @@ def test_gravity_wrench_is_the_numpy_expression_bit_for_bit():
                                       _gravity_reference(R, masses, g))
 
 
-def test_diagonal_inverse_is_lapacks_inverse_bit_for_bit():
+def test_diagonal_inverse_and_solve_are_lapacks_bit_for_bit():
     rng = np.random.default_rng(3)
-    for _ in range(2000):
-        d = rng.uniform(1e-6, 1e3, 6) * rng.choice([1e-4, 1.0, 1e4])
+    for k in range(3000):
+        n = (3, 6)[k % 2]
+        d = rng.uniform(1e-6, 1e3, n) * rng.choice([1e-4, 1.0, 1e4])
         S = np.diag(d)
-        np.testing.assert_array_equal(diagonal_inverse(S), np.linalg.inv(S))
+        np.testing.assert_array_equal(diagonal_linalg.inverse(S), np.linalg.inv(S))
+        y = rng.normal(size=(n, 1)) * rng.choice([1e-3, 1.0, 1e3])
+        np.testing.assert_array_equal(diagonal_linalg.solve(S, y), np.linalg.solve(S, y))
+        np.testing.assert_array_equal(diagonal_linalg.solve(S, y[:, 0]),
+                                      np.linalg.solve(S, y[:, 0]))
 
 
-def test_wrench_filter_smoothing_uses_the_diagonal_inverse():
-    core = WrenchFilterCore(WrenchFilterConfig())
-    q = np.deg2rad([0.0, -30.0, 0.0, 70.0, 0.0, -80.0, 0.0])
-    for k in range(core.config.tare_samples + 3):
-        assert core.step(0.004 * (k + 1), np.r_[0.0, 0.0, 10.0, 0.0, 0.0, 0.0], q)
-    assert core.kf is not None and core.kf.inv is diagonal_inverse
+def test_diagonal_shortcut_leaves_other_matrices_to_lapack():
+    rng = np.random.default_rng(4)
+    A = rng.normal(size=(3, 3))
+    S = A @ A.T + np.eye(3)  # symmetric positive definite, not diagonal
+    np.testing.assert_array_equal(diagonal_linalg.inverse(S), np.linalg.inv(S))
+    y = rng.normal(size=(3, 1))
+    np.testing.assert_array_equal(diagonal_linalg.solve(S, y), np.linalg.solve(S, y))
+    with pytest.raises(np.linalg.LinAlgError):  # a zero on the diagonal: singular, as LAPACK says
+        diagonal_linalg.inverse(np.diag([1.0, 0.0, 2.0]))
+    nan = np.diag([1.0, np.nan, 2.0])
+    with np.errstate(invalid="ignore"):
+        got, want = diagonal_linalg.inverse(nan), np.linalg.inv(nan)
+    np.testing.assert_array_equal(np.isnan(got), np.isnan(want))
+
+
+def test_kalman_filters_use_the_diagonal_shortcut():
+    from drake_fold.config.estimation import tracker_preset
+    from drake_fold.estimation.joint_filter import JointFilter
+
+    f = JointFilter(tracker_preset("tuned"))
+    f.step(0.0, np.array([0.1, 0.2, 1.5]))
+    f.step(1.0 / 30.0, np.array([0.1, 0.2, 1.5]))
+    assert f.kf.inv is diagonal_linalg.inverse
+    # and its innovation covariance is diagonal, so the shortcut is the one taken
+    S = f.kf.H @ f.kf.P @ f.kf.H.T + f.kf.R
+    assert np.count_nonzero(S - np.diag(S.diagonal())) == 0
 
 
 def test_range_check_agrees_with_the_array_comparison():

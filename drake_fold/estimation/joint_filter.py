@@ -20,6 +20,7 @@ from scipy.stats import chi2
 from drake_fold import vec
 from drake_fold.body import TrackingState
 from drake_fold.config.estimation import TrackerConfig
+from drake_fold.estimation import diagonal_linalg
 from drake_fold.estimation.fast_copy import copy_kalman, fast_deepcopy
 
 
@@ -139,6 +140,7 @@ class JointFilter:
         kf.x = np.concatenate([z, np.zeros(3)]).reshape(6, 1)
         kf.H = np.hstack([np.eye(3), np.zeros((3, 3))])
         kf.R = c.measurement_var * np.eye(3)
+        kf.inv = diagonal_linalg.inverse  # S is diagonal: uncoupled axes, isotropic R
         dt0 = c.fixed_dt if c.fixed_dt > 0.0 else 1.0 / 30.0
         if c.initial_covariance == "process_noise":
             kf.P = process_noise(dt0, c.accel_std)
@@ -209,7 +211,7 @@ class JointFilter:
             # H = [I 0]: the innovation and its covariance without the matrix products.
             y = z - self.kf.x[:3]
             S = self.kf.P[:3, :3] + R
-            d2 = float((y.T @ np.linalg.solve(S, y)).item())
+            d2 = float((y.T @ diagonal_linalg.solve(S, y)).item())
             outside = d2 > self._gate
             # A measurement inside the gate that continues a gated run is gated with it (never
             # soft-gated: its d² says nothing about how far it is from the truth).

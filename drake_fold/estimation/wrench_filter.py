@@ -31,6 +31,7 @@ from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 from drake_fold import kinematics, vec
 from drake_fold.config.estimation import WrenchFilterConfig
 from drake_fold.config.validation import validate
+from drake_fold.estimation import diagonal_linalg
 from drake_fold.estimation.fast_copy import Snapshot, copy_kalman
 
 
@@ -185,14 +186,6 @@ def _within(w: np.ndarray, config: WrenchFilterConfig) -> bool:
             and abs(t0) <= tmax and abs(t1) <= tmax and abs(t2) <= tmax)
 
 
-def diagonal_inverse(S: np.ndarray) -> np.ndarray:
-    """Inverse of a diagonal matrix (filterpy's ``inv`` hook for the wrench filter's S).
-
-    With F = H = I and diagonal Q, R, P stays diagonal, so the innovation covariance
-    ``S = P + R`` is diagonal too and its inverse is the reciprocal of its diagonal (what
-    LAPACK's LU solve gives for it, without its general machinery).
-    """
-    return np.diag(1.0 / S.diagonal())
 #: The array fields of :class:`WrenchFilterCore` (copied by :meth:`WrenchFilterCore.copy`).
 _ARRAY_FIELDS = ("bias", "_tare_sum", "wrench_S", "R_WS", "last_force_W")
 #: Arrays of :class:`WrenchFilterCore` that are never written after they are bound (shared).
@@ -268,7 +261,7 @@ class WrenchFilterCore:
         kf.F = np.eye(6)
         kf.H = np.eye(6)
         kf.R = np.diag(r)
-        kf.inv = diagonal_inverse  # S = P + R is diagonal (see diagonal_inverse)
+        kf.inv = diagonal_linalg.inverse  # S = P + R is diagonal (F = H = I)
         # Start at the steady-state posterior of the random walk for this sample period, so
         # the filter does not behave like a running mean over its first samples.
         q = self._process_noise(max(dt, 1e-4))
