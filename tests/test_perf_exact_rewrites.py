@@ -282,3 +282,21 @@ def test_acceleration_estimator_is_the_array_recursion_bit_for_bit():
                 accel = accel + alpha * (stage1 - accel)
         np.testing.assert_array_equal(got, accel)
     assert est.held > 0
+
+
+def test_motion_model_memo_is_the_builders_and_read_only():
+    from drake_fold.estimation.joint_model import (
+        input_matrix,
+        motion_model,
+        process_noise,
+        transition_matrix,
+    )
+
+    for dt, sa in ((1 / 30, 2.0), (0.0334, 2.0), (1 / 30, 8.0), (1 / 30, 2.0)):
+        F, Q, B = motion_model(dt, sa)
+        np.testing.assert_array_equal(F, transition_matrix(dt))
+        np.testing.assert_array_equal(Q, process_noise(dt, sa))
+        np.testing.assert_array_equal(B, input_matrix(dt))
+        for a in (F, Q, B):
+            assert not a.flags.writeable
+    assert motion_model(1 / 30, 2.0)[0] is motion_model(1 / 30, 2.0)[0]  # remembered

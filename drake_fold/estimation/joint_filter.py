@@ -15,13 +15,20 @@ from enum import IntEnum
 
 import numpy as np
 from filterpy.kalman import KalmanFilter
-from scipy.stats import chi2
 
 from drake_fold import vec
 from drake_fold.body import TrackingState
 from drake_fold.config.estimation import TrackerConfig
 from drake_fold.estimation import diagonal_linalg
 from drake_fold.estimation.fast_copy import copy_kalman, fast_deepcopy
+from drake_fold.estimation.joint_model import (  # noqa: F401 (process_noise: public here too)
+    _I6,
+    gate_threshold,
+    input_matrix,
+    motion_model,
+    process_noise,
+    transition_matrix,
+)
 
 
 class MeasurementResult(IntEnum):
@@ -33,37 +40,6 @@ class MeasurementResult(IntEnum):
     SKIPPED = 3  # NotTracked or NaN: predict only
     REACQUIRED = 4
     MANOEUVRE = 5  # gated measurements re-validated as real motion and replayed
-
-
-# Constant block patterns of F and Q (built once: a frame needs several F/Q per joint).
-_I6 = np.eye(6)
-_VEL_TO_POS = np.zeros((6, 6))
-_VEL_TO_POS[:3, 3:] = np.eye(3)
-_POS_POS, _POS_VEL, _VEL_VEL = np.zeros((6, 6)), np.zeros((6, 6)), np.zeros((6, 6))
-_POS_POS[:3, :3] = np.eye(3)
-_POS_VEL[:3, 3:] = _POS_VEL[3:, :3] = np.eye(3)
-_VEL_VEL[3:, 3:] = np.eye(3)
-
-
-def transition_matrix(dt: float) -> np.ndarray:
-    """F (6×6) of the constant-velocity model for a step dt [s]."""
-    return _I6 + dt * _VEL_TO_POS
-
-
-def process_noise(dt: float, accel_std: float) -> np.ndarray:
-    """Q (6×6) of the discrete white-noise-acceleration model (σ_a in filter units/s²)."""
-    q = accel_std**2
-    return (q * dt**4 / 4.0) * _POS_POS + (q * dt**3 / 2.0) * _POS_VEL + (q * dt**2) * _VEL_VEL
-
-
-def input_matrix(dt: float) -> np.ndarray:
-    """B (6×1): the constant input acts as an acceleration on every axis."""
-    return np.array([[dt**2 / 2.0]] * 3 + [[dt]] * 3)
-
-
-def gate_threshold(probability: float, dof: int = 3) -> float:
-    """χ² quantile used as the squared-Mahalanobis gate [-]."""
-    return float(chi2.ppf(probability, dof))
 
 
 #: :meth:`JointFilter.copy` per attribute ("shared": never changed in place, e.g. the anchor's
@@ -165,8 +141,11 @@ class JointFilter:
         if dt > 0.0:
             c = self.config
             u = np.array([[c.constant_input]]) if c.constant_input != 0.0 else None
-            self.kf.predict(u=u, B=input_matrix(dt), F=transition_matrix(dt),
-                            Q=process_noise(dt, self._accel_std()))
+            kf = self.kf
+            # The model as the filter's own F, Q, B (predict then takes them without argument
+            # checks); frames come at one rate, so they are usually the remembered ones.
+            kf.F, kf.Q, kf.B = motion_model(dt, self._accel_std())
+            kf.predict(u=u)
         self.time = t
 
     # -- public ----------------------------------------------------------------------------
@@ -234,7 +213,8 @@ class JointFilter:
                 if c.onset_prior > 0.0 and len(self._pending) == 1:
                     self._mix_output(y.ravel(), S, R)
                 return MeasurementResult.GATED
-        self.kf.update(z, R=R)
+        self.kf.R = R  # (update then takes it without argument checks)
+        self.kf.update(z)
         self._accepted(t)
         return MeasurementResult.ACCEPTED
 
