@@ -51,7 +51,7 @@ def layout_corners_W(scenario: Scenario) -> np.ndarray:
 def ee_pose_from_q(q: np.ndarray) -> tuple[np.ndarray, float]:
     """Grasp-point position [m] and yaw [rad] (of the grasp x axis about W z) for joints q."""
     R, p, _ = grasp_kinematics_view(np.asarray(q, dtype=float))
-    return p, float(np.arctan2(R[1, 0], R[0, 0]))
+    return p, float(np.arctan2(R.item(1, 0), R.item(0, 0)))
 
 
 def ee_pose_vector(q: np.ndarray) -> np.ndarray:

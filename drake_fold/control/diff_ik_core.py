@@ -96,13 +96,11 @@ def _grasp_kinematics(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray
     R_flange, p_flange, axes = kin.scalar_chain(q)
     (r00, r01, r02, r10, r11, r12, r20, r21, r22) = R_flange
     gx, gy, gz = grasp_point_of_chain(R_flange, p_flange)
-    J = np.empty((6, 7))
-    for i, (zx, zy, zz, ax, ay, az) in enumerate(axes):
+    columns = []  # J's columns [z_i; z_i × (p − o_i)], built as lists and converted once
+    for zx, zy, zz, ax, ay, az in axes:
         dx, dy, dz = gx - ax, gy - ay, gz - az
-        J[0, i], J[1, i], J[2, i] = zx, zy, zz
-        J[3, i] = zy * dz - zz * dy
-        J[4, i] = zz * dx - zx * dz
-        J[5, i] = zx * dy - zy * dx
+        columns.append((zx, zy, zz, zy * dz - zz * dy, zz * dx - zx * dz, zx * dy - zy * dx))
+    J = np.array(columns).T.copy()  # (6, 7), C order as before
     R = np.array([[r00, r01, r02], [r10, r11, r12], [r20, r21, r22]])
     p = np.array([gx, gy, gz])
     for a in (R, p, J):  # remembered and shared: never written (grasp_kinematics_view)

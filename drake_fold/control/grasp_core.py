@@ -349,7 +349,7 @@ def watch_contact(w: ContactWatch, t: float, contact: np.ndarray, cfg: GraspConf
     c = np.asarray(contact, dtype=float).reshape(-1)
     if not cfg.contact_slip_test or not vec.all_finite(c):
         return w, False
-    if np.any(c > 0.5):
+    if any(x > 0.5 for x in c.tolist()):  # (finite flags: as np.any(c > 0.5))
         return ContactWatch(seen=True), False
     if not w.seen:
         return w, False
