@@ -5,6 +5,8 @@ Each is a thin shell over a pure function in this module.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import (
@@ -165,9 +167,9 @@ TASK_SOURCE, FOLLOWER_SOURCE = InputPortIndex(1), InputPortIndex(2)
 
 def selected_source(mode: float) -> InputPortIndex:
     """Which switch input the IK takes for a ``control_mode`` value (see :func:`select_target`):
-    :data:`FOLLOWER_SOURCE` in Collaborate, else :data:`TASK_SOURCE` (also for NaN)."""
+    :data:`FOLLOWER_SOURCE` in Collaborate, else :data:`TASK_SOURCE` (also for NaN, ±inf)."""
     mode = float(mode)
-    if mode == mode and int(mode) == MODE_COLLABORATE:
+    if math.isfinite(mode) and int(mode) == MODE_COLLABORATE:
         return FOLLOWER_SOURCE
     return TASK_SOURCE
 

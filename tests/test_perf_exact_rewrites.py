@@ -140,13 +140,14 @@ def test_largest_difference_is_the_array_maximum(seed):
 
 def test_selected_source_follows_the_selection_rule():
     assert selected_source(MODE_COLLABORATE) == FOLLOWER_SOURCE
-    for mode in (MODE_HOLD, MODE_POSE, MODE_DONE, math.nan, -1.0, 7.0):
+    for mode in (MODE_HOLD, MODE_POSE, MODE_DONE, math.nan, math.inf, -math.inf, -1.0, 7.0):
         assert selected_source(mode) == TASK_SOURCE
     assert selected_source(MODE_COLLABORATE + 0.4) == FOLLOWER_SOURCE  # int() as before
     assert isinstance(TASK_SOURCE, InputPortIndex)
 
 
-@pytest.mark.parametrize("mode", [MODE_HOLD, MODE_POSE, MODE_COLLABORATE, MODE_DONE, math.nan])
+@pytest.mark.parametrize("mode", [MODE_HOLD, MODE_POSE, MODE_COLLABORATE, MODE_DONE, math.nan,
+                                  math.inf, -math.inf])
 def test_target_selector_diagram_passes_the_chosen_inputs(mode):
     rng = np.random.default_rng(1)
     task_t, follower_t, follower_v = rng.normal(size=7), rng.normal(size=7), rng.normal(size=6)
