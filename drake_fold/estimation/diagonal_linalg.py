@@ -17,9 +17,9 @@ from drake_fold import vec
 
 def _plain_diagonal(S: np.ndarray) -> np.ndarray | None:
     """S's diagonal if S is square, diagonal, with a finite non-zero diagonal; else None."""
-    n = S.shape[0]
-    if S.ndim != 2 or S.shape[1] != n:
+    if S.ndim != 2 or S.shape[0] != S.shape[1]:
         return None
+    n = S.shape[0]
     d = S.diagonal()
     if np.count_nonzero(S) != n or np.count_nonzero(d) != n or not vec.all_finite(d):
         return None
