@@ -90,8 +90,9 @@ def scalar_chain(q) -> tuple[tuple[float, ...], tuple[float, float, float], tupl
 
 
 def memoized(memo: dict, size: int, q, compute):
-    """``compute(q)`` for joints ``q``, from ``memo`` (keyed by the joints' bytes) when there;
-    the memo keeps the last ``size`` results (the oldest is dropped first)."""
+    """``compute(q)`` for joints ``q`` (or any short tuple of numbers), from ``memo`` (keyed by
+    the bytes of ``q`` as a float array) when there; the memo keeps the last ``size`` results
+    (the oldest is dropped first)."""
     key = np.asarray(q, dtype=float).tobytes()
     hit = memo.get(key)
     if hit is None:

@@ -21,14 +21,16 @@ from drake_fold.body import TrackingState
 from drake_fold.config.estimation import TrackerConfig
 from drake_fold.estimation import diagonal_linalg
 from drake_fold.estimation.fast_copy import copy_kalman, fast_deepcopy
-from drake_fold.estimation.joint_model import (  # noqa: F401 (process_noise: public here too)
-    _I6,
+from drake_fold.estimation.joint_model import (
     gate_threshold,
     input_matrix,
     motion_model,
     process_noise,
     transition_matrix,
 )
+
+#: The measurement covariance's shape (3×3 identity, scaled by the variance).
+_I3 = np.eye(3)
 
 
 class MeasurementResult(IntEnum):
@@ -183,7 +185,7 @@ class JointFilter:
         if not usable:
             return MeasurementResult.SKIPPED
         z = (p_C * c.unit_scale).reshape(3, 1)
-        R = c.measurement_var * _I6[:3, :3]
+        R = c.measurement_var * _I3
         if c.use_tracking_state and tracking == TrackingState.Inferred:
             R = R * c.inferred_var_scale
         if c.gating:

@@ -9,6 +9,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.stats import chi2
 
+from drake_fold.kinematics import memoized
+
 # Constant block patterns of F and Q (built once: a frame needs several F/Q per joint).
 _I6 = np.eye(6)
 _VEL_TO_POS = np.zeros((6, 6))
@@ -36,7 +38,7 @@ def input_matrix(dt: float) -> np.ndarray:
 
 
 #: The last few (F, Q, B) of :func:`motion_model` by (dt, σ_a): a memo of a pure function.
-_MODEL_MEMO: dict[tuple[float, float], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+_MODEL_MEMO: dict[bytes, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 _MODEL_MEMO_SIZE = 4
 
 
@@ -44,16 +46,15 @@ def motion_model(dt: float, accel_std: float) -> tuple[np.ndarray, np.ndarray, n
     """``(transition_matrix(dt), process_noise(dt, accel_std), input_matrix(dt))`` for a step
     dt [s], read-only and remembered for the last few (dt, σ_a) (a frame stream's steps repeat).
     """
-    key = (dt, accel_std)
-    hit = _MODEL_MEMO.get(key)
-    if hit is None:
-        hit = (transition_matrix(dt), process_noise(dt, accel_std), input_matrix(dt))
-        for a in hit:
-            a.flags.writeable = False
-        if len(_MODEL_MEMO) >= _MODEL_MEMO_SIZE:
-            del _MODEL_MEMO[next(iter(_MODEL_MEMO))]
-        _MODEL_MEMO[key] = hit
-    return hit
+    return memoized(_MODEL_MEMO, _MODEL_MEMO_SIZE, (dt, accel_std), _read_only_model)
+
+
+def _read_only_model(key: tuple[float, float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    dt, accel_std = key
+    model = (transition_matrix(dt), process_noise(dt, accel_std), input_matrix(dt))
+    for a in model:  # shared by every filter that takes it from the memo: never written
+        a.flags.writeable = False
+    return model
 
 
 def gate_threshold(probability: float, dof: int = 3) -> float:

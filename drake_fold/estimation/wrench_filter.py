@@ -326,7 +326,7 @@ class WrenchFilterCore:
         """Compensated, smoothed wrench [f; τ] rotated to the world frame (zero until tared)."""
         if not self.tared:
             return np.zeros(6)
-        return np.concatenate([self.R_WS @ self.wrench_S[:3], self.R_WS @ self.wrench_S[3:]])
+        return np.concatenate([self.force_W(), self.R_WS @ self.wrench_S[3:]])
 
 
 class WrenchFilter(LeafSystem):
