@@ -22,7 +22,10 @@ from drake_fold.drivers.registry import make_driver
 from drake_fold.drivers.selftest import free_udp_port
 
 KVP_PERIOD = 0.02
-FRI_CYCLE = 0.002  # friOpen(2): the in-process rig shares one GIL
+# friOpen(10): the KRC's FRI cycle may be 1..100 ms. The in-process rig runs the KRC emulator,
+# the driver and the command publisher on one GIL, and a 1-2 ms cycle fails on a starved CI host
+# (one answered 2 % of 1 ms cycles in time); what these tests check does not depend on the rate.
+FRI_CYCLE = 0.01
 
 
 def wait_for(cond, timeout: float, what: str) -> None:
@@ -138,8 +141,19 @@ def fri_rig():
     port = free_udp_port()
     rig = Rig("kuka", f"kuka: {{link: fri, fri_bind: 127.0.0.1, fri_port: {port}, "
               "io_timeout: 0.1}", q0=np.deg2rad([0.0, 35.0, 0.0, -85.0, 0.0, 60.0, 0.0]))
-    emu = FriKrcEmulator(port, cycle=FRI_CYCLE, start_delay=0.02).start()
-    wait_for(lambda: emu.state == 2 and len(emu.target_log) > 50, 5.0, "FRI command mode")
+    # The KRC refuses a command step over 10 rad/s x cycle (the emulator's 1 ms default, 0.01 rad).
+    emu = FriKrcEmulator(port, cycle=FRI_CYCLE, start_delay=0.02,
+                         max_step=10.0 * FRI_CYCLE).start()
+    try:
+        wait_for(lambda: emu.state == 2 and len(emu.target_log) > 50, 10.0, "FRI command mode")
+    except AssertionError:
+        answered = emu.answered / max(emu.sent, 1)
+        rig.close()
+        emu.stop()
+        if 0 < emu.answered and answered < 0.98:
+            pytest.skip(f"this host answered only {answered:.0%} of the emulated KRC's "
+                        f"{FRI_CYCLE * 1e3:g} ms FRI cycles in time (command mode needs 98 %)")
+        raise
     yield emu, rig
     rig.close()
     emu.stop()
