@@ -20,7 +20,20 @@ def shared_data(relative: str) -> Path:
     return p
 
 
+def _uses_module_fixture(item) -> bool:
+    """Whether the test uses a fixture computed once per module (a simulation run, say)."""
+    info = getattr(item, "_fixtureinfo", None)
+    defs = info.name2fixturedefs.values() if info is not None else ()
+    return any(d[-1].scope in ("module", "package") for d in defs if d)
+
+
 def pytest_collection_modifyitems(config, items):
+    # With pytest-xdist (``-n auto --dist loadgroup``), the tests of a module that shares a
+    # module-scoped fixture run on one worker, so the fixture is computed once; all other
+    # tests, the long closed-loop runs among them, are spread over the workers one by one.
+    for item in items:
+        if _uses_module_fixture(item):
+            item.add_marker(pytest.mark.xdist_group(item.module.__name__))
     if os.environ.get("DRAKE_FOLD_HARDWARE") == "1":
         return
     skip = pytest.mark.skip(reason="needs the real cell (set DRAKE_FOLD_HARDWARE=1)")

@@ -150,7 +150,7 @@ def fri_rig():
         answered = emu.answered / max(emu.sent, 1)
         rig.close()
         emu.stop()
-        if 0 < emu.answered and answered < 0.98:
+        if emu.answered > 0 and answered < 0.98:
             pytest.skip(f"this host answered only {answered:.0%} of the emulated KRC's "
                         f"{FRI_CYCLE * 1e3:g} ms FRI cycles in time (command mode needs 98 %)")
         raise
