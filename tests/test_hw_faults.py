@@ -141,9 +141,7 @@ def fri_rig():
     port = free_udp_port()
     rig = Rig("kuka", f"kuka: {{link: fri, fri_bind: 127.0.0.1, fri_port: {port}, "
               "io_timeout: 0.1}", q0=np.deg2rad([0.0, 35.0, 0.0, -85.0, 0.0, 60.0, 0.0]))
-    # The KRC refuses a command step over 10 rad/s x cycle (the emulator's 1 ms default, 0.01 rad).
-    emu = FriKrcEmulator(port, cycle=FRI_CYCLE, start_delay=0.02,
-                         max_step=10.0 * FRI_CYCLE).start()
+    emu = FriKrcEmulator(port, cycle=FRI_CYCLE, start_delay=0.02).start()
     try:
         wait_for(lambda: emu.state == 2 and len(emu.target_log) > 50, 10.0, "FRI command mode")
     except AssertionError:

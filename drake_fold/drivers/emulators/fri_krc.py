@@ -6,7 +6,7 @@ last 0.2 s, and switches to
 command mode (CMD) after ``start_delay`` seconds of PERFECT quality (what the KRL program's
 ``friStart`` waits for). In CMD it follows the commanded joint positions; when quality falls
 below OK it drops back to MON and holds where the arm is. A commanded step above ``max_step``
-per cycle is refused (the KRC would stop with a safety error): MON and hold.
+(``max_step_speed`` × cycle) is refused (the KRC would stop with a safety error): MON and hold.
 
 Faults: ``timeout`` (stop sending), ``disconnect`` (close and reopen the socket on a new port
 afterwards), ``garbled`` (send junk instead of measurements), ``quality_drop`` (force BAD).
@@ -48,16 +48,19 @@ class FriKrcEmulator:
         cycle: measurement period [s] (1 ms as ``friOpen(1)``).
         tau: joint tracking time constant in CMD [s].
         start_delay: PERFECT quality needed this long before CMD [s].
-        max_step: largest accepted command change per cycle [rad].
+        max_step_speed: largest accepted command change per cycle, as a speed [rad/s]: a step
+            over ``max_step_speed * cycle`` is refused (0.01 rad at 1 ms).
     """
 
     def __init__(self, pc_port: int, q0: np.ndarray | None = None, cycle: float = 0.001,
-                 tau: float = 0.005, start_delay: float = 0.05, max_step: float = 0.01):
+                 tau: float = 0.005, start_delay: float = 0.05,
+                 max_step_speed: float = 10.0):
         self.pc_addr = (LOOPBACK, pc_port)
         self.q = np.deg2rad([0.0, 35.0, 0.0, -85.0, 0.0, 60.0, 0.0]) if q0 is None else \
             np.asarray(q0, float).copy()
         self.target = self.q.copy()
-        self.cycle, self.tau, self.start_delay, self.max_step = cycle, tau, start_delay, max_step
+        self.cycle, self.tau, self.start_delay = cycle, tau, start_delay
+        self.max_step = max_step_speed * cycle  # [rad] per cycle
         self.state = fri.STATE_MON
         self.faults = FaultSwitch(FAULTS)
         self.lock = threading.Lock()
