@@ -86,9 +86,7 @@ def test_diff_ik_turns_the_wrist_the_free_way_to_a_half_turn_yaw():
     assert pos_err < 0.005 and ang_err < math.radians(2.0), (pos_err, math.degrees(ang_err))
     assert Q_MIN[6] + MARGIN < q[6] < Q_MAX[6] - MARGIN
 
-    class ShortestTurn(DiffIkCore):
-        def desired_twist(self, R, p, target, twist_ff, q_last=None):
-            return super().desired_twist(R, p, target, twist_ff, None)
-
-    _, pos_err, ang_err = _drive(ShortestTurn(preset.diff_ik, preset.period), q0, target, 8.0)
+    shortest = DiffIkCore(preset.diff_ik, preset.period)
+    shortest.joint_aware_wrist = False  # the shortest turn, as the IK took before
+    _, pos_err, ang_err = _drive(shortest, q0, target, 8.0)
     assert pos_err > 0.02 or ang_err > math.radians(10.0)  # what the loop did before

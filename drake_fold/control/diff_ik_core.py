@@ -29,11 +29,11 @@ import math
 import numpy as np
 import osqp
 import scipy.sparse as sp
-from scipy.linalg.lapack import dgesdd as _gesdd
 
 from drake_fold import kinematics as kin
 from drake_fold import vec
-from drake_fold.control.wrist_yaw import joint_aware_rotation_error
+from drake_fold.compiled import grasp_kinematics_arrays
+from drake_fold.control import diff_ik_kernels as ik_kernels
 
 _GX, _GY, _GZ = (float(v) for v in kin.P_F_GRASP)
 
@@ -92,20 +92,26 @@ def grasp_point_of_chain(R: tuple, p: tuple) -> tuple[float, float, float]:
 
 
 def _grasp_kinematics(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`grasp_kinematics` without the memo."""
-    R_flange, p_flange, axes = kin.scalar_chain(q)
-    (r00, r01, r02, r10, r11, r12, r20, r21, r22) = R_flange
-    gx, gy, gz = grasp_point_of_chain(R_flange, p_flange)
-    columns = []  # J's columns [z_i; z_i × (p − o_i)], built as lists and converted once
-    for zx, zy, zz, ax, ay, az in axes:
-        dx, dy, dz = gx - ax, gy - ay, gz - az
-        columns.append((zx, zy, zz, zy * dz - zz * dy, zz * dx - zx * dz, zx * dy - zy * dx))
-    J = np.array(columns).T.copy()  # (6, 7), C order as before
-    R = np.array([[r00, r01, r02], [r10, r11, r12], [r20, r21, r22]])
-    p = np.array([gx, gy, gz])
+    """:func:`grasp_kinematics` without the memo (compiled: the scalar DH chain of
+    :func:`drake_fold.kinematics.scalar_chain`, the same floats)."""
+    R, p, J = grasp_kinematics_arrays(q)
     for a in (R, p, J):  # remembered and shared: never written (grasp_kinematics_view)
         a.flags.writeable = False
     return R, p, J
+
+
+def _f64(v) -> np.ndarray:
+    """``v`` as a contiguous float64 vector (no copy when it already is one)."""
+    if type(v) is np.ndarray and v.dtype == np.float64 and v.flags.c_contiguous:
+        return v if v.flags.writeable else v.copy()  # (numba types read-only arrays apart)
+    return np.array(v, dtype=float).reshape(-1)
+
+
+def _f64_matrix(m) -> np.ndarray:
+    """``m`` as a C-contiguous float64 matrix (no copy when it already is one)."""
+    if type(m) is np.ndarray and m.dtype == np.float64 and m.flags.c_contiguous:
+        return m if m.flags.writeable else m.copy()
+    return np.array(m, dtype=float, order="C")
 
 
 def quaternion_to_rotation(quat_wxyz: np.ndarray) -> np.ndarray:
@@ -208,7 +214,13 @@ class DiffIkCore:
     Args:
         preset: a :class:`~drake_fold.control.presets.DiffIkPreset`.
         period: tick ``h`` [s] over which each velocity is held.
+
+    The per-tick numerics are compiled (:mod:`~drake_fold.control.diff_ik_kernels`); the QP is
+    osqp's. ``joint_aware_wrist`` (default True): :meth:`step` turns joint 7 the free way
+    (:mod:`drake_fold.control.wrist_yaw`); False takes the shortest turn.
     """
+
+    joint_aware_wrist: bool = True
 
     def __init__(self, preset, period: float) -> None:
         if not period > 0.0:
@@ -256,36 +268,38 @@ class DiffIkCore:
         self._A_flat = self._A_rows * 7 + self._A_cols
         self.qp = OsqpWorkspace(P0, np.zeros(7), A_pattern, -np.ones(n_rows), np.ones(n_rows),
                                 eps_abs=1e-7, eps_rel=1e-7, max_iter=400)
+        # The compiled kernels' parameters and buffers (see diff_ik_kernels' docstring).
+        self._limits = np.ascontiguousarray(np.vstack([
+            self.q_min, self.q_max, self.v_max, self.a_max, self._a_h, self.q_nominal]),
+            dtype=float)
+        self._twist_params = np.array([
+            preset.orientation_gain, preset.position_gain, preset.angular_speed_limit,
+            preset.cartesian_speed_limit, self.q_min[6], self.q_max[6], WRIST_TURN_MARGIN],
+            dtype=float)
+        self._qp_params = np.array([self.h, preset.damping, preset.singular_threshold,
+                                    preset.posture_weight, preset.posture_gain], dtype=float)
+        self._speed_dirs = np.ascontiguousarray(_SPEED_DIRECTIONS, dtype=float)
+        self._P_flat_i = np.ascontiguousarray(self._P_flat, dtype=np.int64)
+        self._A_flat_i = np.ascontiguousarray(self._A_flat, dtype=np.int64)
+        self._Px = np.zeros(len(self._P_flat))
+        self._Ax = np.zeros(len(self._A_flat))
+        self._qvec = np.zeros(7)
+        self._x0 = np.zeros(7)
+        self._J = np.zeros((6, 7))
+        self._no_target = np.zeros(7)
 
     def velocity_box(self, q: np.ndarray, v_prev: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Joint velocity bounds ``lo, hi`` (7 each) [rad/s] for the next tick.
 
         Per joint, in float math (the values of the array expressions, NaN included):
         ``hi = min(v_max, v⁻ + a h, brake(q_max − q))``, ``lo = max(−v_max, v⁻ − a h,
-        −brake(q − q_min))`` with :func:`braking_velocity_bound`'s ``brake``.
+        −brake(q − q_min))`` with :func:`braking_velocity_bound`'s ``brake``. Where a state
+        outside the invariant (e.g. a measured start beyond a margin) makes ``lo > hi``, the
+        box shrinks to the previous velocity clipped to ``±v_max`` (position limits first).
+        Compiled: :func:`~.diff_ik_kernels.velocity_box_into`.
         """
-        h = self.h
-        hh = 2.25 * h * h
-        lo_l, hi_l, bad = [], [], False
-        for qi, vi, q_hi, q_lo, a, a_h, v_max in zip(
-                q.tolist(), v_prev.tolist(), self._q_max_l, self._q_min_l, self._a_max_l,
-                self._a_h_l, self._v_max_l, strict=True):
-            # braking bounds toward the upper and the lower limit
-            up = a * (-1.5 * h + math.sqrt(hh + 2.0 * vec.fmax(q_hi - qi, 0.0) / a))
-            down = a * (-1.5 * h + math.sqrt(hh + 2.0 * vec.fmax(qi - q_lo, 0.0) / a))
-            hi = vec.fmin(vec.fmin(v_max, vi + a_h), up)
-            lo = vec.fmax(vec.fmax(-v_max, vi - a_h), -down)
-            bad = bad or lo > hi
-            lo_l.append(lo)
-            hi_l.append(hi)
-        lo, hi = np.array(lo_l), np.array(hi_l)
-        # Guard against a state outside the invariant (e.g. a measured start beyond a margin):
-        # keep the box non-empty, position limits first.
-        if bad:
-            bad = lo > hi
-            mid = np.clip(v_prev, -self.v_max, self.v_max)
-            lo = np.where(bad, np.minimum(mid, hi), lo)
-            hi = np.where(bad, np.maximum(mid, lo), hi)
+        lo, hi = np.empty(7), np.empty(7)
+        ik_kernels.velocity_box_into(_f64(q), _f64(v_prev), self._limits, self.h, lo, hi)
         return lo, hi
 
     def desired_twist(self, R: np.ndarray, p: np.ndarray, target: np.ndarray | None,
@@ -294,60 +308,39 @@ class DiffIkCore:
 
         With ``q_last`` (joint 7 [rad]) the orientation error's turn about the tool axis goes
         the way that keeps joint 7 inside its limits (:mod:`drake_fold.control.wrist_yaw`).
+        The angular part is capped at ``angular_speed_limit``, the linear part at
+        ``cartesian_speed_limit``. Compiled: :func:`~.diff_ik_kernels.desired_twist_into`.
+
+        Raises:
+            ValueError: the target's quaternion has no direction.
         """
-        pr = self.preset
-        V = np.asarray(twist_ff, dtype=float).tolist()  # [ω; v], in float math below
-        if target is not None:
-            R_target = quaternion_to_rotation(target[3:7])
-            err = rotation_error(R_target, R)
-            if q_last is not None:
-                err = joint_aware_rotation_error(err, R[:, 2], q_last, self.q_min[6],
-                                                 self.q_max[6], WRIST_TURN_MARGIN)
-            k_o, k_p = pr.orientation_gain, pr.position_gain
-            for i, (e, goal, now) in enumerate(zip(err.tolist(), np.asarray(target[:3]).tolist(),
-                                                   p.tolist(), strict=True)):
-                V[i] += k_o * e
-                V[3 + i] += k_p * (goal - now)
-        w_norm = math.sqrt(V[0] ** 2 + V[1] ** 2 + V[2] ** 2)
-        if w_norm > pr.angular_speed_limit:
-            scale = pr.angular_speed_limit / w_norm
-            V[0], V[1], V[2] = V[0] * scale, V[1] * scale, V[2] * scale
-        cap = pr.cartesian_speed_limit
-        v_norm = math.sqrt(V[3] ** 2 + V[4] ** 2 + V[5] ** 2)
-        if cap > 0.0 and v_norm > cap:
-            scale = cap / v_norm
-            V[3], V[4], V[5] = V[3] * scale, V[4] * scale, V[5] * scale
-        return np.array(V)
+        V = np.empty(6)
+        has_target = target is not None
+        status = ik_kernels.desired_twist_into(
+            _f64_matrix(R), _f64(p), _f64(target) if has_target else self._no_target,
+            has_target, _f64(twist_ff), 0.0 if q_last is None else float(q_last),
+            q_last is not None, self._twist_params, V)
+        if status == ik_kernels.KERNEL_BAD_QUATERNION:
+            raise ValueError(f"quaternion has no direction: {target[3:7]}")
+        return V
 
     def solve_velocity(self, q: np.ndarray, v_prev: np.ndarray, J: np.ndarray,
                        V: np.ndarray) -> tuple[np.ndarray, int]:
         """Joint velocities (7) [rad/s] that best realise twist ``V``; and a status code."""
-        p = self.preset
-        Jw = J * self._w_column
-        # LAPACK's gesdd directly (what np.linalg.svd calls, without its wrapper's overhead)
-        _, sv, Vt, info = _gesdd(Jw, compute_uv=1, full_matrices=1)
-        if info != 0:
-            raise np.linalg.LinAlgError(f"SVD of the Jacobian did not converge (gesdd info {info})")
-        sigma_min = float(sv[-1])
-        thr = p.singular_threshold
-        lam = p.damping * (1.0 - (sigma_min / thr) ** 2) if sigma_min < thr else 0.0
-        # Nullspace projector: right singular vectors beyond the numerical rank.
-        floor = 1e-9 * max(float(sv[0]), 1e-12)
-        rank = sum(1 for s in sv.tolist() if s > floor)
-        Vn = Vt[rank:]
-        N = Vn.T @ Vn
-        v_posture = p.posture_gain * (self.q_nominal - q)
-        P = Jw.T @ Jw + p.posture_weight * N
-        P.flat[::8] += lam + 1e-9
-        qvec = -(Jw.T @ (self.w_sqrt * V)) - p.posture_weight * (N @ v_posture)
-        lo, hi = self.velocity_box(q, v_prev)
-        self._l[:7], self._u[:7] = lo, hi
-        if self.use_speed_cap:
-            self._A_full[7:] = _SPEED_DIRECTIONS @ J[3:]
+        ik_kernels.qp_data_into(
+            _f64(q), _f64(v_prev), _f64_matrix(J), _f64(V), self.w_sqrt, self._limits,
+            self._qp_params, self._speed_dirs, self.use_speed_cap, self._P_flat_i,
+            self._A_flat_i, self._A_full, self._Px, self._qvec, self._l, self._u, self._x0,
+            self._Ax)
+        return self._solve_qp(q, v_prev, J)
+
+    def _solve_qp(self, q: np.ndarray, v_prev: np.ndarray, J: np.ndarray
+                  ) -> tuple[np.ndarray, int]:
+        """Solve the QP whose data the kernels wrote; clip to the box; brake on failure."""
+        lo, hi = self._l[:7], self._u[:7]
         x, status_val = self.qp.solve(
-            q=qvec, lower=self._l, upper=self._u, Px=P.take(self._P_flat),
-            Ax=self._A_full.take(self._A_flat) if self.use_speed_cap else None,
-            x0=np.minimum(np.maximum(v_prev, lo), hi))
+            q=self._qvec, lower=self._l, upper=self._u, Px=self._Px,
+            Ax=self._Ax if self.use_speed_cap else None, x0=self._x0)
         if status_val == SOLVED and vec.all_finite(x):
             return np.minimum(np.maximum(x, lo), hi), STATUS_OK
         if x is not None and vec.all_finite(x) and status_val in (INACCURATE, MAX_ITER):
@@ -384,7 +377,14 @@ class DiffIkCore:
         if not ok:
             v = self.braking_velocity(q, v_prev)
             return q + self.h * v, v, STATUS_BAD_INPUT
-        R, p, J = grasp_kinematics_view(q)
-        V = self.desired_twist(R, p, target, twist_ff, float(q[6]))
-        v, status = self.solve_velocity(q, v_prev, J, V)
+        has_target = target is not None
+        status = ik_kernels.tick_data_into(
+            _f64(q), _f64(v_prev), _f64(target) if has_target else self._no_target, has_target,
+            _f64(twist_ff), self.joint_aware_wrist, self.w_sqrt, self._limits,
+            self._twist_params, self._qp_params,
+            self._speed_dirs, self.use_speed_cap, self._P_flat_i, self._A_flat_i, self._A_full,
+            self._Px, self._qvec, self._l, self._u, self._x0, self._Ax, self._J)
+        if status == ik_kernels.KERNEL_BAD_QUATERNION:
+            raise ValueError(f"quaternion has no direction: {target[3:7]}")
+        v, status = self._solve_qp(q, v_prev, self._J)
         return q + self.h * v, v, status

@@ -1,0 +1,125 @@
+"""The compiled (numba) kernels give the floats of the Python they replaced."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from drake_fold import compiled
+from drake_fold import kinematics as kin
+from drake_fold.control import diff_ik_kernels as kernels
+from drake_fold.control.diff_ik_core import (
+    WRIST_TURN_MARGIN,
+    DiffIkCore,
+    grasp_kinematics,
+    quaternion_to_rotation,
+    rotation_error,
+)
+from drake_fold.control.presets import load_preset
+from drake_fold.control.wrist_yaw import joint_aware_rotation_error, tool_axis_turn
+
+
+def test_chain_is_the_scalar_python_chain_bit_for_bit():
+    rng = np.random.default_rng(11)
+    for q in rng.uniform(-3.2, 3.2, (300, 7)):
+        R, p, axes = compiled.chain_arrays(q)
+        R0, p0, axes0 = kin._scalar_chain(q)
+        assert R.ravel().tolist() == list(R0)
+        assert p.tolist() == list(p0)
+        assert axes.tolist() == [list(a) for a in axes0]
+
+
+def test_grasp_kinematics_match_the_reference_dh_chain():
+    rng = np.random.default_rng(12)
+    for q in rng.uniform(-2.5, 2.5, (50, 7)):
+        R, p, J = compiled.grasp_kinematics_arrays(q)
+        X = kin.grasp_point_pose(q)
+        np.testing.assert_allclose(R, X[:3, :3], atol=1e-12)
+        np.testing.assert_allclose(p, X[:3, 3], atol=1e-12)
+        np.testing.assert_allclose(J, kin.grasp_point_jacobian(q), atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_tool_axis_turn_kernel_is_the_python_rule(seed):
+    rng = np.random.default_rng(seed)
+    lo, hi = -2.9, 2.9
+    for _ in range(2000):
+        e = rng.uniform(-math.pi, math.pi)
+        q_last = rng.uniform(-3.1, 3.1)
+        want = tool_axis_turn(e, q_last, lo, hi, 0.1)
+        assert kernels._tool_axis_turn(e, q_last, lo + 0.1, hi - 0.1) == want
+    # the dead band: no candidate ends inside; the nearest to the range wins
+    assert kernels._tool_axis_turn(3.0, 2.8, -2.8, 2.8) == tool_axis_turn(3.0, 2.8, -2.8, 2.8, 0.0)
+
+
+def _random_rotation(rng):
+    return quaternion_to_rotation(rng.normal(size=4))
+
+
+def test_rotation_error_kernel_is_the_python_function_including_half_turns():
+    rng = np.random.default_rng(5)
+    out = np.empty(3)
+    cases = [(_random_rotation(rng), _random_rotation(rng)) for _ in range(300)]
+    R = _random_rotation(rng)
+    for axis in np.eye(3):  # exact half turns: the axis from the diagonal
+        K_ = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+        cases.append((((np.eye(3) + 2 * K_ @ K_)) @ R, R))
+    cases.append((R, R))  # no rotation
+    for T, R in cases:
+        kernels._rotation_error(T, R, out)
+        np.testing.assert_allclose(out, rotation_error(T, R), atol=1e-12)
+
+
+def _reference_twist(core, R, p, target, twist_ff, q_last):
+    """The desired twist as the Python functions compose it (feedback, wrist rule, caps)."""
+    pr = core.preset
+    V = np.array(twist_ff, float)
+    if target is not None:
+        err = rotation_error(quaternion_to_rotation(target[3:7]), R)
+        if q_last is not None:
+            err = joint_aware_rotation_error(err, R[:, 2], q_last, core.q_min[6],
+                                             core.q_max[6], WRIST_TURN_MARGIN)
+        V[:3] += pr.orientation_gain * err
+        V[3:] += pr.position_gain * (target[:3] - p)
+    w = np.linalg.norm(V[:3])
+    if w > pr.angular_speed_limit:
+        V[:3] *= pr.angular_speed_limit / w
+    v = np.linalg.norm(V[3:])
+    if pr.cartesian_speed_limit > 0 and v > pr.cartesian_speed_limit:
+        V[3:] *= pr.cartesian_speed_limit / v
+    return V
+
+
+def test_desired_twist_kernel_matches_the_python_composition():
+    preset = load_preset("default")
+    core = DiffIkCore(preset.diff_ik, preset.period)
+    rng = np.random.default_rng(9)
+    for _ in range(300):
+        q = rng.uniform(-2.5, 2.5, 7)
+        R, p, _ = grasp_kinematics(q)
+        target = np.r_[p + rng.normal(0, 0.05, 3), rng.normal(size=4)]
+        ff = rng.normal(0, 0.1, 6)
+        for tgt, q_last in ((target, float(q[6])), (target, None), (None, None)):
+            np.testing.assert_allclose(core.desired_twist(R, p, tgt, ff, q_last),
+                                       _reference_twist(core, R, p, tgt, ff, q_last),
+                                       atol=1e-12)
+
+
+def test_zero_quaternion_target_is_a_value_error():
+    preset = load_preset("default")
+    core = DiffIkCore(preset.diff_ik, preset.period)
+    R, p, _ = grasp_kinematics(np.zeros(7))
+    with pytest.raises(ValueError, match="no direction"):
+        core.desired_twist(R, p, np.r_[p, 0.0, 0.0, 0.0, 0.0], np.zeros(6))
+
+
+def test_non_finite_joints_raise_like_lapack_did():
+    """A NaN joint reaches the SVD, which refuses it (the IK system then brakes)."""
+    preset = load_preset("default")
+    core = DiffIkCore(preset.diff_ik, preset.period)
+    q = np.zeros(7)
+    q[2] = np.nan
+    with pytest.raises(np.linalg.LinAlgError):
+        core.step(q, np.zeros(7), np.r_[0.5, 0.0, 0.3, 1.0, 0.0, 0.0, 0.0], np.zeros(6))
