@@ -30,6 +30,16 @@ from drake_fold import kinematics as kin
 #: numba's options for every kernel: compiled once and cached; no fast-math (IEEE order kept).
 JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 
+def as_f64(a) -> np.ndarray:
+    """``a`` as a C-contiguous, writable float64 array for a kernel argument (``a`` itself when
+    it already is one; numba types read-only and strided arrays apart). A sequence of numbers
+    becomes a vector."""
+    if (type(a) is np.ndarray and a.dtype == np.float64 and a.flags.c_contiguous
+            and a.flags.writeable):
+        return a
+    return np.array(a, dtype=float, order="C")
+
+
 _D = np.array(kin.DH_D, dtype=float)
 # (alpha_i is a multiple of π/2: exact cosines and sines, as kinematics.scalar_chain uses)
 _CA = np.array([float(round(math.cos(a))) for a in kin.DH_ALPHA])

@@ -32,7 +32,7 @@ import scipy.sparse as sp
 
 from drake_fold import kinematics as kin
 from drake_fold import vec
-from drake_fold.compiled import grasp_kinematics_arrays
+from drake_fold.compiled import as_f64, grasp_kinematics_arrays
 from drake_fold.control import diff_ik_kernels as ik_kernels
 
 _GX, _GY, _GZ = (float(v) for v in kin.P_F_GRASP)
@@ -98,20 +98,6 @@ def _grasp_kinematics(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray
     for a in (R, p, J):  # remembered and shared: never written (grasp_kinematics_view)
         a.flags.writeable = False
     return R, p, J
-
-
-def _f64(v) -> np.ndarray:
-    """``v`` as a contiguous float64 vector (no copy when it already is one)."""
-    if type(v) is np.ndarray and v.dtype == np.float64 and v.flags.c_contiguous:
-        return v if v.flags.writeable else v.copy()  # (numba types read-only arrays apart)
-    return np.array(v, dtype=float).reshape(-1)
-
-
-def _f64_matrix(m) -> np.ndarray:
-    """``m`` as a C-contiguous float64 matrix (no copy when it already is one)."""
-    if type(m) is np.ndarray and m.dtype == np.float64 and m.flags.c_contiguous:
-        return m if m.flags.writeable else m.copy()
-    return np.array(m, dtype=float, order="C")
 
 
 def quaternion_to_rotation(quat_wxyz: np.ndarray) -> np.ndarray:
@@ -299,7 +285,7 @@ class DiffIkCore:
         Compiled: :func:`~.diff_ik_kernels.velocity_box_into`.
         """
         lo, hi = np.empty(7), np.empty(7)
-        ik_kernels.velocity_box_into(_f64(q), _f64(v_prev), self._limits, self.h, lo, hi)
+        ik_kernels.velocity_box_into(as_f64(q), as_f64(v_prev), self._limits, self.h, lo, hi)
         return lo, hi
 
     def desired_twist(self, R: np.ndarray, p: np.ndarray, target: np.ndarray | None,
@@ -317,8 +303,8 @@ class DiffIkCore:
         V = np.empty(6)
         has_target = target is not None
         status = ik_kernels.desired_twist_into(
-            _f64_matrix(R), _f64(p), _f64(target) if has_target else self._no_target,
-            has_target, _f64(twist_ff), 0.0 if q_last is None else float(q_last),
+            as_f64(R), as_f64(p), as_f64(target) if has_target else self._no_target,
+            has_target, as_f64(twist_ff), 0.0 if q_last is None else float(q_last),
             q_last is not None, self._twist_params, V)
         if status == ik_kernels.KERNEL_BAD_QUATERNION:
             raise ValueError(f"quaternion has no direction: {target[3:7]}")
@@ -328,7 +314,7 @@ class DiffIkCore:
                        V: np.ndarray) -> tuple[np.ndarray, int]:
         """Joint velocities (7) [rad/s] that best realise twist ``V``; and a status code."""
         ik_kernels.qp_data_into(
-            _f64(q), _f64(v_prev), _f64_matrix(J), _f64(V), self.w_sqrt, self._limits,
+            as_f64(q), as_f64(v_prev), as_f64(J), as_f64(V), self.w_sqrt, self._limits,
             self._qp_params, self._speed_dirs, self.use_speed_cap, self._P_flat_i,
             self._A_flat_i, self._A_full, self._Px, self._qvec, self._l, self._u, self._x0,
             self._Ax)
@@ -379,8 +365,8 @@ class DiffIkCore:
             return q + self.h * v, v, STATUS_BAD_INPUT
         has_target = target is not None
         status = ik_kernels.tick_data_into(
-            _f64(q), _f64(v_prev), _f64(target) if has_target else self._no_target, has_target,
-            _f64(twist_ff), self.joint_aware_wrist, self.w_sqrt, self._limits,
+            as_f64(q), as_f64(v_prev), as_f64(target) if has_target else self._no_target, has_target,
+            as_f64(twist_ff), self.joint_aware_wrist, self.w_sqrt, self._limits,
             self._twist_params, self._qp_params,
             self._speed_dirs, self.use_speed_cap, self._P_flat_i, self._A_flat_i, self._A_full,
             self._Px, self._qvec, self._l, self._u, self._x0, self._Ax, self._J)

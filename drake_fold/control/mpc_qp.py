@@ -29,6 +29,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from drake_fold import vec
+from drake_fold.compiled import as_f64
+from drake_fold.control import mpc_kernels
 from drake_fold.control.diff_ik_core import INACCURATE, MAX_ITER, OSQP_INF, SOLVED, OsqpWorkspace
 
 #: Edge-constraint directions are refreshed when one turned by more than this [rad].
@@ -149,6 +151,14 @@ class CollaborativeMpcCore:
         self._q_velocity = -2.0 * pr.velocity_weight
         self._q_accel = -2.0 * pr.acceleration_weight
         self._q_position = -2.0 * self.wpos
+        # The compiled kernel's index and scalar vectors (mpc_kernels' docstring).
+        self._rows = np.array([self._dyn_row, self._accel_row, *self._box_rows, *self._edge_rows,
+                               self.ip, self.isl], dtype=np.int64)
+        self._params = np.array([h, pr.max_acceleration * h, 2.0 * pr.max_acceleration, 0.0,
+                                 self._cos_update, OSQP_INF, self._q_velocity, self._q_accel])
+        self._q = np.zeros(n)  # the linear cost, rewritten each tick (osqp copies it)
+        self._no_base = np.zeros(n)
+        self.normals = np.ascontiguousarray(self.normals, dtype=float)
         self.qp = OsqpWorkspace(P, np.zeros(n), A, self.lower, self.upper,
                                 eps_abs=pr.solver_tolerance, eps_rel=pr.solver_tolerance,
                                 max_iter=pr.max_iterations)
@@ -189,51 +199,24 @@ class CollaborativeMpcCore:
             :data:`MPC_OK`, :data:`MPC_INACCURATE` or :data:`MPC_SOLVER_FAILED` (then v, p are
             zeros and the caller must hold).
         """
-        pr, N, h = self.preset, self.N, self.h
-        a_h = pr.max_acceleration * h
-        # bounds that depend on the state
-        a = self._dyn_row  # (its rows beyond the first three are constant zeros)
-        self.lower[a:a + 3] = self.upper[a:a + 3] = p0 + 0.5 * h * v0
-        a = self._accel_row
-        self.lower[a:a + 3], self.upper[a:a + 3] = v0 - a_h, v0 + a_h
-        # the box, widened only as far as a command already outside/heading out must go to stop
-        lo, hi = stopping_box(p0.tolist(), v0.tolist(), self._box_lo_l, self._box_hi_l,
-                              2.0 * pr.max_acceleration)
-        a, b = self._box_rows
-        self.lower[a:b].reshape(N, 3)[:] = lo
-        self.upper[a:b].reshape(N, 3)[:] = hi
-        # edge normals: directions from the operator's corner to the robot in the last plan
-        Ax = None
-        a, b = self._edge_rows
-        if edge_limit > 0.0:
-            base = linearize_at if linearize_at is not None else warm
-            guess = base[self.ip:self.isl].reshape(N, 3) if base is not None else ref_pos
-            d = guess - corner_pos
-            # (np.add / np.minimum .reduce: what .sum / .min call, without their wrappers)
-            norms = np.sqrt(_add_rows(d * d))  # np.linalg.norm(d, axis=1)
-            good = norms > 1e-6
-            new = np.where(good[:, None], d / np.maximum(norms, 1e-6)[:, None], self.normals)
-            # a direction turned by more than NORMAL_UPDATE_ANGLE (arccos is decreasing)
-            if np.minimum.reduce(_add_rows(new * self.normals)) < self._cos_update:
-                self.normals = new
-                self.A.data[self._edge_data_idx.reshape(-1)] = new.reshape(-1)
-                Ax = self.A.data
-                self.refactorisations += 1
-            self.upper[a:b] = edge_limit + _add_rows(self.normals * corner_pos)
+        base = linearize_at if linearize_at is not None else warm
+        self._params[3] = edge_limit
+        q = self._q
+        if mpc_kernels.qp_vectors_into(
+                as_f64(p0), as_f64(v0), as_f64(ref_pos), as_f64(ref_vel), as_f64(corner_pos),
+                as_f64(base) if base is not None else self._no_base, base is not None,
+                self.normals, self.box_lo, self.box_hi, self._rows, self._params,
+                self._q_template, self._q_position, self.lower, self.upper, q):
+            self.A.data[self._edge_data_idx.reshape(-1)] = self.normals.reshape(-1)
+            Ax = self.A.data
+            self.refactorisations += 1
         else:
-            self.upper[a:b] = OSQP_INF
-        # linear cost
-        # (the template holds a linear, exact-penalty slack cost, so small violations are not
-        # traded for tracking: any slack costs at least edge_slack_weight/10 per metre)
-        q = self._q_template.copy()
-        q[:3 * N] = self._q_velocity * ref_vel.reshape(-1)
-        q[:3] += self._q_accel * v0
-        q[self.ip:self.isl] = self._q_position * ref_pos.reshape(-1)
+            Ax = None
         x, status_val = self.qp.solve(q=q, lower=self.lower, upper=self.upper, Ax=Ax, x0=warm)
         result = self._accept(x, status_val, v0)
         if result is not None:
             return result
-        return np.zeros((N, 3)), np.zeros((N, 3)), MPC_SOLVER_FAILED
+        return np.zeros((self.N, 3)), np.zeros((self.N, 3)), MPC_SOLVER_FAILED
 
     def _accept(self, x: np.ndarray | None, status_val: int, v0: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray, int] | None:

@@ -192,6 +192,12 @@ _ARRAY_FIELDS = ("bias", "_tare_sum", "wrench_S", "R_WS", "last_force_W")
 _SHARED_ARRAYS = ("_tool_com_S", "_held_point_S", "_q_matrix")
 
 
+#: Relative change of the posterior covariance below which the filter counts as converged.
+STEADY_COVARIANCE_TOLERANCE = 1e-12
+#: Relative difference of sample periods that counts as the same period (clock rounding).
+STEADY_PERIOD_TOLERANCE = 1e-9
+
+
 class WrenchFilterCore:
     """Tare + gravity and inertial compensation + per-axis random-walk Kalman filter."""
 
@@ -230,6 +236,7 @@ class WrenchFilterCore:
         self._tool_com_S = np.asarray(config.tool_com_S, dtype=float)
         self._held_point_S = np.asarray(config.held_mass_point_S, dtype=float)
         self._q_dt = float("nan")  # the sample period of the cached process noise _q_matrix
+        self._steady_dt = float("nan")  # the period at which the filter has converged
         self._q_matrix = np.zeros((6, 6))
 
     def request_tare(self) -> None:
@@ -304,17 +311,38 @@ class WrenchFilterCore:
         else:
             if self.kf is None:
                 self.kf = self._make_filter(z, dt)
+                self._steady_dt = float("nan")
             else:
-                if dt != self._q_dt:  # the same period sample after sample: build Q once
-                    self._q_dt, self._q_matrix = dt, np.diag(self._process_noise(dt))
-                self.kf.Q = self._q_matrix  # (predict's own Q: no per-call argument checks)
-                self.kf.predict()
-                self.kf.update(z.reshape(6, 1))
+                self._filter(z, dt)
             self.wrench_S = self.kf.x[:, 0].copy()
         f_W = self.R_WS @ self.wrench_S[:3]
         self.force_step = vec.norm(f_W - self.last_force_W)
         self.last_force_W = f_W
         return True
+
+    def _filter(self, z: np.ndarray, dt: float) -> None:
+        """One predict/update of the Kalman filter with sample ``z`` (6) after ``dt`` [s].
+
+        F = H = I and Q, R are constant for a given sample period, so the covariance and gain
+        converge to fixed values: once a full update leaves the posterior covariance unchanged
+        (to 1e-12 relative), the samples that follow at the same period (to 1e-9, the clock's
+        rounding) use filterpy's steady-state predict/update (``x`` only, with the converged
+        gain); any other period runs the full filter again until it converges anew.
+        """
+        kf = self.kf
+        if dt != self._q_dt:  # the same period sample after sample: build Q once
+            self._q_dt, self._q_matrix = dt, np.diag(self._process_noise(dt))
+        if abs(dt - self._steady_dt) <= STEADY_PERIOD_TOLERANCE * dt:
+            kf.predict_steadystate()
+            kf.update_steadystate(z.reshape(6, 1))
+            return
+        P_before = kf.P
+        kf.Q = self._q_matrix  # (predict's own Q: no per-call argument checks)
+        kf.predict()
+        kf.update(z.reshape(6, 1))
+        change = float(np.abs(kf.P - P_before).max())
+        converged = change <= STEADY_COVARIANCE_TOLERANCE * float(np.abs(P_before).max())
+        self._steady_dt = dt if converged else float("nan")
 
     def force_W(self) -> np.ndarray:
         """Compensated, smoothed force [N] in the world frame (``wrench_W()[:3]``)."""

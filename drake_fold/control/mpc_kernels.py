@@ -1,0 +1,124 @@
+"""Compiled per-tick numerics of the collaborative MPC's QP (numba; see :mod:`drake_fold.compiled`).
+
+:class:`~drake_fold.control.mpc_qp.CollaborativeMpcCore` owns the QP and its vectors;
+:func:`qp_vectors_into` rewrites, for one tick, every bound and cost entry that depends on the
+state, and the edge-constraint normals when one turned too far — the work its ``solve`` did
+with a dozen NumPy expressions, in the same operation order (the same floats).
+
+Index vector ``rows`` (int64): ``dyn`` row, ``accel`` row, ``box`` first and end row, ``edge``
+first and end row, then ``ip`` and ``isl`` (where the positions and the slacks start in x).
+Scalars ``params`` (float64): ``h`` [s], ``a·h`` [m/s], ``2a`` [m/s²], the edge limit ``L``
+[m] (≤ 0: no edge constraint), cos of the normal-update angle, osqp's infinity, and the
+velocity and acceleration cost factors.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from drake_fold.compiled import JIT
+
+
+@njit(**JIT)
+def _fmin(a, b):
+    return a if (a < b or a != a) else b
+
+
+@njit(**JIT)
+def _fmax(a, b):
+    return a if (a > b or a != a) else b
+
+
+_SIG = ("b1(f8[::1], f8[::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[::1], b1, f8[:, ::1], "
+        "f8[::1], f8[::1], i8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1])")
+
+
+@njit(_SIG, **JIT)
+def qp_vectors_into(p0, v0, ref_pos, ref_vel, corner_pos, base, has_base, normals, box_lo,
+                    box_hi, rows, params, q_template, q_position, lower, upper, q):
+    """One tick's state-dependent QP data, written in place.
+
+    Args:
+        p0, v0: commanded grasp point [m] and velocity [m/s] (3 each).
+        ref_pos, ref_vel: (N, 3) reference positions [m] and velocities [m/s].
+        corner_pos: (N, 3) predicted operator corner [m].
+        base: the solution whose positions set the edge normals (when ``has_base``; else the
+            reference positions do).
+        normals: (N, 3) edge normals (rewritten when one turned by more than the angle).
+        box_lo, box_hi: workspace box [m] (3 each).
+        rows, params: see the module docstring.
+        q_template: the constant part of the linear cost (n).
+        q_position: the position cost factors (3N).
+        lower, upper, q: the QP's bounds (m each) and linear cost (n), written.
+
+    Returns:
+        True when the normals were rewritten (the constraint matrix must be updated).
+    """
+    N = ref_pos.shape[0]
+    h, a_h, two_a, edge_limit, cos_update, inf = (params[0], params[1], params[2], params[3],
+                                                   params[4], params[5])
+    q_velocity, q_accel = params[6], params[7]
+    dyn, accel, box_a, edge_a = rows[0], rows[1], rows[2], rows[4]
+    ip = rows[6]
+    half_h = 0.5 * h
+    for i in range(3):
+        x = p0[i] + half_h * v0[i]
+        lower[dyn + i] = x
+        upper[dyn + i] = x
+        lower[accel + i] = v0[i] - a_h
+        upper[accel + i] = v0[i] + a_h
+    # the box, widened only as far as a command already outside/heading out must go to stop
+    for i in range(3):
+        p, v = p0[i], v0[i]
+        d_stop = v * v / two_a
+        lo = _fmin(box_lo[i], p - (d_stop if v < 0.0 else 0.0))
+        hi = _fmax(box_hi[i], p + (d_stop if v > 0.0 else 0.0))
+        for k in range(N):
+            lower[box_a + 3 * k + i] = lo
+            upper[box_a + 3 * k + i] = hi
+    changed = False
+    if edge_limit > 0.0:
+        new = np.empty((N, 3))
+        smallest = math.inf
+        any_nan = False
+        for k in range(N):
+            if has_base:
+                g0, g1, g2 = base[ip + 3 * k], base[ip + 3 * k + 1], base[ip + 3 * k + 2]
+            else:
+                g0, g1, g2 = ref_pos[k, 0], ref_pos[k, 1], ref_pos[k, 2]
+            d0, d1, d2 = g0 - corner_pos[k, 0], g1 - corner_pos[k, 1], g2 - corner_pos[k, 2]
+            norm = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            if norm > 1e-6:
+                m = _fmax(norm, 1e-6)
+                new[k, 0], new[k, 1], new[k, 2] = d0 / m, d1 / m, d2 / m
+            else:
+                new[k, 0], new[k, 1], new[k, 2] = normals[k, 0], normals[k, 1], normals[k, 2]
+            c = new[k, 0] * normals[k, 0] + new[k, 1] * normals[k, 1] + new[k, 2] * normals[k, 2]
+            if c != c:
+                any_nan = True
+            elif c < smallest:
+                smallest = c
+        # (a NaN makes the minimum NaN, which is not below the threshold: no update)
+        if not any_nan and smallest < cos_update:
+            normals[:, :] = new
+            changed = True
+        for k in range(N):
+            upper[edge_a + k] = edge_limit + (normals[k, 0] * corner_pos[k, 0]
+                                              + normals[k, 1] * corner_pos[k, 1]
+                                              + normals[k, 2] * corner_pos[k, 2])
+    else:
+        for k in range(N):
+            upper[edge_a + k] = inf
+    # linear cost: the constant template, then velocity, first-step acceleration and position
+    for j in range(q.size):
+        q[j] = q_template[j]
+    for k in range(N):
+        for i in range(3):
+            q[3 * k + i] = q_velocity * ref_vel[k, i]
+            q[ip + 3 * k + i] = q_position[3 * k + i] * ref_pos[k, i]
+    for i in range(3):
+        q[i] += q_accel * v0[i]
+    return changed
