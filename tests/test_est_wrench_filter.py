@@ -218,3 +218,31 @@ def test_cross3_equals_numpy_cross():
     for _ in range(20):
         a, b = rng.normal(size=3), rng.normal(size=3)
         np.testing.assert_allclose(cross3(a, b), np.cross(a, b), rtol=1e-14, atol=1e-15)
+
+
+def _filter_run(samples, times, q):
+    core = WrenchFilterCore(WrenchFilterConfig())
+    out = []
+    for t, w in zip(times, samples, strict=True):
+        core.step(t, w, q)
+        out.append(core.wrench_W())
+    return core, np.array(out)
+
+
+def test_steady_state_filter_equals_the_full_filter_and_leaves_it_after_a_gap(monkeypatch):
+    """Once the covariance has converged at the sample period, filterpy's steady-state
+    predict/update gives the full filter's estimates; a skipped sample (another period) runs
+    the full filter again, and it converges again."""
+    import drake_fold.estimation.wrench_filter as wf
+
+    rng = np.random.default_rng(21)
+    n = 3000
+    times = np.cumsum(np.where(np.arange(n) % 700 == 350, 0.008, 0.004))
+    samples = [reading(Q_A, contact_W=(0.0, 2.0 if i > 1500 else 0.0, 0.0), rng=rng)
+               for i in range(n)]
+    steady, a = _filter_run(samples, times, Q_A)
+    assert steady._steady_dt == pytest.approx(0.004)  # converged again after the last gap
+    monkeypatch.setattr(wf, "STEADY_COVARIANCE_TOLERANCE", -1.0)  # never counts as converged
+    full, b = _filter_run(samples, times, Q_A)
+    assert np.isnan(full._steady_dt)
+    np.testing.assert_allclose(a, b, rtol=0.0, atol=1e-9)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import gc
+import os
 
 import numpy as np
 import pytest
@@ -60,3 +61,31 @@ def test_slack_collector_monitor_and_arguments():
         SlackCollector(middle_every=0)
     with pytest.raises(ValueError):
         SlackCollector(full_every=-1)
+
+
+def test_realtime_thread_pins_and_restores_the_scheduling():
+    from drake_fold.realtime import RealtimeThread, default_cpu
+
+    if not hasattr(os, "sched_setaffinity"):
+        pytest.skip("no CPU affinity on this platform")
+    before = (os.sched_getscheduler(0), os.sched_getaffinity(0))
+    with RealtimeThread() as rt:
+        s = rt.scheduling
+        assert s.cpu == default_cpu() == max(before[1])
+        assert os.sched_getaffinity(0) == {s.cpu}
+        if s.policy == "SCHED_FIFO":  # granted (root or an rtprio limit)
+            assert os.sched_getscheduler(0) == os.SCHED_FIFO and s.priority == 50
+        else:  # refused: said why, and the thread kept its policy
+            assert "SCHED_FIFO" in s.detail and os.sched_getscheduler(0) == before[0]
+    assert (os.sched_getscheduler(0), os.sched_getaffinity(0)) == before
+    with RealtimeThread(priority=0, cpu=-1) as rt:  # neither: a no-op
+        assert rt.scheduling.as_dict() == {"cpu": None, "policy": "SCHED_OTHER", "priority": 0,
+                                           "detail": ""}
+        assert os.sched_getaffinity(0) == before[1]
+
+
+def test_realtime_thread_rejects_an_impossible_priority():
+    from drake_fold.realtime import RealtimeThread
+
+    with pytest.raises(ValueError, match="0..99"):
+        RealtimeThread(priority=120)

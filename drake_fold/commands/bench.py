@@ -22,7 +22,10 @@ Times, with the real cores and ``time.perf_counter``:
   how fast the host runs during the bench (a shared host's speed drifts by up to 2×).
 
 Each as ``{"p50", "p99", "max"}`` in ms, written to ``DIR/bench.json``. Every timed loop runs
-as ``drake-fold hardware run`` runs its loop (:class:`drake_fold.realtime.SlackCollector`):
+as ``drake-fold hardware run`` runs its loop: pinned to one CPU under SCHED_FIFO
+(:class:`drake_fold.realtime.RealtimeThread`; ``--no-realtime`` times ordinary threads;
+``scheduling`` in ``bench.json`` says what the OS granted) and with
+:class:`drake_fold.realtime.SlackCollector`:
 the start-up heap collected and frozen, so a full collection of it (~40 ms here) is never
 timed as a tick; automatic garbage collection off, the young generation collected between
 the ticks, outside the timed part.
@@ -46,7 +49,7 @@ from drake_fold.control.mpc import MpcFollowerCore
 from drake_fold.control.mpc_core import FollowerState, yaw_quaternion
 from drake_fold.control.presets import load_preset
 from drake_fold.control.safety_core import SafetyCore, SafetyInputs
-from drake_fold.realtime import SlackCollector
+from drake_fold.realtime import DEFAULT_PRIORITY, RealtimeThread, SlackCollector
 
 Q_START = np.deg2rad([0.0, -30.0, 0.0, 70.0, 0.0, -80.0, 0.0])
 
@@ -266,9 +269,31 @@ def bench_diagram_tick(preset, ticks: int, scenario_name: str = "two_folds"
                  "host_reference": reference}
 
 
-def run_bench(out_dir: Path, preset_name: str = "default", ticks: int = 5000) -> dict:
-    """Run all timings and write ``out_dir/bench.json``; returns the result."""
+def run_bench(out_dir: Path, preset_name: str = "default", ticks: int = 5000,
+              realtime: bool = True) -> dict:
+    """Run all timings and write ``out_dir/bench.json``; returns the result.
+
+    With ``realtime`` (the default) every timed loop runs as ``drake-fold hardware run`` runs
+    the control loop: its thread pinned to one CPU under SCHED_FIFO
+    (:class:`~drake_fold.realtime.RealtimeThread`); ``bench.json``'s ``scheduling`` says what
+    the OS granted. Without it, the loops run as ordinary time-shared threads.
+    """
     preset = load_preset(preset_name)
+    with RealtimeThread(DEFAULT_PRIORITY if realtime else 0, None if realtime else -1) as rt:
+        result = _timings(preset, ticks)
+    result["scheduling"] = rt.scheduling.as_dict()
+    result["preset"] = preset_name
+    result["period_s"] = preset.period
+    result["ticks"] = ticks
+    result["load_average"] = list(os.getloadavg())
+    result["machine"] = {"python": platform.python_version(), "processor": platform.processor(),
+                         "machine": platform.machine(), "cpus": os.cpu_count()}
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "bench.json").write_text(json.dumps(result, indent=2))
+    return result
+
+
+def _timings(preset, ticks: int) -> dict:
     result = {
         "diff_ik_ms": stats_ms(bench_diff_ik(preset, ticks)),
         "mpc_ms": stats_ms(bench_mpc(preset, ticks)),
@@ -285,19 +310,16 @@ def run_bench(out_dir: Path, preset_name: str = "default", ticks: int = 5000) ->
     result["core_chain_tick_ms"] = stats_ms(chain)
     result["tick_parts"] = parts + ["mpc", "diff_ik", "safety"]
     result["tick_parts_missing"] = missing
-    result["preset"] = preset_name
-    result["period_s"] = preset.period
-    result["ticks"] = ticks
-    result["load_average"] = list(os.getloadavg())
-    result["machine"] = {"python": platform.python_version(), "processor": platform.processor(),
-                         "machine": platform.machine(), "cpus": os.cpu_count()}
-    out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "bench.json").write_text(json.dumps(result, indent=2))
     return result
 
 
 def _handler(args) -> int:
-    result = run_bench(Path(args.out), args.preset, args.ticks)
+    result = run_bench(Path(args.out), args.preset, args.ticks, realtime=not args.no_realtime)
+    sched = result["scheduling"]
+    print(f"scheduling: {sched['policy']}"
+          + (f" priority {sched['priority']}" if sched["priority"] else "")
+          + (f", pinned to CPU {sched['cpu']}" if sched["cpu"] is not None else ", not pinned")
+          + (f" ({sched['detail']})" if sched["detail"] else ""))
     for key in ("diff_ik_ms", "mpc_ms", "controller_tick_ms", "controller_tick_unpreempted_ms",
                 "core_chain_tick_ms"):
         s = result[key]
@@ -325,4 +347,7 @@ def register(subparsers) -> None:
     p.add_argument("--out", default="bench_out", help="output folder for bench.json")
     p.add_argument("--preset", default="default", help="controller preset name or YAML path")
     p.add_argument("--ticks", type=int, default=5000, help="ticks per timing")
+    p.add_argument("--no-realtime", action="store_true",
+                   help="time the loops as ordinary threads (default: pinned to one CPU under "
+                        "SCHED_FIFO, as `drake-fold hardware run` runs the control loop)")
     p.set_defaults(handler=_handler)

@@ -23,6 +23,9 @@ def register(subparsers) -> None:
     r.add_argument("--controller", default="full", choices=("full", "sway"),
                    help="full = drake_fold.controller.add_controller; sway = link exercise")
     r.add_argument("--duration", type=float, default=None, help="[s] (default: the scenario's)")
+    r.add_argument("--no-realtime", action="store_true",
+                   help="run the control loop as an ordinary thread (default: pinned to one CPU "
+                        "under SCHED_FIFO priority 50 when the OS allows it)")
     r.set_defaults(handler=run_run)
     s = sub.add_parser("selftest", help="start emulators and drivers, run the controller "
                        "against them over LCM, write DIR/selftest.json")
@@ -84,7 +87,7 @@ def run_run(args: argparse.Namespace) -> int:
     from pydrake.systems.framework import DiagramBuilder
 
     from drake_fold.config.hardware import load_hardware_config
-    from drake_fold.realtime import SlackCollector
+    from drake_fold.realtime import DEFAULT_PRIORITY, RealtimeThread, SlackCollector
     from drake_fold.scenario import load_scenario
     from drake_fold.station.hardware_station import make_hardware_station
 
@@ -107,8 +110,14 @@ def run_run(args: argparse.Namespace) -> int:
     collector = SlackCollector()
     sim.set_monitor(collector.monitor)
     duration = args.duration or scenario.duration_limit
+    rt = RealtimeThread(0 if args.no_realtime else DEFAULT_PRIORITY,
+                        -1 if args.no_realtime else None)
     try:
-        with collector:
+        with collector, rt:
+            s = rt.scheduling
+            print(f"control loop: {s.policy}" + (f" {s.priority}" if s.priority else "")
+                  + (f" on CPU {s.cpu}" if s.cpu is not None else "")
+                  + (f" ({s.detail})" if s.detail else ""), file=sys.stderr)
             sim.AdvanceTo(duration)
     except KeyboardInterrupt:
         print("interrupted: the drivers hold the arm once commands stop", file=sys.stderr)
