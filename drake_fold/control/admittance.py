@@ -26,6 +26,8 @@ import math
 import numpy as np
 
 from drake_fold import vec
+from drake_fold.compiled import as_f64
+from drake_fold.control.follower_kernels import mass_damper_into
 
 
 @dataclasses.dataclass(frozen=True)
@@ -96,6 +98,9 @@ class AdmittanceCore:
     def __init__(self, preset, period: float) -> None:
         self.preset = preset
         self.h = float(period)
+        self._params = np.array([self.h, preset.dead_zone, preset.force_saturation,
+                                 preset.stiffness, preset.mass, preset.damping,
+                                 preset.max_speed, preset.max_offset], dtype=float)
 
     def step(self, state: AdmittanceState, force_W: np.ndarray,
              fold_axis: np.ndarray | None) -> AdmittanceState:
@@ -105,26 +110,21 @@ class AdmittanceCore:
         if not vec.all_finite(f):
             f = np.zeros(2)
         f_filt = low_pass(state.force, f, pr.filter_cutoff, h)
-        e = f_filt - desired_force(pr.pretension, fold_axis)
+        desired = desired_force(pr.pretension, fold_axis)
+        e = f_filt - desired
         if pr.law == "off":
             return AdmittanceState(np.zeros(2), np.zeros(2), f_filt)
         if pr.law == "proportional":
             offset = saturate(proportional_force_step(e, pr.kp, pr.dead_zone), pr.max_offset)
             velocity = (offset - state.offset) / h
             return AdmittanceState(offset, saturate(velocity, max(pr.max_speed, 1e-9)), f_filt)
-        e = saturate(vector_dead_zone(e, pr.dead_zone), pr.force_saturation)
-        x, v = state.offset, state.velocity
-        # semi-implicit: damping implicit, spring explicit
-        v = (v + h * (e - pr.stiffness * x) / pr.mass) / (1.0 + h * pr.damping / pr.mass)
-        v = saturate(v, pr.max_speed)
-        x_new = x + h * v
-        n = vec.norm(x_new)
-        if n > pr.max_offset:
-            x_new = x_new * (pr.max_offset / n)
-            radial = x_new / max(pr.max_offset, 1e-12)
-            outward = float(v @ radial)
-            if outward > 0.0:
-                v = v - outward * radial
+        # The mass–damper (compiled: follower_kernels.mass_damper_into): the force error beyond
+        # the dead zone, saturated, drives a semi-implicit mass–damper (damping implicit,
+        # spring explicit); its speed and offset are capped, and at the offset cap the
+        # outward velocity is removed.
+        x_new, v = np.empty(2), np.empty(2)
+        mass_damper_into(as_f64(state.offset), as_f64(state.velocity), as_f64(f_filt),
+                         as_f64(desired), self._params, x_new, v)
         return AdmittanceState(x_new, v, f_filt)
 
 

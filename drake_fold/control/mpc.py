@@ -30,13 +30,14 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from drake_fold import vec
+from drake_fold.compiled import as_f64
+from drake_fold.control import follower_kernels
 from drake_fold.control.admittance import AdmittanceCore, AdmittanceFollowerCore, AdmittanceState
 from drake_fold.control.mpc_core import (
     FollowerState,
     braking_step,
     finite,
     grip_offset,
-    predict_hand,
     refine_grip_offset,
     seed_yaw,
     step_plan_and_start,
@@ -72,6 +73,7 @@ class MpcFollowerCore:
         self.admittance = AdmittanceCore(preset.admittance, self.h)
         N, H = self.mpc.N, self.mpc.h
         self.times = H * np.arange(1, N + 1)
+        self._corner, self._ref, self._ref_vel = np.zeros((N, 3)), np.zeros((N, 3)), np.zeros((N, 3))
         # A tick much shorter than the horizon step moves the plan by a small fraction of a
         # step: the last solution as it is warm-starts osqp in half the iterations of the
         # one-step shift (same solution to the solver tolerance).
@@ -117,12 +119,12 @@ class MpcFollowerCore:
         offset = grip_offset(state, hand_line) if m.rotate_grip_offset else state.hand_to_corner
         corner_now = np.asarray(hand_p) - offset
         lead = m.latency_compensation + (hand_age if m.frame_age_compensation else 0.0)
-        corner, corner_vel = predict_hand(corner_now, np.asarray(hand_v), self.times, lead,
-                                          m.max_extrapolation)
-        ref = corner + state.edge
-        ref[:, :2] += adm.offset
-        ref_vel = corner_vel.copy()
-        ref_vel[:, :2] += adm.velocity
+        # corner: predict_hand's extrapolation; ref = corner + edge (+ admittance in-plane)
+        corner, ref, ref_vel = self._corner, self._ref, self._ref_vel  # (solve copies them)
+        follower_kernels.reference_into(as_f64(corner_now), as_f64(hand_v), self.times, float(lead),
+                                   float(m.max_extrapolation), as_f64(state.edge),
+                                   as_f64(adm.offset), as_f64(adm.velocity), corner, ref,
+                                   ref_vel)
         # The edge normals are linearised about the one-step-shifted last plan (as always);
         # osqp is warm-started from the unshifted one when the tick is short (see __init__).
         shifted = self.mpc.shift(state.warm) if state.warm is not None else None

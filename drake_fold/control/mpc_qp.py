@@ -30,7 +30,7 @@ import scipy.sparse as sp
 
 from drake_fold import vec
 from drake_fold.compiled import as_f64
-from drake_fold.control import mpc_kernels
+from drake_fold.control import follower_kernels
 from drake_fold.control.diff_ik_core import INACCURATE, MAX_ITER, OSQP_INF, SOLVED, OsqpWorkspace
 
 #: Edge-constraint directions are refreshed when one turned by more than this [rad].
@@ -151,7 +151,7 @@ class CollaborativeMpcCore:
         self._q_velocity = -2.0 * pr.velocity_weight
         self._q_accel = -2.0 * pr.acceleration_weight
         self._q_position = -2.0 * self.wpos
-        # The compiled kernel's index and scalar vectors (mpc_kernels' docstring).
+        # The compiled kernel's index and scalar vectors (follower_kernels' docstring).
         self._rows = np.array([self._dyn_row, self._accel_row, *self._box_rows, *self._edge_rows,
                                self.ip, self.isl], dtype=np.int64)
         self._params = np.array([h, pr.max_acceleration * h, 2.0 * pr.max_acceleration, 0.0,
@@ -202,7 +202,7 @@ class CollaborativeMpcCore:
         base = linearize_at if linearize_at is not None else warm
         self._params[3] = edge_limit
         q = self._q
-        if mpc_kernels.qp_vectors_into(
+        if follower_kernels.qp_vectors_into(
                 as_f64(p0), as_f64(v0), as_f64(ref_pos), as_f64(ref_vel), as_f64(corner_pos),
                 as_f64(base) if base is not None else self._no_base, base is not None,
                 self.normals, self.box_lo, self.box_hi, self._rows, self._params,

@@ -1,5 +1,7 @@
-"""Compiled per-tick numerics of the collaborative MPC's QP (numba; see :mod:`drake_fold.compiled`).
+"""Compiled per-tick numerics of the followers (numba; see :mod:`drake_fold.compiled`).
 
+The collaborative MPC's QP data (:func:`qp_vectors_into`), its reference over the horizon
+(:func:`reference_into`) and the admittance's mass–damper (:func:`mass_damper_into`).
 :class:`~drake_fold.control.mpc_qp.CollaborativeMpcCore` owns the QP and its vectors;
 :func:`qp_vectors_into` rewrites, for one tick, every bound and cost entry that depends on the
 state, and the edge-constraint normals when one turned too far — the work its ``solve`` did
@@ -122,3 +124,80 @@ def qp_vectors_into(p0, v0, ref_pos, ref_vel, corner_pos, base, has_base, normal
     for i in range(3):
         q[i] += q_accel * v0[i]
     return changed
+
+
+@njit("void(f8[::1], f8[::1], f8[::1], f8, f8, f8[::1], f8[::1], f8[::1], f8[:, ::1], "
+      "f8[:, ::1], f8[:, ::1])", **JIT)
+def reference_into(corner_now, hand_v, times, lead, max_extrapolation, edge, adm_offset,
+                   adm_velocity, corner, ref, ref_vel):
+    """The MPC's reference over the horizon, written in place.
+
+    The operator's corner ``corner_now`` [m] moving at ``hand_v`` [m/s] is extrapolated
+    ``lead + times[k]`` ahead, capped at ``max_extrapolation`` [s] (beyond it: held still) —
+    :func:`~drake_fold.control.mpc_core.predict_hand` — into ``corner`` (N, 3); the robot's
+    reference ``ref`` is that plus the held ``edge`` and, in the table plane, the admittance
+    offset [m]; ``ref_vel`` the corner's velocity plus the admittance velocity [m/s].
+    """
+    for k in range(times.size):
+        t = times[k] + lead
+        s = _fmin(t, max_extrapolation)
+        moving = t < max_extrapolation
+        for i in range(3):
+            c = corner_now[i] + s * hand_v[i]
+            cv = hand_v[i] if moving else 0.0
+            corner[k, i] = c
+            r = c + edge[i]
+            if i < 2:
+                r += adm_offset[i]
+                cv += adm_velocity[i]
+            ref[k, i] = r
+            ref_vel[k, i] = cv
+
+
+@njit(**JIT)
+def _norm2(a0, a1):
+    return math.sqrt(a0 * a0 + a1 * a1)
+
+
+@njit("void(f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1])", **JIT)
+def mass_damper_into(offset, velocity, force, desired, params, out_offset, out_velocity):
+    """One tick of the admittance's mass–damper law in the table plane (2-vectors), in place.
+
+    ``force`` is the low-passed force [N] (already updated with ``force_now``), ``desired`` the
+    pretension force [N]; ``params``: tick ``h`` [s], dead zone [N], force saturation [N],
+    stiffness [N/m], mass [kg], damping [N·s/m], speed limit [m/s], offset limit [m]. The rule
+    of :meth:`~drake_fold.control.admittance.AdmittanceCore.step`, which low-passes.
+    """
+    h, dead_zone, f_sat, k, mass, damping, v_max, x_max = (
+        params[0], params[1], params[2], params[3], params[4], params[5], params[6], params[7])
+    e0, e1 = force[0] - desired[0], force[1] - desired[1]
+    n = _norm2(e0, e1)
+    if n <= dead_zone:
+        e0, e1 = 0.0, 0.0
+    else:
+        s = (n - dead_zone) / n
+        e0, e1 = e0 * s, e1 * s
+    n = _norm2(e0, e1)
+    if n > f_sat:
+        s = f_sat / n
+        e0, e1 = e0 * s, e1 * s
+    x0, x1 = offset[0], offset[1]
+    den = 1.0 + h * damping / mass
+    v0 = (velocity[0] + h * (e0 - k * x0) / mass) / den
+    v1 = (velocity[1] + h * (e1 - k * x1) / mass) / den
+    n = _norm2(v0, v1)
+    if n > v_max:
+        s = v_max / n
+        v0, v1 = v0 * s, v1 * s
+    x0, x1 = x0 + h * v0, x1 + h * v1
+    n = _norm2(x0, x1)
+    if n > x_max:
+        s = x_max / n
+        x0, x1 = x0 * s, x1 * s
+        r = max(x_max, 1e-12)
+        r0, r1 = x0 / r, x1 / r
+        outward = v0 * r0 + v1 * r1
+        if outward > 0.0:
+            v0, v1 = v0 - outward * r0, v1 - outward * r1
+    out_offset[0], out_offset[1] = x0, x1
+    out_velocity[0], out_velocity[1] = v0, v1
