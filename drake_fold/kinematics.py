@@ -10,8 +10,6 @@ flange ``lwr_flange``.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 #: DH link offsets d_i [m].
@@ -60,9 +58,6 @@ def forward_kinematics(q: np.ndarray) -> np.ndarray:
     return link_frames(q)[-1]
 
 
-_D = [float(d) for d in DH_D]
-_CA = [float(round(np.cos(a))) for a in DH_ALPHA]
-_SA = [float(round(np.sin(a))) for a in DH_ALPHA]
 
 
 #: The last few results of :func:`scalar_chain` by joint bytes: one control period asks for
@@ -73,7 +68,7 @@ _CHAIN_MEMO_SIZE = 4
 
 
 def scalar_chain(q) -> tuple[tuple[float, ...], tuple[float, float, float], tuple[tuple, ...]]:
-    """The DH chain with scalar math (~10× faster than :func:`link_frames` for one q).
+    """The DH chain with scalar math, compiled (~100× faster than :func:`link_frames` for one q).
 
     Uses that every ``a_i`` is zero and every ``alpha_i`` a multiple of π/2. The results for
     the last :data:`_CHAIN_MEMO_SIZE` joint vectors are remembered (all immutable tuples).
@@ -104,34 +99,17 @@ def memoized(memo: dict, size: int, q, compute):
 
 
 def _scalar_chain(q) -> tuple[tuple[float, ...], tuple[float, float, float], tuple[tuple, ...]]:
-    """:func:`scalar_chain` without the memo."""
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
-    px = py = pz = 0.0
-    axes = []
-    for i in range(NUM_JOINTS):
-        axes.append((r02, r12, r22, px, py, pz))
-        c, s = math.cos(q[i]), math.sin(q[i])
-        d, ca, sa = _D[i], _CA[i], _SA[i]
-        px += d * r02
-        py += d * r12
-        pz += d * r22
-        # R ← R · Rz(q): new columns 0, 1; column 2 unchanged.
-        a0, a1 = r00 * c + r01 * s, r01 * c - r00 * s
-        b0, b1 = r10 * c + r11 * s, r11 * c - r10 * s
-        e0, e1 = r20 * c + r21 * s, r21 * c - r20 * s
-        # R ← R · Rx(alpha): col1' = ca col1 + sa col2, col2' = ca col2 − sa col1.
-        r00, r10, r20 = a0, b0, e0
-        r01, r02 = ca * a1 + sa * r02, ca * r02 - sa * a1
-        r11, r12 = ca * b1 + sa * r12, ca * r12 - sa * b1
-        r21, r22 = ca * e1 + sa * r22, ca * r22 - sa * e1
-    return (r00, r01, r02, r10, r11, r12, r20, r21, r22), (px, py, pz), tuple(axes)
+    """:func:`scalar_chain` without the memo (the compiled chain,
+    :func:`drake_fold.compiled.chain_arrays`, as tuples)."""
+    R, p, axes = _compiled.chain_arrays(q)
+    return tuple(R.ravel().tolist()), tuple(p.tolist()), tuple(map(tuple, axes.tolist()))
 
 
 def flange_pose(q) -> tuple[np.ndarray, np.ndarray]:
-    """Flange rotation R_0F (3×3) and origin p_0F (3) [m] for joints q [rad] (scalar math;
-    equal to :func:`forward_kinematics`)."""
-    R, p, _ = scalar_chain(q)
-    return np.array(R).reshape(3, 3), np.array(p)
+    """Flange rotation R_0F (3×3) and origin p_0F (3) [m] for joints q [rad] (the compiled
+    scalar chain; equal to :func:`forward_kinematics`); new arrays."""
+    R, p, _ = _compiled.chain_arrays(q)
+    return R, p
 
 
 def geometric_jacobian(q: np.ndarray) -> np.ndarray:
@@ -173,3 +151,7 @@ def grasp_point_jacobian(q: np.ndarray) -> np.ndarray:
     J_out = J.copy()
     J_out[3:, :] = J[3:, :] + np.cross(J[:3, :].T, r).T
     return J_out
+
+
+# The compiled chain (imported last: drake_fold.compiled reads this module's DH table).
+from drake_fold import compiled as _compiled  # noqa: E402
