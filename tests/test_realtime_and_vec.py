@@ -89,3 +89,35 @@ def test_realtime_thread_rejects_an_impossible_priority():
 
     with pytest.raises(ValueError, match="0..99"):
         RealtimeThread(priority=120)
+
+
+def test_eval_or_reads_a_value_a_default_or_reraises_an_upstream_error():
+    from pydrake.systems.framework import DiagramBuilder, LeafSystem
+
+    from drake_fold.port_read import eval_or
+
+    class Reader(LeafSystem):
+        def __init__(self):
+            super().__init__()
+            self.u = self.DeclareVectorInputPort("u", 2)
+
+    class Broken(LeafSystem):
+        def __init__(self):
+            super().__init__()
+
+            def calc(context, output):
+                raise RuntimeError("upstream failed")
+            self.DeclareVectorOutputPort("y", 2, calc)
+
+    reader = Reader()
+    ctx = reader.CreateDefaultContext()
+    assert eval_or(reader.u, ctx, "absent") == "absent"  # neither connected nor fixed
+    reader.u.FixValue(ctx, [1.0, 2.0])
+    assert eval_or(reader.u, ctx).tolist() == [1.0, 2.0]
+    b = DiagramBuilder()
+    r2, broken = b.AddSystem(Reader()), b.AddSystem(Broken())
+    b.Connect(broken.get_output_port(), r2.u)
+    diagram = b.Build()
+    root = diagram.CreateDefaultContext()
+    with pytest.raises(RuntimeError, match="upstream failed"):
+        eval_or(r2.u, r2.GetMyContextFromRoot(root), "absent")

@@ -22,6 +22,7 @@ from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from drake_fold import vec
 from drake_fold.control.diff_ik_core import STATUS_BAD_INPUT, DiffIkCore
+from drake_fold.port_read import eval_or
 
 # State: [started, q_cmd (7), v_cmd (7), status, q_cmd of the previous tick (7)].
 _N_STATE = 23
@@ -95,8 +96,9 @@ class DifferentialIK(LeafSystem):
                 return EventStatus.DidNothing()  # nothing to integrate from yet
             x[:] = 0.0
             x[0], x[1:8] = 1.0, q
-        if self._q_sent.HasValue(context):
-            q_sent = np.asarray(self._q_sent.Eval(context))
+        q_sent = eval_or(self._q_sent, context)
+        if q_sent is not None:
+            q_sent = np.asarray(q_sent)
             # Depending on event ordering the supervisor has passed on this tick's or the
             # previous tick's command; anything else means it held or braked the robot.
             sent, xl = q_sent.tolist(), x.tolist()
@@ -105,9 +107,10 @@ class DifferentialIK(LeafSystem):
             ) > _REBASE_TOLERANCE:
                 x[1:8], x[8:15] = q_sent, 0.0
         x[16:23] = x[1:8]
-        target = self._target.Eval(context) if self._target.HasValue(context) else None
-        twist = (self._velocity.Eval(context) if self._velocity.HasValue(context)
-                 else np.zeros(6))
+        target = eval_or(self._target, context)
+        twist = eval_or(self._velocity, context)
+        if twist is None:
+            twist = np.zeros(6)
         try:
             q_next, v, status = self.core.step(x[1:8], x[8:15], target, twist)
         except (ValueError, np.linalg.LinAlgError):

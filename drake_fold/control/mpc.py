@@ -55,6 +55,7 @@ from drake_fold.control.mpc_qp import (
 )
 from drake_fold.decision.phases import ControlMode
 from drake_fold.frozen import replace
+from drake_fold.port_read import eval_or
 
 
 class MpcFollowerCore:
@@ -200,11 +201,11 @@ class FollowerSystem(LeafSystem):
         self._solver_faults = tuple((float(b), float(e)) for b, e in windows)
 
     def _read(self, port, context, default=None):
-        return port.Eval(context) if port.HasValue(context) else default
+        return eval_or(port, context, default)
 
     def _update(self, context, state) -> EventStatus:
         old = context.get_abstract_state(self._state).get_value()
-        plan = self._plan.Eval(context) if self._plan.HasValue(context) else None
+        plan = eval_or(self._plan, context)
         if type(plan) is object:
             plan = None
         yaw = self._read(self._ee_yaw, context)

@@ -19,6 +19,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from drake_fold.control.safety_core import SafetyCore, SafetyInputs, SafetyState
+from drake_fold.port_read import eval_or
 
 _VECTOR_INPUTS = {"q_command": 7, "q_measured": 7, "v_estimated": 7, "wrench_measured": 6,
                   "force_W": 3, "kinect_timestamp": 1, "ft_timestamp": 1, "tracking_lost": 1,
@@ -61,11 +62,8 @@ class SafetySupervisor(LeafSystem):
     def _read(self, context) -> SafetyInputs:
         values = {}
         for name, port, scalar in self._ports:
-            if port.HasValue(context):
-                v = port.Eval(context)  # a new float array (pydrake copies the value)
-                values[name] = float(v[0]) if scalar else v
-            else:
-                values[name] = None
+            v = eval_or(port, context)  # a new float array (pydrake copies the value)
+            values[name] = None if v is None else (float(v[0]) if scalar else v)
         # Every field given: the frozen dataclass's __init__ would only set them one by one.
         x = object.__new__(SafetyInputs)
         x.__dict__.update(values)

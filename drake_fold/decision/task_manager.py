@@ -38,6 +38,7 @@ from drake_fold.decision.corners import as_pose_matrix
 from drake_fold.decision.phases import TaskInputs
 from drake_fold.decision.task_core import task_step
 from drake_fold.decision.task_state import TaskState
+from drake_fold.port_read import eval_or
 
 #: Vector inputs: name → size.
 TASK_INPUTS: dict[str, int] = {
@@ -122,7 +123,7 @@ class TaskManager(LeafSystem):
 
     def _update(self, context: Context, state: State) -> EventStatus:
         # The ports in TASK_INPUTS order, which is from_vectors' argument order.
-        r = [port.Eval(context) if default is None or port.HasValue(context) else default
+        r = [port.Eval(context) if default is None else eval_or(port, context, default)
              for port, default in self._reads]
         u = TaskInputs.from_vectors(context.get_time(), *r)
         new = task_step(self.task_state(context), u, self._period, self._cfg, self._X_WC)

@@ -33,6 +33,7 @@ from drake_fold.config.estimation import WrenchFilterConfig
 from drake_fold.config.validation import validate
 from drake_fold.estimation import diagonal_linalg
 from drake_fold.estimation.fast_copy import Snapshot, copy_kalman
+from drake_fold.port_read import eval_or
 
 
 def gravity_wrench_S(R_WS: np.ndarray, masses: list[tuple[float, np.ndarray]],
@@ -412,11 +413,13 @@ class WrenchFilter(LeafSystem):
     def _update(self, context, state) -> EventStatus:
         frozen_core, request = context.get_abstract_state(self._state).get_value().value
         core = frozen_core.copy()  # the stored snapshot is never changed
-        if self._tare.HasValue(context):
-            last_request, request = request, float(self._tare.Eval(context)[0])
+        tare = eval_or(self._tare, context)
+        if tare is not None:
+            last_request, request = request, float(tare[0])
             if request > 0.5 >= last_request:
                 core.request_tare()
-        held = float(self._held.Eval(context)[0]) if self._held.HasValue(context) else 0.0
+        held = eval_or(self._held, context)
+        held = 0.0 if held is None else float(held[0])
         core.step(context.get_time(), self._wrench.Eval(context), self._q.Eval(context),
                   held if np.isfinite(held) else 0.0)
         state.get_mutable_abstract_state(self._state).set_value(Snapshot((core, request)))
