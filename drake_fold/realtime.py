@@ -13,8 +13,10 @@ next period is due — so that cycles made anyway are still reclaimed and memory
 between the timed periods, exactly as the hardware loop does.
 
 :class:`RealtimeThread` gives the loop's thread a CPU of its own and the real-time FIFO
-scheduling policy, as a Linux real-time loop is run (it needs root or an ``rtprio`` limit;
-without them it says so and the loop runs as before).
+scheduling policy, as a Linux real-time loop is run (``drake-fold hardware run --realtime``;
+it needs root or an ``rtprio`` limit, and without them it says so and the loop runs as before).
+On a shared 2-core host like the bench machine it does not shorten the periods: their spread
+comes from the host, not from other processes here.
 """
 
 from __future__ import annotations

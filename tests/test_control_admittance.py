@@ -111,13 +111,6 @@ def test_bench_writes_the_three_timings(tmp_path):
     calm = data["controller_tick_unpreempted_ms"]
     if data["controller_tick_preempted"] < 1.0:
         assert calm["max"] <= data["controller_tick_ms"]["max"]
-    # The loops ran as the hardware loop runs (pinned; FIFO where the OS allows it), and the
-    # thread is back to its own scheduling afterwards.
-    import os
-    sched = data["scheduling"]
-    assert sched["policy"] in ("SCHED_FIFO", "SCHED_OTHER")
-    assert sched["policy"] == "SCHED_FIFO" or "SCHED_FIFO" in sched["detail"]
-    if hasattr(os, "sched_getscheduler"):
-        assert os.sched_getscheduler(0) == os.SCHED_OTHER
-        assert sched["cpu"] is None or os.sched_getaffinity(0) != {sched["cpu"]} or \
-            os.cpu_count() == 1
+    # By default the loops run as ordinary threads (``--realtime`` pins them under FIFO).
+    assert data["scheduling"] == {"cpu": None, "policy": "SCHED_OTHER", "priority": 0,
+                                  "detail": ""}

@@ -22,9 +22,9 @@ Times, with the real cores and ``time.perf_counter``:
   how fast the host runs during the bench (a shared host's speed drifts by up to 2×).
 
 Each as ``{"p50", "p99", "max"}`` in ms, written to ``DIR/bench.json``. Every timed loop runs
-as ``drake-fold hardware run`` runs its loop: pinned to one CPU under SCHED_FIFO
-(:class:`drake_fold.realtime.RealtimeThread`; ``--no-realtime`` times ordinary threads;
-``scheduling`` in ``bench.json`` says what the OS granted) and with
+as ``drake-fold hardware run`` runs its loop (with ``--realtime``, as ``hardware run --realtime``
+does: pinned to one CPU under SCHED_FIFO, :class:`drake_fold.realtime.RealtimeThread`;
+``scheduling`` in ``bench.json`` says what the OS granted), with
 :class:`drake_fold.realtime.SlackCollector`:
 the start-up heap collected and frozen, so a full collection of it (~40 ms here) is never
 timed as a tick; automatic garbage collection off, the young generation collected between
@@ -52,6 +52,20 @@ from drake_fold.control.safety_core import SafetyCore, SafetyInputs
 from drake_fold.realtime import DEFAULT_PRIORITY, RealtimeThread, SlackCollector
 
 Q_START = np.deg2rad([0.0, -30.0, 0.0, 70.0, 0.0, -80.0, 0.0])
+
+#: Idle time after each timed period while the loops run under SCHED_FIFO [s] (≥ 5 % of a
+#: period, kept short so that little else runs on the CPU in between). The real loop
+#: sleeps most of each 4 ms period; back to back, a real-time thread would use the whole CPU
+#: and Linux's real-time throttling (``sched_rt_runtime_us``, 95 % per second) would stop it for
+#: ~50 ms each second, inside whichever period is running then.
+REST_UNDER_FIFO = 0.1e-3
+_rest_s = 0.0
+
+
+def _rest() -> None:
+    """Between two timed periods: the idle time the real-time loop has (see REST_UNDER_FIFO)."""
+    if _rest_s > 0.0:
+        time.sleep(_rest_s)
 
 
 def involuntary_switches() -> int:
@@ -100,6 +114,7 @@ def bench_diff_ik(preset, ticks: int) -> list[float]:
             q, v, _ = core.step(q, v, target, np.zeros(6))
             out.append(time.perf_counter() - t0)
             collector.after_step()
+            _rest()
     return out
 
 
@@ -114,6 +129,7 @@ def bench_mpc(preset, ticks: int) -> list[float]:
             st = core.step(st, hp, hv, plan, ee, np.array([0.0, 1.5, 0.0]))
             out.append(time.perf_counter() - t0)
             collector.after_step()
+            _rest()
     return out
 
 
@@ -200,6 +216,7 @@ def bench_tick(preset, ticks: int) -> tuple[list[float], list[str], list[str]]:
             q = sst.q_out
             out.append(time.perf_counter() - t0)
             collector.after_step()
+            _rest()
     return out, sorted(parts), missing
 
 
@@ -262,6 +279,7 @@ def bench_diagram_tick(preset, ticks: int, scenario_name: str = "two_folds"
             bench_cell.follow(cell)
             phases.add(bench_cell.phase(cell))
             collector.after_step()
+            _rest()
     status = cell.parts.follower.GetOutputPort("mpc_status").Eval(
         cell.parts.follower.GetMyContextFromRoot(cell.context))
     return out, {"phases": sorted(phases), "final_mpc_status": int(status[0]),
@@ -270,17 +288,23 @@ def bench_diagram_tick(preset, ticks: int, scenario_name: str = "two_folds"
 
 
 def run_bench(out_dir: Path, preset_name: str = "default", ticks: int = 5000,
-              realtime: bool = True) -> dict:
+              realtime: bool = False) -> dict:
     """Run all timings and write ``out_dir/bench.json``; returns the result.
 
-    With ``realtime`` (the default) every timed loop runs as ``drake-fold hardware run`` runs
-    the control loop: its thread pinned to one CPU under SCHED_FIFO
-    (:class:`~drake_fold.realtime.RealtimeThread`); ``bench.json``'s ``scheduling`` says what
-    the OS granted. Without it, the loops run as ordinary time-shared threads.
+    With ``realtime`` every timed loop runs as ``drake-fold hardware run --realtime`` runs the
+    control loop: its thread pinned to one CPU under SCHED_FIFO
+    (:class:`~drake_fold.realtime.RealtimeThread`), idle :data:`REST_UNDER_FIFO` after each
+    period; ``bench.json``'s ``scheduling`` says what the OS granted. By default the loops run
+    as ordinary time-shared threads.
     """
+    global _rest_s
     preset = load_preset(preset_name)
     with RealtimeThread(DEFAULT_PRIORITY if realtime else 0, None if realtime else -1) as rt:
-        result = _timings(preset, ticks)
+        _rest_s = REST_UNDER_FIFO if rt.scheduling.policy == "SCHED_FIFO" else 0.0
+        try:
+            result = _timings(preset, ticks)
+        finally:
+            _rest_s = 0.0
     result["scheduling"] = rt.scheduling.as_dict()
     result["preset"] = preset_name
     result["period_s"] = preset.period
@@ -314,7 +338,7 @@ def _timings(preset, ticks: int) -> dict:
 
 
 def _handler(args) -> int:
-    result = run_bench(Path(args.out), args.preset, args.ticks, realtime=not args.no_realtime)
+    result = run_bench(Path(args.out), args.preset, args.ticks, realtime=args.realtime)
     sched = result["scheduling"]
     print(f"scheduling: {sched['policy']}"
           + (f" priority {sched['priority']}" if sched["priority"] else "")
@@ -347,7 +371,8 @@ def register(subparsers) -> None:
     p.add_argument("--out", default="bench_out", help="output folder for bench.json")
     p.add_argument("--preset", default="default", help="controller preset name or YAML path")
     p.add_argument("--ticks", type=int, default=5000, help="ticks per timing")
-    p.add_argument("--no-realtime", action="store_true",
-                   help="time the loops as ordinary threads (default: pinned to one CPU under "
-                        "SCHED_FIFO, as `drake-fold hardware run` runs the control loop)")
+    p.add_argument("--realtime", action="store_true",
+                   help="time the loops pinned to one CPU under SCHED_FIFO, as `drake-fold "
+                        "hardware run --realtime` runs the control loop (needs root or an "
+                        "rtprio limit; default: ordinary threads)")
     p.set_defaults(handler=_handler)

@@ -23,9 +23,10 @@ def register(subparsers) -> None:
     r.add_argument("--controller", default="full", choices=("full", "sway"),
                    help="full = drake_fold.controller.add_controller; sway = link exercise")
     r.add_argument("--duration", type=float, default=None, help="[s] (default: the scenario's)")
-    r.add_argument("--no-realtime", action="store_true",
-                   help="run the control loop as an ordinary thread (default: pinned to one CPU "
-                        "under SCHED_FIFO priority 50 when the OS allows it)")
+    r.add_argument("--realtime", action="store_true",
+                   help="pin the control loop to one CPU under SCHED_FIFO priority 50 (needs "
+                        "root or an rtprio limit; keep the drivers on other CPUs: a FIFO loop "
+                        "that overruns starves ordinary processes on its CPU)")
     r.set_defaults(handler=run_run)
     s = sub.add_parser("selftest", help="start emulators and drivers, run the controller "
                        "against them over LCM, write DIR/selftest.json")
@@ -110,8 +111,8 @@ def run_run(args: argparse.Namespace) -> int:
     collector = SlackCollector()
     sim.set_monitor(collector.monitor)
     duration = args.duration or scenario.duration_limit
-    rt = RealtimeThread(0 if args.no_realtime else DEFAULT_PRIORITY,
-                        -1 if args.no_realtime else None)
+    rt = RealtimeThread(DEFAULT_PRIORITY if args.realtime else 0,
+                        None if args.realtime else -1)
     try:
         with collector, rt:
             s = rt.scheduling
