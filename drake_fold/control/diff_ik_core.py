@@ -35,7 +35,6 @@ from drake_fold import vec
 from drake_fold.compiled import as_f64, grasp_kinematics_arrays
 from drake_fold.control import diff_ik_kernels as ik_kernels
 
-_GX, _GY, _GZ = (float(v) for v in kin.P_F_GRASP)
 
 #: A turn about the tool axis must leave joint 7 this far inside its (margined) limits [rad].
 WRIST_TURN_MARGIN = math.radians(7.0)
@@ -80,15 +79,6 @@ def grasp_kinematics_view(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nda
     """:func:`grasp_kinematics`'s remembered arrays themselves, read-only (no copies: for the
     per-tick callers that only read them; writing into one raises ``ValueError``)."""
     return kin.memoized(_KINEMATICS_MEMO, _KINEMATICS_MEMO_SIZE, q, _grasp_kinematics)
-
-
-def grasp_point_of_chain(R: tuple, p: tuple) -> tuple[float, float, float]:
-    """Grasp-point origin [m] from a :func:`~drake_fold.kinematics.scalar_chain` flange pose
-    (``R`` row-major, 9 floats; ``p`` 3 floats), in scalar math."""
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = R
-    return (p[0] + r00 * _GX + r01 * _GY + r02 * _GZ,
-            p[1] + r10 * _GX + r11 * _GY + r12 * _GZ,
-            p[2] + r20 * _GX + r21 * _GY + r22 * _GZ)
 
 
 def _grasp_kinematics(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -157,6 +157,7 @@ class CollaborativeMpcCore:
         self._params = np.array([h, pr.max_acceleration * h, 2.0 * pr.max_acceleration, 0.0,
                                  self._cos_update, OSQP_INF, self._q_velocity, self._q_accel])
         self._q = np.zeros(n)  # the linear cost, rewritten each tick (osqp copies it)
+        self._last_x: np.ndarray | None = None
         self._no_base = np.zeros(n)
         self.normals = np.ascontiguousarray(self.normals, dtype=float)
         self.qp = OsqpWorkspace(P, np.zeros(n), A, self.lower, self.upper,
@@ -213,6 +214,7 @@ class CollaborativeMpcCore:
         else:
             Ax = None
         x, status_val = self.qp.solve(q=q, lower=self.lower, upper=self.upper, Ax=Ax, x0=warm)
+        self._last_x = x  # (a copy of osqp's solution, never written: shared by last_solution)
         result = self._accept(x, status_val, v0)
         if result is not None:
             return result
@@ -249,6 +251,6 @@ class CollaborativeMpcCore:
         return x[self._shift_index]
 
     def last_solution(self) -> np.ndarray | None:
-        """The raw primal solution of the last solve (n)."""
-        raw = self.qp._raw
-        return np.array(raw.solution.x) if raw is not None else None
+        """The raw primal solution of the last solve (n; None before the first). Read only by
+        contract: it is the array :meth:`solve` got from osqp, shared, never written."""
+        return self._last_x

@@ -43,7 +43,8 @@ import numpy as np
 
 from drake_fold import kinematics as kin
 from drake_fold import vec
-from drake_fold.control.diff_ik_core import grasp_kinematics_view, grasp_point_of_chain
+from drake_fold.compiled import grasp_kinematics_arrays
+from drake_fold.control.diff_ik_core import grasp_kinematics_view
 
 STATUS_OK, STATUS_HOLD, STATUS_ABORT = 0, 1, 2
 CAUSES = ("nan", "joint_position", "joint_velocity", "joint_step", "ee_speed", "workspace",
@@ -168,9 +169,9 @@ class SafetyCore:
         key = q.tobytes()
         hit = self._positions.get(key)
         if hit is None:
-            R, p, _ = kin.scalar_chain(q)
-            gx, gy, gz = grasp_point_of_chain(R, p)
-            hit = (np.array([gx, gy, gz]), self._outside(gx, gy, gz))
+            p = grasp_kinematics_arrays(q)[1]  # (compiled: the grasp point of the scalar chain)
+            gx, gy, gz = p.tolist()
+            hit = (p, self._outside(gx, gy, gz))
             if len(self._positions) >= 4:
                 self._positions.pop(next(iter(self._positions)))
             self._positions[key] = hit
