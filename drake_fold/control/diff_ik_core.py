@@ -35,7 +35,6 @@ from drake_fold import vec
 from drake_fold.compiled import as_f64, grasp_kinematics_arrays
 from drake_fold.control import diff_ik_kernels as ik_kernels
 
-
 #: A turn about the tool axis must leave joint 7 this far inside its (margined) limits [rad].
 WRIST_TURN_MARGIN = math.radians(7.0)
 
