@@ -40,6 +40,18 @@ def as_f64(a) -> np.ndarray:
     return np.array(a, dtype=float, order="C")
 
 
+@njit(**JIT)
+def fmin(a, b):
+    """``np.minimum`` of two floats in a kernel: the smaller, NaN when either is NaN."""
+    return a if (a < b or a != a) else b
+
+
+@njit(**JIT)
+def fmax(a, b):
+    """``np.maximum`` of two floats in a kernel: the larger, NaN when either is NaN."""
+    return a if (a > b or a != a) else b
+
+
 _D = np.array(kin.DH_D, dtype=float)
 # (alpha_i is a multiple of π/2: exact cosines and sines, as kinematics.scalar_chain uses)
 _CA = np.array([float(round(math.cos(a))) for a in kin.DH_ALPHA])

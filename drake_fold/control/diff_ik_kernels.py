@@ -26,19 +26,11 @@ import numpy as np
 from numba import njit
 
 from drake_fold.compiled import JIT, _grasp
+from drake_fold.compiled import fmax as _fmax
+from drake_fold.compiled import fmin as _fmin
 
 #: Status codes of the kernels.
 KERNEL_OK, KERNEL_BAD_QUATERNION = 0, 1
-
-
-@njit(**JIT)
-def _fmin(a, b):
-    return a if (a < b or a != a) else b
-
-
-@njit(**JIT)
-def _fmax(a, b):
-    return a if (a > b or a != a) else b
 
 
 @njit(**JIT)

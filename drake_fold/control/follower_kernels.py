@@ -22,17 +22,8 @@ import numpy as np
 from numba import njit
 
 from drake_fold.compiled import JIT
-
-
-@njit(**JIT)
-def _fmin(a, b):
-    return a if (a < b or a != a) else b
-
-
-@njit(**JIT)
-def _fmax(a, b):
-    return a if (a > b or a != a) else b
-
+from drake_fold.compiled import fmax as _fmax
+from drake_fold.compiled import fmin as _fmin
 
 _SIG = ("b1(f8[::1], f8[::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[::1], b1, f8[:, ::1], "
         "f8[::1], f8[::1], i8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1])")
