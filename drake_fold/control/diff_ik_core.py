@@ -207,20 +207,13 @@ class DiffIkCore:
         self.v_max = kin.V_MAX * preset.velocity_fraction
         self.a_max = np.asarray(preset.acceleration_limit, dtype=float)
         self._a_h = self.a_max * self.h  # velocity change per tick [rad/s]
-        self._v_min = -self.v_max
-        # The limits as float lists, for velocity_box's per-joint float math.
-        self._q_min_l, self._q_max_l = self.q_min.tolist(), self.q_max.tolist()
-        self._v_max_l, self._a_max_l = self.v_max.tolist(), self.a_max.tolist()
-        self._a_h_l = self._a_h.tolist()
         self.q_nominal = np.asarray(preset.nominal_q, dtype=float)
         w = np.r_[[preset.orientation_weight] * 3, [preset.position_weight] * 3]
         self.w = w
         self.w_sqrt = np.sqrt(w)
-        self._w_column = self.w_sqrt[:, None]
         self.use_speed_cap = preset.cartesian_speed_limit > 0.0
         self.speed_rhs = preset.cartesian_speed_limit / _SPEED_POLYTOPE_OUTER
         n_rows = 7 + (len(_SPEED_DIRECTIONS) if self.use_speed_cap else 0)
-        self._triu = np.triu_indices(7)
         P0 = sp.csc_matrix(np.triu(np.ones((7, 7))))
         A_dense = np.ones((n_rows, 7))
         A_dense[:7] = np.eye(7) + 0.0
@@ -354,11 +347,11 @@ class DiffIkCore:
             return q + self.h * v, v, STATUS_BAD_INPUT
         has_target = target is not None
         status = ik_kernels.tick_data_into(
-            as_f64(q), as_f64(v_prev), as_f64(target) if has_target else self._no_target, has_target,
-            as_f64(twist_ff), self.joint_aware_wrist, self.w_sqrt, self._limits,
-            self._twist_params, self._qp_params,
-            self._speed_dirs, self.use_speed_cap, self._P_flat_i, self._A_flat_i, self._A_full,
-            self._Px, self._qvec, self._l, self._u, self._x0, self._Ax, self._J)
+            as_f64(q), as_f64(v_prev), as_f64(target) if has_target else self._no_target,
+            has_target, as_f64(twist_ff), self.joint_aware_wrist, self.w_sqrt, self._limits,
+            self._twist_params, self._qp_params, self._speed_dirs, self.use_speed_cap,
+            self._P_flat_i, self._A_flat_i, self._A_full, self._Px, self._qvec, self._l,
+            self._u, self._x0, self._Ax, self._J)
         if status == ik_kernels.KERNEL_BAD_QUATERNION:
             raise ValueError(f"quaternion has no direction: {target[3:7]}")
         v, status = self._solve_qp(q, v_prev, self._J)

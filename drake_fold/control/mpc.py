@@ -74,7 +74,8 @@ class MpcFollowerCore:
         self.admittance = AdmittanceCore(preset.admittance, self.h)
         N, H = self.mpc.N, self.mpc.h
         self.times = H * np.arange(1, N + 1)
-        self._corner, self._ref, self._ref_vel = np.zeros((N, 3)), np.zeros((N, 3)), np.zeros((N, 3))
+        # The reference's buffers (rewritten each tick; the QP copies them)
+        self._corner, self._ref, self._ref_vel = (np.zeros((N, 3)) for _ in range(3))
         # A tick much shorter than the horizon step moves the plan by a small fraction of a
         # step: the last solution as it is warm-starts osqp in half the iterations of the
         # one-step shift (same solution to the solver tolerance).
@@ -121,11 +122,11 @@ class MpcFollowerCore:
         corner_now = np.asarray(hand_p) - offset
         lead = m.latency_compensation + (hand_age if m.frame_age_compensation else 0.0)
         # corner: predict_hand's extrapolation; ref = corner + edge (+ admittance in-plane)
-        corner, ref, ref_vel = self._corner, self._ref, self._ref_vel  # (solve copies them)
-        follower_kernels.reference_into(as_f64(corner_now), as_f64(hand_v), self.times, float(lead),
-                                   float(m.max_extrapolation), as_f64(state.edge),
-                                   as_f64(adm.offset), as_f64(adm.velocity), corner, ref,
-                                   ref_vel)
+        corner, ref, ref_vel = self._corner, self._ref, self._ref_vel
+        follower_kernels.reference_into(
+            as_f64(corner_now), as_f64(hand_v), self.times, float(lead),
+            float(m.max_extrapolation), as_f64(state.edge), as_f64(adm.offset),
+            as_f64(adm.velocity), corner, ref, ref_vel)
         # The edge normals are linearised about the one-step-shifted last plan (as always);
         # osqp is warm-started from the unshifted one when the tick is short (see __init__).
         shifted = self.mpc.shift(state.warm) if state.warm is not None else None
