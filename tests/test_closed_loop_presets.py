@@ -6,9 +6,9 @@ end fold 1 in order. The ``admittance`` preset must finish it. The ``original`` 
 seed's controller: 1.125 Hz commands, 9–18 cm behind the hand) finishes it on seed 0 or not
 depending on one hand-tip estimate at the moment the operator lets go: the release counts as
 "at the end corner" within 10 cm, and a change of 1e-18 rad in the IK's commands moves that
-estimate from 3.1 to 10.9 cm away (the robot's paths then still agree to 1 mm); it does not
-finish fold 1 on seeds 1–4 either. For it, fold 1 must end either completed or in a hold the
-task logged with its cause.
+estimate from 3.1 to 10.9 cm away (the robot's paths then still agree to 1 mm). It finishes
+fold 1 on each of seeds 1–20. For it, fold 1 must end either completed or in a hold the task
+logged with its cause.
 """
 
 from __future__ import annotations
