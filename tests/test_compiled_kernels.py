@@ -9,7 +9,6 @@ import pytest
 
 from drake_fold import compiled
 from drake_fold import kinematics as kin
-from drake_fold.control import diff_ik_kernels as kernels
 from drake_fold.control.diff_ik_core import (
     WRIST_TURN_MARGIN,
     DiffIkCore,
@@ -41,26 +40,38 @@ def test_grasp_kinematics_match_the_reference_dh_chain():
         np.testing.assert_allclose(J, kin.grasp_point_jacobian(q), atol=1e-12)
 
 
+def _turn_by_the_rule(e, q_last, lo, hi):
+    """The wrist rule stated plainly: of e, e − 2π, e + 2π the smallest |turn| ending inside
+    [lo, hi]; else the least violation (then the smallest |turn|)."""
+    candidates = [e, e - 2.0 * math.pi, e + 2.0 * math.pi]
+
+    def violation(c):
+        return max(lo - (q_last + c), (q_last + c) - hi, 0.0)
+
+    inside = [c for c in candidates if violation(c) == 0.0]
+    if inside:
+        return min(inside, key=abs)
+    return min(candidates, key=lambda c: (violation(c), abs(c)))
+
+
 @pytest.mark.parametrize("seed", [0, 1])
-def test_tool_axis_turn_kernel_is_the_python_rule(seed):
+def test_tool_axis_turn_follows_the_stated_rule(seed):
     rng = np.random.default_rng(seed)
-    lo, hi = -2.9, 2.9
     for _ in range(2000):
-        e = rng.uniform(-math.pi, math.pi)
-        q_last = rng.uniform(-3.1, 3.1)
-        want = tool_axis_turn(e, q_last, lo, hi, 0.1)
-        assert kernels._tool_axis_turn(e, q_last, lo + 0.1, hi - 0.1) == want
+        e, q_last = rng.uniform(-math.pi, math.pi), rng.uniform(-3.1, 3.1)
+        assert tool_axis_turn(e, q_last, -2.9, 2.9, 0.1) == _turn_by_the_rule(e, q_last, -2.8, 2.8)
     # the dead band: no candidate ends inside; the nearest to the range wins
-    assert kernels._tool_axis_turn(3.0, 2.8, -2.8, 2.8) == tool_axis_turn(3.0, 2.8, -2.8, 2.8, 0.0)
+    assert tool_axis_turn(3.0, 2.8, -2.8, 2.8, 0.0) == _turn_by_the_rule(3.0, 2.8, -2.8, 2.8)
 
 
 def _random_rotation(rng):
     return quaternion_to_rotation(rng.normal(size=4))
 
 
-def test_rotation_error_kernel_is_the_python_function_including_half_turns():
+def test_rotation_error_is_the_rotation_vector_including_half_turns():
+    from scipy.spatial.transform import Rotation
+
     rng = np.random.default_rng(5)
-    out = np.empty(3)
     cases = [(_random_rotation(rng), _random_rotation(rng)) for _ in range(300)]
     R = _random_rotation(rng)
     for axis in np.eye(3):  # exact half turns: the axis from the diagonal
@@ -68,8 +79,9 @@ def test_rotation_error_kernel_is_the_python_function_including_half_turns():
         cases.append((((np.eye(3) + 2 * K_ @ K_)) @ R, R))
     cases.append((R, R))  # no rotation
     for T, R in cases:
-        kernels._rotation_error(T, R, out)
-        np.testing.assert_allclose(out, rotation_error(T, R), atol=1e-12)
+        w = rotation_error(T, R)
+        assert np.linalg.norm(w) <= math.pi + 1e-12
+        np.testing.assert_allclose(Rotation.from_rotvec(w).as_matrix(), T @ R.T, atol=1e-9)
 
 
 def _reference_twist(core, R, p, target, twist_ff, q_last):

@@ -90,36 +90,23 @@ def _grasp_kinematics(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray
 
 
 def quaternion_to_rotation(quat_wxyz: np.ndarray) -> np.ndarray:
-    """Rotation matrix of a (not necessarily unit) quaternion [w, x, y, z]."""
-    w, x, y, z = np.asarray(quat_wxyz, dtype=float).tolist()
-    n = math.sqrt(w * w + x * x + y * y + z * z)
-    if not n > 1e-9:
+    """Rotation matrix of a (not necessarily unit) quaternion [w, x, y, z] (the IK kernel's).
+
+    Raises:
+        ValueError: the quaternion has no direction (norm ≤ 1e-9).
+    """
+    R = np.empty((3, 3))
+    if not ik_kernels.quaternion_rotation_into(as_f64(np.ravel(quat_wxyz)), R):
         raise ValueError(f"quaternion has no direction: {quat_wxyz}")
-    w, x, y, z = w / n, x / n, y / n, z / n
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
+    return R
 
 
 def rotation_error(R_target: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """Rotation vector (3) [rad] of ``R_target Rᵀ`` (world frame), angle in [0, π]."""
-    E = R_target @ R.T
-    (e00, e01, e02), (e10, e11, e12), (e20, e21, e22) = E.tolist()  # Python floats: cheaper
-    cos_angle = max(-1.0, min(1.0, 0.5 * (e00 + e11 + e22 - 1.0)))
-    angle = math.acos(cos_angle)
-    axis = np.array([e21 - e12, e02 - e20, e10 - e01])
-    s = math.sin(angle)
-    if s > 1e-6:
-        return axis * (angle / (2.0 * s))
-    if cos_angle > 0.0:  # tiny angle: first order
-        return 0.5 * axis
-    # angle ≈ π: axis from the diagonal of (E + I)/2 = n nᵀ.
-    B = 0.5 * (E + np.eye(3))
-    k = int(np.argmax(np.diag(B)))
-    n = B[:, k] / math.sqrt(max(B[k, k], 1e-12))
-    return n * angle
+    """Rotation vector (3) [rad] of ``R_target Rᵀ`` (world frame), angle in [0, π] (the IK
+    kernel's)."""
+    out = np.empty(3)
+    ik_kernels.rotation_error_into(as_f64(R_target), as_f64(R), out)
+    return out
 
 
 def braking_velocity_bound(distance: np.ndarray, accel: np.ndarray, h: float) -> np.ndarray:

@@ -28,6 +28,7 @@ from numba import njit
 from drake_fold.compiled import JIT, _grasp
 from drake_fold.compiled import fmax as _fmax
 from drake_fold.compiled import fmin as _fmin
+from drake_fold.control.wrist_yaw import joint_aware_rotation_error_into
 
 #: Status codes of the kernels.
 KERNEL_OK, KERNEL_BAD_QUATERNION = 0, 1
@@ -62,8 +63,8 @@ def velocity_box_into(q, v_prev, limits, h, lo, hi):
     _velocity_box(q, v_prev, limits, h, lo, hi)
 
 
-@njit(**JIT)
-def _rotation_error(T, R, out):
+@njit("void(f8[:, ::1], f8[:, ::1], f8[::1])", **JIT)
+def rotation_error_into(T, R, out):
     """Rotation vector [rad] of ``T Rᵀ`` into ``out`` (3), angle in [0, π]."""
     E = np.empty((3, 3))
     for i in range(3):
@@ -89,8 +90,8 @@ def _rotation_error(T, R, out):
             out[i] = b / d * angle
 
 
-@njit(**JIT)
-def _quaternion_rotation(quat, R):
+@njit("b1(f8[::1], f8[:, ::1])", **JIT)
+def quaternion_rotation_into(quat, R):
     """Rotation of a (not necessarily unit) quaternion [w, x, y, z] into ``R``; False if it
     has no direction."""
     w, x, y, z = quat[0], quat[1], quat[2], quat[3]
@@ -105,37 +106,17 @@ def _quaternion_rotation(quat, R):
 
 
 @njit(**JIT)
-def _tool_axis_turn(about, q_last, lo, hi):
-    """:func:`drake_fold.control.wrist_yaw.tool_axis_turn` (``lo``/``hi`` with the margin)."""
-    best, best_key_v, best_key_a, inside_best, found_inside = about, 0.0, 0.0, about, False
-    for k in range(3):
-        c = about + (0.0 if k == 0 else (-1.0 if k == 1 else 1.0)) * 2.0 * math.pi
-        end = q_last + c
-        viol = max(lo - end, end - hi, 0.0)
-        if viol == 0.0 and (not found_inside or abs(c) < abs(inside_best)):
-            inside_best, found_inside = c, True
-        if k == 0 or viol < best_key_v or (viol == best_key_v and abs(c) < best_key_a):
-            best, best_key_v, best_key_a = c, viol, abs(c)
-    return inside_best if found_inside else best
-
-
-@njit(**JIT)
 def _desired_twist(R, p, target, has_target, twist_ff, q_last, use_q_last, prm, V):
     for i in range(6):
         V[i] = twist_ff[i]
     if has_target:
         T = np.empty((3, 3))
-        if not _quaternion_rotation(target[3:7], T):
+        if not quaternion_rotation_into(target[3:7], T):
             return KERNEL_BAD_QUATERNION
         err = np.empty(3)
-        _rotation_error(T, R, err)
+        rotation_error_into(T, R, err)
         if use_q_last:
-            zx, zy, zz = R[0, 2], R[1, 2], R[2, 2]
-            about = err[0] * zx + err[1] * zy + err[2] * zz
-            turn = _tool_axis_turn(about, q_last, prm[4] + prm[6], prm[5] - prm[6])
-            if turn != about:
-                d = turn - about
-                err[0], err[1], err[2] = err[0] + d * zx, err[1] + d * zy, err[2] + d * zz
+            joint_aware_rotation_error_into(err, R[:, 2], q_last, prm[4], prm[5], prm[6])
         k_o, k_p = prm[0], prm[1]
         for i in range(3):
             V[i] += k_o * err[i]

@@ -117,6 +117,20 @@ def qp_vectors_into(p0, v0, ref_pos, ref_vel, corner_pos, base, has_base, normal
     return changed
 
 
+@njit("void(f8[::1], f8[::1], f8[::1], f8, f8, f8[:, ::1], f8[:, ::1])", **JIT)
+def predict_hand_into(p, v, times, latency, max_extrapolation, pos, vel):
+    """Positions ``pos`` and velocities ``vel`` (len(times), 3) of a point at ``p`` [m] moving
+    at ``v`` [m/s], extrapolated ``latency + times[k]`` ahead [s], capped at
+    ``max_extrapolation`` [s] (beyond it: held still)."""
+    for k in range(times.size):
+        t = times[k] + latency
+        s = _fmin(t, max_extrapolation)
+        moving = t < max_extrapolation
+        for i in range(3):
+            pos[k, i] = p[i] + s * v[i]
+            vel[k, i] = v[i] if moving else 0.0
+
+
 @njit("void(f8[::1], f8[::1], f8[::1], f8, f8, f8[::1], f8[::1], f8[::1], f8[:, ::1], "
       "f8[:, ::1], f8[:, ::1])", **JIT)
 def reference_into(corner_now, hand_v, times, lead, max_extrapolation, edge, adm_offset,
@@ -124,25 +138,18 @@ def reference_into(corner_now, hand_v, times, lead, max_extrapolation, edge, adm
     """The MPC's reference over the horizon, written in place.
 
     The operator's corner ``corner_now`` [m] moving at ``hand_v`` [m/s] is extrapolated
-    ``lead + times[k]`` ahead, capped at ``max_extrapolation`` [s] (beyond it: held still) —
-    :func:`~drake_fold.control.mpc_core.predict_hand` — into ``corner`` (N, 3); the robot's
-    reference ``ref`` is that plus the held ``edge`` and, in the table plane, the admittance
-    offset [m]; ``ref_vel`` the corner's velocity plus the admittance velocity [m/s].
+    ``lead`` ahead (:func:`predict_hand_into`) into ``corner`` (N, 3); the robot's reference
+    ``ref`` is that plus the held ``edge`` and, in the table plane, the admittance offset [m];
+    ``ref_vel`` the corner's velocity plus the admittance velocity [m/s].
     """
+    predict_hand_into(corner_now, hand_v, times, lead, max_extrapolation, corner, ref_vel)
     for k in range(times.size):
-        t = times[k] + lead
-        s = _fmin(t, max_extrapolation)
-        moving = t < max_extrapolation
         for i in range(3):
-            c = corner_now[i] + s * hand_v[i]
-            cv = hand_v[i] if moving else 0.0
-            corner[k, i] = c
-            r = c + edge[i]
+            r = corner[k, i] + edge[i]
             if i < 2:
                 r += adm_offset[i]
-                cv += adm_velocity[i]
+                ref_vel[k, i] += adm_velocity[i]
             ref[k, i] = r
-            ref_vel[k, i] = cv
 
 
 @njit(**JIT)

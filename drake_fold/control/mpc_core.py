@@ -17,6 +17,8 @@ import math
 import numpy as np
 
 from drake_fold import vec
+from drake_fold.compiled import as_f64
+from drake_fold.control.follower_kernels import predict_hand_into
 from drake_fold.control.mpc_qp import MPC_NO_PLAN
 from drake_fold.frozen import replace
 
@@ -105,10 +107,13 @@ def yaw_track_step(yaw: float, rate: float, yaw_ref: float, h: float, max_rate: 
 
 def predict_hand(p: np.ndarray, v: np.ndarray, times: np.ndarray, latency: float,
                  max_extrapolation: float) -> tuple[np.ndarray, np.ndarray]:
-    """Hand positions/velocities (len(times), 3) extrapolated ``latency + t`` ahead (capped)."""
-    t = np.asarray(times, dtype=float) + latency
-    pos = p + np.minimum(t, max_extrapolation)[:, None] * v
-    vel = np.where((t < max_extrapolation)[:, None], v, 0.0)
+    """Hand positions/velocities (len(times), 3) extrapolated ``latency + t`` ahead (capped at
+    ``max_extrapolation`` [s], beyond which the hand is held still); the MPC's compiled rule,
+    :func:`~drake_fold.control.follower_kernels.predict_hand_into`."""
+    times = np.ravel(as_f64(times))
+    pos, vel = np.empty((times.size, 3)), np.empty((times.size, 3))
+    predict_hand_into(as_f64(p).reshape(3), as_f64(v).reshape(3), times, float(latency),
+                      float(max_extrapolation), pos, vel)
     return pos, vel
 
 
