@@ -91,25 +91,31 @@ def fold_metrics(logs: dict, fold: int, labels: dict, completed: bool) -> dict:
     return out
 
 
-#: The robot's planned start corner and the one the operator meant agree within this [m].
-CORNER_MATCH_RADIUS = 0.05
-#: Columns of the operator's intended robot corner (B) in the ``operator`` truth log.
-OPERATOR_B = slice(10, 13)
+#: Columns of the operator's own fold corners A, D, B, C in the ``operator`` truth log.
+OPERATOR_CORNERS = slice(4, 16)
 
 
 def robot_corner_correct(logs: dict, collab: np.ndarray) -> bool:
-    """Did the task pick the corner the operator meant the robot to take?
+    """Did the task pick the corners the operator meant the robot to take and bring it to?
 
-    Compares, at the start of the fold's collaboration, the fold plan's robot start corner with
-    the simulated operator's own intended partner corner (its script's ``B``, ground truth),
-    in the table plane, within :data:`CORNER_MATCH_RADIUS`.
+    At the start of the fold's collaboration, the fold plan's robot start and end corners are
+    compared, in the table plane, with the simulated operator's own four fold corners (its
+    script's A, D, B, C, ground truth from the cloth as it lies): the start must be nearest to
+    B and the end nearest to C. A corner position off by a few centimetres (a fold-2 plan made
+    from the fold geometry while the cloth lies a little elsewhere) still names the right
+    corner; a plan from a corner the person did not mean names another.
     """
     k = int(np.flatnonzero(collab)[0])
-    planned = logs["plan"][k, 6:9]
-    meant = logs["operator"][k, OPERATOR_B]
-    if not (np.all(np.isfinite(planned)) and np.all(np.isfinite(meant))):
+    start, end = logs["plan"][k, 6:9], logs["plan"][k, 9:12]
+    meant = logs["operator"][k, OPERATOR_CORNERS].reshape(4, 3)
+    if not (np.all(np.isfinite(start)) and np.all(np.isfinite(end))
+            and np.all(np.isfinite(meant))):
         return False
-    return bool(np.linalg.norm(planned[:2] - meant[:2]) <= CORNER_MATCH_RADIUS)
+
+    def nearest(p: np.ndarray) -> int:
+        return int(np.argmin(np.linalg.norm(meant[:, :2] - p[:2], axis=1)))
+
+    return nearest(start) == 2 and nearest(end) == 3
 
 
 def fold_accuracy_cm(logs: dict, fold: int, collab: np.ndarray) -> float:

@@ -25,3 +25,27 @@ def test_mean_speed_is_path_length_over_time():
     p = np.stack([0.1 * np.cos(t), 0.1 * np.sin(t), np.zeros_like(t)], 1)  # 0.1 m/s circle
     assert mean_speed_cm_s(p, t) == pytest.approx(10.0, rel=1e-4)
     assert math.isnan(mean_speed_cm_s(p[:1], t[:1]))
+
+
+def _corner_logs(start, end):
+    """One Collaborate sample: the operator's A, D, B, C and a plan from (start → end)."""
+    a, d, b, c = [0.37, -0.25, 0.2], [0.67, -0.25, 0.2], [0.37, 0.25, 0.2], [0.67, 0.25, 0.2]
+    operator = np.full((1, 20), np.nan)
+    operator[0, 4:16] = np.concatenate([a, d, b, c])
+    plan = np.full((1, 15), np.nan)
+    plan[0, 6:9], plan[0, 9:12] = start, end
+    return {"plan": plan, "operator": operator}, np.array([True])
+
+
+@pytest.mark.parametrize("start, end, correct", [
+    ([0.37, 0.25, 0.2], [0.67, 0.25, 0.2], True),  # exactly B → C
+    ([0.32, 0.28, 0.2], [0.70, 0.22, 0.2], True),  # 5-6 cm off, still B → C
+    ([0.37, -0.25, 0.2], [0.67, -0.25, 0.2], False),  # the person's own corner A → D
+    ([0.37, 0.25, 0.2], [0.37, -0.25, 0.2], False),  # right corner, folded the other way
+    ([np.nan, 0.25, 0.2], [0.67, 0.25, 0.2], False),  # no plan
+])
+def test_robot_corner_correct_names_the_operators_corners(start, end, correct):
+    from drake_fold.report import robot_corner_correct
+
+    logs, collab = _corner_logs(start, end)
+    assert robot_corner_correct(logs, collab) is correct

@@ -100,6 +100,46 @@ def test_a_hand_still_closed_from_fold_one_does_not_start_fold_two():
     assert not waiting.grab.armed
 
 
+def test_a_slow_person_laying_fold_one_onto_a_folded_corner_does_not_start_fold_two():
+    """The robot may release before the person has laid their corner (both within end_radius):
+    the person then carries it, hand closed and far from every corner of the folded cloth, and
+    comes to rest on one of them. That is not a grab; the next grab needs the hand open first."""
+    from drake_fold.body import HandState
+    from drake_fold.decision.task_core import _setup
+
+    cfg = TaskConfig()
+    cell = KinematicCell(rectangle(), seed=7)
+    done = cell.run(PureTask(), t_end=200.0, dt=DT)
+    s = dataclasses.replace(TaskState(), phase=int(Phase.Setup), fold_index=1, plan=done.plan,
+                            corners_W=done.corners_W, since=0.0)
+    s = _setup(s, cell.inputs(cfg.refold_settle_time + 0.5, s), cfg, X_WC)
+    assert Phase(s.phase) == Phase.WaitForOperator
+    corners = np.asarray(s.corners_W)
+    far = corners.mean(axis=0) + [0.0, 0.6, 0.2]  # mid-carry: away from every folded corner
+    goal = corners[1] + [0.0, 0.0, 0.02]
+
+    def feed(state, t0, n, tip, hand_state):
+        for k in range(n):
+            u = TaskInputs.from_vectors(t0 + k * DT, cell.camera_corners, tip, np.array(
+                [0.0, 0.1, 0.0]), int(hand_state), 0.0, cell.ee, np.zeros(3), 0.0,
+                np.zeros(5), 0)
+            state = task_step(state, u, DT, cfg, X_WC)
+        return state
+
+    t = 2.0
+    s = feed(s, t, 100, far, HandState.Closed)  # 1 s carrying, closed, far away
+    s = feed(s, t + 1.0, 300, goal, HandState.Closed)  # 3 s closed and still on a corner
+    assert Phase(s.phase) == Phase.WaitForOperator and not s.grab.armed
+    s = feed(s, t + 4.0, 10, goal, HandState.Open)  # a 0.1 s flicker open is not enough
+    assert not s.grab.armed
+    s = feed(s, t + 4.1, int(cfg.hand_open_grace / DT) + 5, goal, HandState.Open)
+    assert s.grab.armed and Phase(s.phase) == Phase.WaitForOperator
+    s = feed(s, t + 5.0, int(cfg.grab.dwell / DT) + 10, goal, HandState.Closed)
+    assert s.grabbed == 1
+    grab = [e for e in s.events if e.phase_to == Phase.Decide]
+    assert len(grab) == 1 and grab[0].t >= t + 5.0 + cfg.grab.dwell - 1e-9
+
+
 @pytest.mark.parametrize("corners_from", ["layout", "camera"])
 def test_a_slip_mid_fold_aborts_unless_the_camera_can_find_the_corner(corners_from):
     probe = KinematicCell(rectangle(), seed=8)

@@ -8,7 +8,10 @@ x/y instead), at most ``max_height`` above it, the hand state Closed, and the ti
 tracking, leaving the disc or moving resets the dwell; an Unknown/NotTracked hand state shorter
 than ``unknown_gap`` is tolerated. With ``require_open_first`` the detector only arms after it
 has seen the hand open, or away from every corner, so a hand still closed on a corner from the
-previous fold does not count as a new grab.
+previous fold does not count as a new grab. A state made with ``open_only`` (every fold after
+the first) is armed only from outside, by the task once the hand has been open for a grace time:
+a hand carrying the last corner is away from every corner too, and arriving with it at the
+folded cloth's corner is not a grab of that corner.
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ class GrabState:
     since: float = math.nan
     anchor: tuple[float, float, float] = (math.nan, math.nan, math.nan)
     not_closed_since: float = math.nan
+    open_only: bool = False  # only an arming from outside counts (see the module docstring)
 
 
 def effective_radius(corners_W: np.ndarray, cfg: GrabConfig) -> float:
@@ -73,7 +77,7 @@ def update_grab(state: GrabState, t: float, hand_tip_W: np.ndarray, hand_state: 
     radius = effective_radius(corners_W, cfg)
     i, dist = nearest_corner(tip, corners_W)
     armed = state.armed or not cfg.require_open_first
-    if hand_state == HandState.Open or dist > 2.0 * radius:
+    if not state.open_only and (hand_state == HandState.Open or dist > 2.0 * radius):
         armed = True
     reset = dataclasses.replace(reset, armed=armed)
     near = dist <= radius and tip[2] - float(corners_W[i][2]) <= cfg.max_height
@@ -87,10 +91,11 @@ def update_grab(state: GrabState, t: float, hand_tip_W: np.ndarray, hand_state: 
             return reset, -1
         return dataclasses.replace(state, armed=armed, not_closed_since=gap_start), -1
     if state.candidate != i or not math.isfinite(state.since):
-        return GrabState(armed, i, t, tuple(float(x) for x in tip), math.nan), (
-            i if cfg.dwell <= 0.0 else -1)
+        return GrabState(armed, i, t, tuple(float(x) for x in tip), math.nan,
+                         state.open_only), (i if cfg.dwell <= 0.0 else -1)
     moved = float(np.linalg.norm(tip - np.asarray(state.anchor)))
     if moved > cfg.stillness:
-        return GrabState(armed, i, t, tuple(float(x) for x in tip), math.nan), -1
+        return GrabState(armed, i, t, tuple(float(x) for x in tip), math.nan,
+                         state.open_only), -1
     new = dataclasses.replace(state, armed=armed, not_closed_since=math.nan)
     return new, (i if t - state.since >= cfg.dwell else -1)

@@ -91,7 +91,7 @@ def _setup(s: TaskState, u: TaskInputs, cfg: TaskConfig, X_WC: object) -> TaskSt
     # already holds the next one when the wait begins has shown an open hand and counts.
     return transition(s, t, Phase.WaitForOperator, f"fold {s.fold_index + 1}: {why}",
                       corners_W=np.asarray(corners), corners_before_W=s.corners_W,
-                      grab=GrabState(armed=s.grab.armed))
+                      grab=GrabState(armed=s.grab.armed, open_only=True))
 
 
 def _wait(s: TaskState, u: TaskInputs, cfg: TaskConfig) -> TaskState:
@@ -181,7 +181,8 @@ def _finished_in_hold(s: TaskState, u: TaskInputs, cfg: TaskConfig, ok: bool) ->
         return replace(s, end_since=since)
     return transition(s, u.t, Phase.Release,
                       f"operator finished the fold during the hold ({s.hold_reason})",
-                      release_step=0, mode=int(ControlMode.POSE), grab=GrabState(),
+                      release_step=0, mode=int(ControlMode.POSE),
+                      grab=GrabState(open_only=True),
                       waypoints=(tuple(place_point_W(s, cfg)),))
 
 
@@ -221,10 +222,11 @@ def _hold(s: TaskState, u: TaskInputs, cfg: TaskConfig) -> TaskState:
         return transition(s, t, Phase.Collaborate, why, mode=int(ControlMode.COLLABORATE),
                           slip=s.slip.restart())
     if came_from == Phase.Decide:
-        return transition(s, t, Phase.WaitForOperator, why, grab=GrabState())
+        return transition(s, t, Phase.WaitForOperator, why,
+                          grab=GrabState(open_only=s.fold_index > 0))
     if came_from == Phase.Release:
         return transition(s, t, Phase.Release, why, mode=int(ControlMode.POSE))
-    return transition(s, t, came_from, why, grab=GrabState())
+    return transition(s, t, came_from, why, grab=GrabState(open_only=s.fold_index > 0))
 
 
 def _arm_when_seen_open(s: TaskState, u: TaskInputs, cfg: TaskConfig) -> TaskState:
@@ -238,7 +240,8 @@ def _arm_when_seen_open(s: TaskState, u: TaskInputs, cfg: TaskConfig) -> TaskSta
         return replace(s, open_seen_since=math.nan) if math.isfinite(s.open_seen_since) else s
     since = s.open_seen_since if math.isfinite(s.open_seen_since) else u.t
     if u.t - since >= cfg.hand_open_grace:
-        return replace(s, grab=GrabState(armed=True), open_seen_since=math.nan)
+        return replace(s, grab=GrabState(armed=True, open_only=s.grab.open_only),
+                       open_seen_since=math.nan)
     return replace(s, open_seen_since=since) if since != s.open_seen_since else s
 
 
@@ -270,7 +273,8 @@ def task_step(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig, X_WC: obj
             return enter_hold(s, u, f"{problem} before the robot's grasp")
     else:
         problem = None
-    if phase in (Phase.Release, Phase.Setup) and not s.grab.armed:
+    if not s.grab.armed and (phase in (Phase.Release, Phase.Setup) or (
+            phase == Phase.WaitForOperator and s.grab.open_only)):
         s = _arm_when_seen_open(s, u, cfg)
     if phase == Phase.Setup:
         return _setup(s, u, cfg, X_WC)

@@ -65,8 +65,9 @@ def fold_progress(plan, u: TaskInputs) -> float:
 
 def _release(s: TaskState, cfg: TaskConfig) -> dict:
     """The fields a move from Collaborate to Release sets (made only when it happens)."""
-    # The next fold's grab detector starts disarmed: it arms when the hand is seen open from here on.
-    return dict(release_step=0, mode=int(ControlMode.POSE), grab=GrabState(),
+    # The next fold's grab detector starts disarmed: it arms only when the hand is seen open
+    # from here on (the person may still be carrying this fold's corner).
+    return dict(release_step=0, mode=int(ControlMode.POSE), grab=GrabState(open_only=True),
                 waypoints=(tuple(place_point_W(s, cfg)),))
 
 
