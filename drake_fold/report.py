@@ -77,18 +77,33 @@ def fold_metrics(logs: dict, fold: int, labels: dict, completed: bool) -> dict:
     out["hand_travel_cm"] = travel_along_axis_cm(logs["hand_true_W"][collab], axis)
     out["robot_travel_cm"] = travel_along_axis_cm(ee, axis)
     out["operator_speed_cm_s"] = mean_speed_cm_s(logs["hand_true_W"][collab], t[collab])
-    # Against the estimate, as the paper measured it: the tracker's HandRight joint, minus its
-    # offset from the grabbed corner when the fold started (the point the robot is told to mirror).
-    est = logs["hand_est_W"][collab]
-    start = np.flatnonzero(collab)[0]
-    offset = logs["hand_est_W"][start] - plan[start, 3:6]
-    offset_true = logs["hand_true_W"][start] - plan[start, 3:6]
-    err_est = along_axis_error(ee - offset_true, est - offset, axis)
-    out["following_error_vs_estimate_cm"] = error_stats_cm(err_est)
+    # Against the estimate, as the paper measured it: the tracker's HandRight joint, less its
+    # offset from the true pinch point over the fold's first second (a median: one spiky
+    # sample at the fold's start would otherwise shift the whole fold).
+    out["following_error_vs_estimate_cm"] = error_stats_cm(
+        along_axis_error(ee, estimate_rebased(logs, collab), axis))
     tension = np.linalg.norm(logs["attachment_forces"][collab, 0:3], axis=1)
     out["max_tension_n"] = float(np.max(tension))
     out["fold_accuracy_cm"] = fold_accuracy_cm(logs, fold, collab)
     return out
+
+
+#: The estimate's offset from the true pinch point is taken over this much of Collaborate [s].
+ESTIMATE_OFFSET_WINDOW = 1.0
+
+
+def estimate_rebased(logs: dict, collab: np.ndarray) -> np.ndarray:
+    """The hand estimate during Collaborate (N, 3) [m], less its offset from the true pinch
+    point: the per-axis median of ``hand_est_W − hand_true_W`` over the first
+    :data:`ESTIMATE_OFFSET_WINDOW` of the fold (the joint the Kinect reports is not the point
+    that holds the cloth). NaN where the estimate is."""
+    t = logs["t"][collab]
+    est, true = logs["hand_est_W"][collab], logs["hand_true_W"][collab]
+    first = t <= t[0] + ESTIMATE_OFFSET_WINDOW
+    d = est[first] - true[first]
+    d = d[np.all(np.isfinite(d), axis=1)]
+    offset = np.median(d, axis=0) if len(d) else np.full(3, np.nan)
+    return est - offset
 
 
 #: Columns of the operator's own fold corners A, D, B, C in the ``operator`` truth log.

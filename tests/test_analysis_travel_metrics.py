@@ -49,3 +49,19 @@ def test_robot_corner_correct_names_the_operators_corners(start, end, correct):
 
     logs, collab = _corner_logs(start, end)
     assert robot_corner_correct(logs, collab) is correct
+
+
+def test_the_estimate_is_rebased_by_its_median_offset_not_one_spiky_sample():
+    from drake_fold.report import estimate_rebased
+
+    t = np.arange(0.0, 5.0, 0.02)
+    true = np.stack([0.4 + 0.01 * t, np.zeros_like(t), 0.2 + 0.0 * t], 1)
+    bias = np.array([0.03, -0.02, 0.04])  # HandRight joint vs the pinch point [m]
+    est = true + bias
+    est[:3] += [0.10, 0.0, 0.0]  # a 10 cm Kinect spike on the fold's first three samples
+    est[100] = np.nan
+    logs = {"t": t, "hand_est_W": est, "hand_true_W": true}
+    out = estimate_rebased(logs, np.ones(t.size, bool))
+    np.testing.assert_allclose(out[3:100], true[3:100], atol=1e-12)
+    assert np.all(np.isnan(out[100]))
+    np.testing.assert_allclose(out[0] - true[0], [0.10, 0.0, 0.0], atol=1e-12)
