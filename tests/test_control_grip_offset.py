@@ -111,3 +111,29 @@ def test_with_the_hand_model_the_offset_along_the_fold_axis_is_the_pinch():
     assert abs((st.hand_to_corner - s) @ geom.fold_axis) < 0.002
     # Without a usable hand line the plan's corner is used, as without the model.
     np.testing.assert_allclose(grip_offset_sample(hand, geom, None, (0.05, 0.03)), plain)
+
+
+def test_the_mpc_rests_on_the_grasp_before_the_fold_and_starts_there_at_rest():
+    """The grasp ends with the corner raised a few centimetres above where the hand's mirror
+    puts it. Before the fold the MPC solves nothing and its command is the measured grasp
+    point; the fold's first ticks then leave it at the MPC's acceleration limit (no jump the
+    diff-IK would chase at its Cartesian speed cap)."""
+    from drake_fold.control.mpc import MpcFollowerCore
+    from drake_fold.control.presets import load_preset
+
+    preset = load_preset("default")
+    core, plan = MpcFollowerCore(preset, H), demo_plan()
+    hand = plan.human_corner + [0.0, 0.0, 0.02]
+    for k in range(300):  # 1.2 s of grasp: the gripper rises 4.5 cm above the corner
+        ee = plan.robot_start + [0.0, 0.0, 0.045 * k / 299]
+        st = core.step(FollowerState() if k == 0 else st, hand, np.zeros(3), plan, ee,
+                       np.zeros(3), 0.0, collaborating=False)
+        np.testing.assert_allclose(st.p, ee)
+        np.testing.assert_allclose(st.target[:3], ee)
+        assert not np.any(st.v) and st.warm is None
+    a = preset.mpc.max_acceleration
+    for k in range(1, 26):  # 0.1 s of fold
+        st = core.step(st, hand, np.zeros(3), plan, ee, np.zeros(3), 0.0, collaborating=True)
+        assert np.linalg.norm(st.v) <= np.sqrt(3) * a * k * H + 1e-9
+    assert np.linalg.norm(st.p - ee) <= 0.5 * np.sqrt(3) * a * (25 * H) ** 2 + 1e-9
+    assert st.p[2] < ee[2]  # and it is on its way down to the reference

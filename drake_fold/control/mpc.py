@@ -93,8 +93,9 @@ class MpcFollowerCore:
         reports failure, exactly as when osqp fails. ``hand_age`` [s]: how old the hand
         estimate is (used with ``mpc.frame_age_compensation``). ``collaborating``: the task's
         control mode is Collaborate (None: unknown); before it the grip offset is refined
-        (:func:`~.mpc_core.refine_grip_offset`) and the yaw follows the gripper's
-        (:func:`~.mpc_core.seed_yaw`), so the fold starts from the grasp's yaw.
+        (:func:`~.mpc_core.refine_grip_offset`), the yaw follows the gripper's
+        (:func:`~.mpc_core.seed_yaw`) and the command rests on the measured grasp point with
+        no QP solved, so the fold starts from the grasp, at rest.
         """
         m, pinch = self.preset.mpc, self._pinch
         try:
@@ -108,6 +109,13 @@ class MpcFollowerCore:
                                    m.grip_offset_window, m.grip_offset_radius, hand_line, pinch)
         if collaborating is False:
             state = seed_yaw(state, ee_yaw, ee_p, hand_p)
+            if finite(ee_p):
+                # Before the fold nothing is planned or integrated: the command rests on the
+                # measured grasp point, so the fold's first tick starts there at rest (the
+                # reference may be centimetres away: the grasp raised the corner).
+                return with_outputs(state, MPC_NO_PLAN if state.plan is None else MPC_OK,
+                                    p=np.array(ee_p, dtype=float), v=np.zeros(3),
+                                    yaw_rate=0.0, admittance=None, warm=None)
         if state.plan is None:
             return braking_step(state, self.h, m.max_acceleration, MPC_NO_PLAN)
         if not finite(hand_p, hand_v):
