@@ -124,10 +124,10 @@ def test_the_mpc_rests_on_the_grasp_before_the_fold_and_starts_there_at_rest():
     preset = load_preset("default")
     core, plan = MpcFollowerCore(preset, H), demo_plan()
     hand = plan.human_corner + [0.0, 0.0, 0.02]
+    st = FollowerState()
     for k in range(300):  # 1.2 s of grasp: the gripper rises 4.5 cm above the corner
         ee = plan.robot_start + [0.0, 0.0, 0.045 * k / 299]
-        st = core.step(FollowerState() if k == 0 else st, hand, np.zeros(3), plan, ee,
-                       np.zeros(3), 0.0, collaborating=False)
+        st = core.step(st, hand, np.zeros(3), plan, ee, np.zeros(3), 0.0, collaborating=False)
         np.testing.assert_allclose(st.p, ee)
         np.testing.assert_allclose(st.target[:3], ee)
         assert not np.any(st.v) and st.warm is None
