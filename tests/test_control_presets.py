@@ -47,8 +47,10 @@ def test_default_preset_is_mpc_with_collaborative_speed():
     p = load_preset("default")
     assert p.follower == "mpc"
     assert p.mpc.max_speed == pytest.approx(0.25)
-    # above the ISO 10218-1 reduced speed 0.25 m/s only with an explicit override
-    assert p.safety.ee_speed_limit == pytest.approx(0.4) and p.safety.ee_speed_override
+    # within the ISO 10218-1 reduced speed 0.25 m/s, no override; the diff-IK's Cartesian cap
+    # below it so the commanded grasp point never reaches it
+    assert p.safety.ee_speed_limit == pytest.approx(0.25) and not p.safety.ee_speed_override
+    assert p.diff_ik.cartesian_speed_limit < p.safety.ee_speed_limit
     assert p.safety.tension_limit == pytest.approx(40.0)
     assert (p.safety.force_overload, p.safety.torque_overload) == (65.0, 5.0)
     assert (p.safety.kinect_timeout, p.safety.ft_timeout) == (0.2, 0.02)

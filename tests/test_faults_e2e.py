@@ -13,16 +13,14 @@ CASES = {c.name: c for c in load_cases()}
 
 
 def _passed(v: dict) -> bool:
-    """Passed on every criterion but the ISO speed one (see _check_limits)."""
-    return not [r for r in v["reasons"] if not r.startswith("grasp-point speed")]
+    """Passed on every criterion of the judge, the ISO speed one included."""
+    return not v["reasons"]
 
 
 def _check_limits(v: dict) -> None:
     assert v["max_joint_velocity_fraction"] <= 1.0
-    # the shipped default preset's own limit (0.4 m/s, with its ee_speed_override); the suite
-    # judges at the ISO 10218-1 reduced speed 0.25 m/s, which it does not meet yet
-    # (docs/faults.md), so the speed reason is left out of `_passed` below
-    assert v["max_ee_speed_mps"] <= 0.4
+    # the ISO 10218-1 / ISO/TS 15066 reduced speed, the shipped default preset's own limit
+    assert v["max_ee_speed_mps"] <= 0.25
     assert v["max_tension_n"] <= 40.0
     assert v["log_complete"], v["reasons"]
 
