@@ -222,8 +222,14 @@ def _wire(builder: DiagramBuilder, station: _StationPorts, scenario: Scenario,
     from drake_fold.controller_signals import ee_pose_from_q
 
     p0, yaw0 = ee_pose_from_q(q0)
+    reach = None
+    if preset.reach.check:
+        from drake_fold.control.reach import ReachModel
+
+        reach = ReachModel(scenario, preset.reach)
     task = add("task_manager", TaskManager(max(period, TASK_PERIOD), X_WC, scenario.task,
-                                           initial_ee_position_W=p0, initial_ee_yaw=yaw0))
+                                           initial_ee_position_W=p0, initial_ee_yaw=yaw0,
+                                           reach=reach))
     tin = task.GetInputPort
     builder.Connect(corners, tin("cloth_corners_W"))
     builder.Connect(tracker.get_output("hand_tip_W"), tin("hand_tip_W"))

@@ -111,12 +111,14 @@ class RunResult:
     interrupted: bool = False
 
 
-def _progress_line(t: float, limit: float, phase: int, fold: int, wall: float) -> str:
+def _progress_line(t: float, limit: float, phase: int, fold: int, wall: float,
+                   why: str = "") -> str:
     width = 28
     done = int(width * min(1.0, t / limit))
     name = Phase(phase).name if phase in Phase._value2member_map_ else str(phase)
+    note = f"  ({why[:90]}{'…' if len(why) > 90 else ''})" if why else ""
     return (f"\r[{'#' * done}{'.' * (width - done)}] t={t:5.1f}s  fold {fold + 1}  "
-            f"{name:<15s} wall {wall:5.1f}s")
+            f"{name:<15s} wall {wall:5.1f}s{note}")
 
 
 def _time_controller_ticks(parts: ControllerParts, samples: list) -> np.ndarray:
@@ -291,10 +293,14 @@ def run_simulation(scenario: Scenario, preset: ControllerPreset | None = None, *
             samples.append((t, copy, inputs))
             next_sample = t + sample_every
         if progress and (tty or t >= next_line):
-            line = _progress_line(t, limit, phase, fold, time.perf_counter() - wall0)
+            why = ""
+            if phase in (int(Phase.Hold), int(Phase.Abort)):  # say why the robot stopped
+                events = parts.task.GetOutputPort("events").Eval(task_ctx)
+                why = events[-1].reason if events else ""
+            line = _progress_line(t, limit, phase, fold, time.perf_counter() - wall0, why)
             # On a terminal the bar redraws in place; in a log file it is a line every 5 s.
-            print(line if tty else line.lstrip("\r"), end="" if tty else "\n", file=sys.stderr,
-                  flush=True)
+            print(line.ljust(150) if tty else line.lstrip("\r"), end="" if tty else "\n",
+                  file=sys.stderr, flush=True)
             next_line = t + 5.0
         if phase in (int(Phase.Done), int(Phase.Abort)) and done_at is None:
             done_at = t

@@ -447,3 +447,57 @@ def test_one_open_sample_does_not_arm_the_next_grab():
         s = _arm_when_seen_open(s, dataclasses.replace(u, t=11.0 + 0.01 * k,
                                                        hand_state=HandState.Open), cfg)
     assert s.grab.armed
+
+
+class _ReachStandIn:
+    """A reach model for the pure core: every pose farther than ``x_max`` along W x is out of
+    reach by the excess (the real IK is tested in test_control_reach.py)."""
+
+    class preset:  # noqa: N801 (the attribute the task reads)
+        path_samples = 2
+
+    def __init__(self, x_max: float):
+        self.x_max = x_max
+        self.calls = 0
+
+    def check(self, poses):
+        from drake_fold.control.reach_poses import PlanReach, PoseReach
+
+        self.calls += 1
+        return PlanReach(tuple(PoseReach(p, p.p_W[0] <= self.x_max,
+                                         max(0.0, p.p_W[0] - self.x_max)) for p in poses))
+
+
+def _decide_events(reach, seed=11):
+    cell = KinematicCell(rectangle(), seed=seed)
+    task = PureTask()
+    task.step = lambda state, u: task_step(state, u, DT, task.cfg, X_WC, reach)
+    final = cell.run(task, t_end=60.0, dt=DT)
+    return final, [e for e in final.events if e.phase_from == Phase.Decide]
+
+
+def test_a_plan_out_of_reach_is_re_planned_the_other_way():
+    # The rectangle's far side (x = 0.785) is out of reach: fold 1's robot corner TR is there;
+    # the other edge from TL runs to BL, on the near side.
+    from test_decision_kinematic_cell import rectangle as rect
+
+    far_x = float(np.max(rect()[:, 0]))
+    final, decided = _decide_events(_ReachStandIn(far_x - 0.05))
+    assert decided and decided[0].phase_to == Phase.RobotApproach, decided
+    import re
+
+    assert re.search(r"re-planned the other way \(robot corner TR: grasp out of reach by "
+                     r"\d+\.\d cm", decided[0].reason), decided[0].reason
+    first = next(e for e in final.events if e.phase_to == Phase.Grasp)
+    assert first  # the re-planned corner was approached and grasped: it lies within reach
+    assert "robot BL" in decided[0].reason and Phase(final.phase) == Phase.Done
+
+
+def test_a_corner_out_of_reach_both_ways_is_refused_at_once_and_the_robot_stays():
+    final, decided = _decide_events(_ReachStandIn(0.0))  # nothing is reachable
+    assert decided and decided[0].phase_to == Phase.Hold
+    assert "refused, out of the arm's reach" in decided[0].reason
+    assert "out of reach by" in decided[0].reason
+    t_wait = next(e.t for e in final.events if e.phase_to == Phase.Decide)
+    assert decided[0].t - t_wait <= 0.011  # on the Decide tick itself
+    assert not any(e.phase_to in (Phase.RobotApproach, Phase.Grasp) for e in final.events)

@@ -79,6 +79,16 @@ def down_quaternion_wxyz(yaw: float) -> np.ndarray:
     return np.array([0.0, math.cos(0.5 * yaw), math.sin(0.5 * yaw), 0.0])
 
 
+def quat_multiply(a, b) -> np.ndarray:
+    """Hamilton product a ⊗ b of quaternions (w, x, y, z): rotation b, then a."""
+    aw, ax, ay, az = (float(v) for v in a)
+    bw, bx, by, bz = (float(v) for v in b)
+    return np.array([aw * bw - ax * bx - ay * by - az * bz,
+                     aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw])
+
+
 def grasp_point_W(corner_W: np.ndarray, inward_W: np.ndarray, cfg: GraspConfig) -> np.ndarray:
     """Where the grasp point pinches: ``corner_inset`` inside the corner, at the cloth's height."""
     return np.asarray(corner_W, dtype=float) + cfg.corner_inset * np.asarray(inward_W, dtype=float)
@@ -89,10 +99,20 @@ def approach_height_W(grasp_W: np.ndarray, cfg: GraspConfig) -> float:
     return float(grasp_W[2]) + cfg.touch_height + cfg.approach_height
 
 
+def travel_height_W(grasp_W: np.ndarray, cfg: GraspConfig) -> float:
+    """Height of the grasp point while travelling to a corner [m]: ``travel_clearance`` above
+    it (at least the approach height)."""
+    return max(float(grasp_W[2]) + cfg.travel_clearance, approach_height_W(grasp_W, cfg))
+
+
 def approach_waypoints(ee_W: np.ndarray, grasp_W: np.ndarray, cfg: GraspConfig) -> np.ndarray:
-    """(3, 3) waypoints to the pre-grasp point: rise to travel height, travel over, lower."""
-    travel_z = max(float(ee_W[2]), float(grasp_W[2]) + cfg.travel_clearance,
-                   approach_height_W(grasp_W, cfg))
+    """(3, 3) waypoints to the pre-grasp point: to travel height where the gripper is, over
+    the corner at travel height, down to the pre-grasp point.
+
+    The travel height is :func:`travel_height_W` whatever the gripper's height now: a corner at
+    the edge of the workspace may be out of reach higher up (the reach check tests this pose).
+    """
+    travel_z = travel_height_W(grasp_W, cfg)
     return np.array([[ee_W[0], ee_W[1], travel_z],
                      [grasp_W[0], grasp_W[1], travel_z],
                      [grasp_W[0], grasp_W[1], approach_height_W(grasp_W, cfg)]])

@@ -19,6 +19,7 @@ import numpy as np
 from drake_fold import vec
 from drake_fold.compiled import as_f64
 from drake_fold.control.follower_kernels import predict_hand_into
+from drake_fold.control.grasp_core import quat_multiply
 from drake_fold.control.mpc_qp import MPC_NO_PLAN
 from drake_fold.frozen import replace
 
@@ -139,6 +140,8 @@ class FollowerState:
         collaborating: the last tick was in the task's Collaborate phase (original follower).
         plan_source: the plan object last seen (identity only: the same object needs no
             re-reading; a copy with the same content is recognised by ``plan_key``).
+        tilt: the fold's tool tilt relative to straight down (quaternion w, x, y, z) from the
+            plan (``FoldPlan.tool_tilt_wxyz``), composed into the target's orientation.
         target, twist, status: the outputs (7, 6, code).
     """
 
@@ -160,6 +163,7 @@ class FollowerState:
     last_hand: np.ndarray | None = None
     collaborating: bool = False
     plan_source: object = None
+    tilt: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
     target: np.ndarray = dataclasses.field(default_factory=lambda: np.full(7, np.nan))
     twist: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(6))
     status: int = MPC_NO_PLAN
@@ -330,6 +334,8 @@ def with_outputs(state: FollowerState, status: int, **changes) -> FollowerState:
     p, v = changes.get("p", state.p), changes.get("v", state.v)
     half = 0.5 * changes.get("yaw", state.yaw)
     target = np.array([p[0], p[1], p[2], 0.0, math.cos(half), math.sin(half), 0.0])
+    if state.tilt[0] != 1.0:  # Rz(yaw)·Rx(π), then the fold's tilt in the grasp frame
+        target[3:] = quat_multiply(target[3:], state.tilt)
     twist = np.array([0.0, 0.0, changes.get("yaw_rate", state.yaw_rate), v[0], v[1], v[2]])
     return replace(state, target=target, twist=twist, status=int(status), **changes)
 
@@ -353,6 +359,9 @@ def step_plan_and_start(state: FollowerState, plan, hand, ee_position, ee_yaw,
         return state
     if plan is state.plan_source and state.plan is not None:
         return state  # the very plan object latched before (plans are immutable)
+    tilt = tuple(float(x) for x in getattr(plan, "tool_tilt_wxyz", (1.0, 0.0, 0.0, 0.0)))
+    if tilt != state.tilt:
+        state = replace(state, tilt=tilt)
     geom = fold_geometry(plan)
     if state.plan is None or geom is None or state.plan_key != plan_key(geom):
         state = latch_plan(state, plan, hand, yaw_offset, ee_yaw, hand_line, pinch)

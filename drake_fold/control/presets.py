@@ -278,6 +278,30 @@ class SafetyPreset:
 
 
 @dataclasses.dataclass
+class ReachPreset:
+    """Tool poses by IK and the reachability check at Decide (:mod:`drake_fold.control.reach`)."""
+
+    check: bool = spec(True, doc="check every pose of a fold plan at Decide; refuse or re-plan "
+                                 "a plan the arm cannot reach")
+    tool_cone_deg: float = spec(35.0, lo=0.0, hi=60.0,
+                                doc="the gripper axis within this of the vertical [deg]")
+    heading_tolerance_deg: float = spec(10.0, lo=0.0, hi=45.0,
+                                        doc="the grasp x axis within this of the vertical plane "
+                                            "through the grasp's heading [deg]")
+    tilt_tolerance_deg: float = spec(1.0, lo=0.01, hi=10.0,
+                                     doc="orientation tolerance of a pose at the fold's tilt [deg]")
+    position_tolerance: float = spec(0.001, lo=1e-4, hi=0.05,
+                                     doc="grasp point within this of the wanted point, per axis [m]")
+    joint_margin_deg: float = spec(5.0, lo=0.0, hi=30.0,
+                                   doc="every arm joint this far inside its limits [deg]")
+    table_clearance: float = spec(0.01, lo=0.0, hi=0.2,
+                                  doc="arm, F/T sensor and palm at least this far from the "
+                                      "table (the fingers may touch it) [m]")
+    posture_weight: float = spec(0.01, lo=0.0, doc="IK cost weight of |q − q_start|² [1/rad²]")
+    path_samples: int = spec(3, lo=1, hi=20, doc="poses checked along the fold's path [-]")
+
+
+@dataclasses.dataclass
 class ControllerPreset:
     """One controller variant (one YAML in ``controllers/``)."""
 
@@ -291,6 +315,7 @@ class ControllerPreset:
     mpc: MpcPreset = spec(factory=MpcPreset)
     original: OriginalPreset = spec(factory=OriginalPreset)
     safety: SafetyPreset = spec(factory=SafetyPreset)
+    reach: ReachPreset = spec(factory=ReachPreset)
 
 
 def presets_dir() -> Path:

@@ -56,6 +56,9 @@ class FoldPlan:
         other_edge_angle: angle between the hand line and the other edge [rad].
         corners_W: (N, 3) the labelled corners the plan was made on.
         labels: their labels.
+        tool_tilt_wxyz: the gripper's rotation relative to straight down at the grasp's
+            heading for this fold (quaternion w, x, y, z; identity: straight down), from the
+            reachability check (:mod:`drake_fold.control.reach`).
     """
 
     human_corner_label: str
@@ -73,6 +76,7 @@ class FoldPlan:
     other_edge_angle: float
     corners_W: np.ndarray
     labels: tuple[str, ...]
+    tool_tilt_wxyz: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
 
     @property
     def fold_depth(self) -> float:
@@ -101,7 +105,7 @@ def _match_label(p: np.ndarray, corners: np.ndarray, labels: tuple[str, ...],
 
 
 def plan_fold(corners_W: np.ndarray, grabbed: int, hand_line_W: np.ndarray,
-              labels: tuple[str, ...] | None = None) -> FoldPlan:
+              labels: tuple[str, ...] | None = None, other_edge: bool = False) -> FoldPlan:
     """The fold plan for a grabbed corner and a hand line.
 
     Args:
@@ -109,6 +113,8 @@ def plan_fold(corners_W: np.ndarray, grabbed: int, hand_line_W: np.ndarray,
         grabbed: index of the operator's corner in ``corners_W``.
         hand_line_W: wrist → hand vector in W (only its table-plane part is used).
         labels: corner labels (default: :func:`corner_labels`).
+        other_edge: hold the grabbed corner's other edge (the fold the other way), not the one
+            closer to the hand line's direction.
 
     Raises:
         ValueError: bad index, degenerate polygon, or a hand line with no table-plane direction.
@@ -129,8 +135,9 @@ def plan_fold(corners_W: np.ndarray, grabbed: int, hand_line_W: np.ndarray,
     if min(np.linalg.norm(e_prev), np.linalg.norm(e_next)) < 1e-6:
         raise ValueError("degenerate cloth edge at the grabbed corner")
     a_prev, a_next = line_angle(h, e_prev), line_angle(h, e_next)
+    take_next = (a_next <= a_prev) != other_edge
     i_robot, held, a_held, a_other = (
-        (i_next, e_next, a_next, a_prev) if a_next <= a_prev else (i_prev, e_prev, a_prev, a_next))
+        (i_next, e_next, a_next, a_prev) if take_next else (i_prev, e_prev, a_prev, a_next))
     m = np.array([-held[1], held[0]]) / np.linalg.norm(held)
     depth = (P[:, :2] - H[:2]) @ m
     if depth.sum() < 0:

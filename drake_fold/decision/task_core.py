@@ -44,13 +44,15 @@ from drake_fold.control.grasp_core import (
     grasp_update,
     grasp_yaw,
     pinch_command,
+    quat_multiply,
     ramp_toward,
     watch_contact,
 )
+from drake_fold.control.reach_poses import plan_poses
 from drake_fold.decision.fold_plan import choose_refold_corners, folded_corners, plan_fold
 from drake_fold.decision.grab_detector import GrabState, update_grab
 from drake_fold.decision.phases import ControlMode, Phase, SafetyStatus, TaskInputs
-from drake_fold.decision.task_fold import collaborate_step, place_point_W, release_step
+from drake_fold.decision.task_fold import collaborate_step, place_point, place_point_W, release_step
 from drake_fold.decision.task_state import (
     HOLDING_PHASES,
     TRACKING_LOST,
@@ -106,21 +108,62 @@ def _wait(s: TaskState, u: TaskInputs, cfg: TaskConfig) -> TaskState:
     return s
 
 
-def _decide(s: TaskState, u: TaskInputs, cfg: TaskConfig) -> TaskState:
+def _grasp_geometry(plan, cfg: TaskConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The robot corner's inward bisector and the grasp point of a plan (W, m)."""
+    k = plan.labels.index(plan.robot_start_label)
+    n = len(plan.corners_W)
+    inward = corner_bisector_W(plan.corners_W[k], plan.corners_W[(k - 1) % n],
+                               plan.corners_W[(k + 1) % n])
+    return inward, grasp_point_W(plan.robot_start_W, inward, cfg.grasp)
+
+
+def _reachable_plan(s: TaskState, u: TaskInputs, cfg: TaskConfig, plan, reach):
+    """The plan with its tool tilt, re-planned the other way when the arm cannot reach it.
+
+    Returns (plan, why): ``plan`` None when neither fold direction is reachable; ``why`` the
+    reach verdict for the event log. Without a reach model the plan is taken as it is.
+    """
+    if reach is None:
+        return plan, ""
+    tried = []
+    for other in (False, True):
+        if other:
+            try:
+                plan = plan_fold(s.corners_W, s.grabbed, u.hand_line_W, other_edge=True)
+            except ValueError as e:
+                tried.append(f"the other way: {e}")
+                break
+        inward, g = _grasp_geometry(plan, cfg)
+        poses = plan_poses(plan, g, grasp_yaw(inward), cfg.grasp, place_point(plan, inward, cfg),
+                           reach.preset.path_samples)
+        verdict = reach.check(poses)
+        label = f"robot corner {plan.robot_start_label}"
+        if verdict.feasible:
+            why = f"{label} {verdict.describe()}"
+            if tried:
+                why = f"re-planned the other way ({tried[0]}): {why}"
+            return replace(plan, tool_tilt_wxyz=verdict.tilt_wxyz), why
+        tried.append(f"{label}: {verdict.describe()}")
+    return None, "; ".join(tried)
+
+
+def _decide(s: TaskState, u: TaskInputs, cfg: TaskConfig, reach=None) -> TaskState:
     try:
         plan = plan_fold(s.corners_W, s.grabbed, u.hand_line_W)
     except ValueError as e:
         if u.t - s.since > cfg.decide_timeout:
             return abort(s, u, f"no fold plan within {cfg.decide_timeout} s: {e}")
         return s
-    k = plan.labels.index(plan.robot_start_label)
-    n = len(plan.corners_W)
-    inward = corner_bisector_W(plan.corners_W[k], plan.corners_W[(k - 1) % n],
-                               plan.corners_W[(k + 1) % n])
-    g = grasp_point_W(plan.robot_start_W, inward, cfg.grasp)
-    q = tuple(down_quaternion_wxyz(grasp_yaw(inward)))
-    s = replace(s, plan=plan, inward_W=tuple(inward), quat_wxyz=q, attempts=1)
-    return start_approach(s, u, cfg, f"fold {s.fold_index + 1}: {plan.describe()}", g)
+    plan, why = _reachable_plan(s, u, cfg, plan, reach)
+    if plan is None:
+        held = enter_hold(s, u, f"fold {s.fold_index + 1}: refused, out of the arm's reach: {why}")
+        return replace(held, refused=True)
+    inward, g = _grasp_geometry(plan, cfg)
+    q = quat_multiply(down_quaternion_wxyz(grasp_yaw(inward)), plan.tool_tilt_wxyz)
+    s = replace(s, plan=plan, inward_W=tuple(inward), quat_wxyz=tuple(float(v) for v in q),
+                attempts=1)
+    note = f"; {why}" if why else ""
+    return start_approach(s, u, cfg, f"fold {s.fold_index + 1}: {plan.describe()}{note}", g)
 
 
 def _approach(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig) -> TaskState:
@@ -192,6 +235,11 @@ def _hold(s: TaskState, u: TaskInputs, cfg: TaskConfig) -> TaskState:
         return abort(s, u, f"held for more than {cfg.hold_timeout} s ({s.hold_reason})")
     good = u.safety_status == SafetyStatus.OK and all_finite(u.ee_position_W)
     came_from = Phase(s.hold_from)
+    if s.refused:  # the robot never moved: wait for the person to let go, then a new grab
+        if u.tracking_lost or u.hand_state != HandState.Open:
+            return s
+        return transition(s, t, Phase.WaitForOperator, "the operator let go of the refused "
+                          "corner", grab=GrabState(open_only=True), refused=False)
     if came_from == Phase.Collaborate:
         s = _finished_in_hold(s, u, cfg, good)
         if s.phase != int(Phase.Hold):
@@ -245,8 +293,14 @@ def _arm_when_seen_open(s: TaskState, u: TaskInputs, cfg: TaskConfig) -> TaskSta
     return replace(s, open_seen_since=since) if since != s.open_seen_since else s
 
 
-def task_step(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig, X_WC: object) -> TaskState:
-    """Advance the task by one tick of length dt [s]."""
+def task_step(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig, X_WC: object,
+              reach=None) -> TaskState:
+    """Advance the task by one tick of length dt [s].
+
+    ``reach``: a :class:`~drake_fold.control.reach.ReachModel` (or anything with its
+    ``check(poses)`` and ``preset.path_samples``) that decides at Decide whether the arm can
+    reach every pose of the plan; None: no check (the plan is taken as it is).
+    """
     phase = _PHASES.get(s.phase)
     if phase is None:
         phase = Phase(s.phase)
@@ -281,7 +335,7 @@ def task_step(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig, X_WC: obj
     if phase == Phase.WaitForOperator:
         return _wait(s, u, cfg)
     if phase == Phase.Decide:
-        return _decide(s, u, cfg)
+        return _decide(s, u, cfg, reach)
     if phase == Phase.RobotApproach:
         return _approach(s, u, dt, cfg)
     if phase == Phase.Grasp:

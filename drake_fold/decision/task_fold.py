@@ -35,15 +35,21 @@ def _xy_dist(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def place_point_W(s: TaskState, cfg: TaskConfig) -> np.ndarray:
+    """Grasp-point goal that lays the robot's corner on its end point [m] (:func:`place_point`
+    for the task's plan and inward direction)."""
+    return place_point(s.plan, s.inward_W, cfg)
+
+
+def place_point(plan, inward_W, cfg: TaskConfig) -> np.ndarray:
     """Grasp-point goal that lays the robot's corner on its end point [m].
 
-    The corner is pinched ``corner_inset`` inside its tip along the inward bisector; the fold
-    mirrors that direction in the fold line, so the goal is the end point plus the inset along
-    the mirrored bisector, ``touch_height + release_height`` above the cloth.
+    The corner is pinched ``corner_inset`` inside its tip along the inward bisector
+    ``inward_W``; the fold mirrors that direction in the fold line, so the goal is the end
+    point plus the inset along the mirrored bisector, ``touch_height + release_height`` above
+    the cloth.
     """
-    plan = s.plan
     m = plan.fold_axis_W
-    d = np.asarray(s.inward_W)
+    d = np.asarray(inward_W, dtype=float)
     d_mirrored = d - 2.0 * float(d @ m) * m
     goal = plan.robot_end_W + cfg.grasp.corner_inset * d_mirrored
     goal[2] = plan.robot_end_W[2] + cfg.grasp.touch_height + cfg.release_height

@@ -66,17 +66,20 @@ class TaskManager(LeafSystem):
         initial_ee_position_W: optional hold position [m] output before the first tick.
         initial_ee_yaw: yaw [rad] of the held gripper before the first grasp (default 0: the
             grasp x axis along W x); pass the robot's start yaw so that holding never turns it.
+        reach: a :class:`~drake_fold.control.reach.ReachModel` that checks each fold plan at
+            Decide (a constant model, like ``config``); None: plans are not checked.
     """
 
     def __init__(self, period: float, X_WC: object, config: TaskConfig | None = None,
                  initial_ee_position_W: np.ndarray | None = None,
-                 initial_ee_yaw: float | None = None) -> None:
+                 initial_ee_yaw: float | None = None, reach=None) -> None:
         super().__init__()
         if not period > 0.0:
             raise ValueError(f"period must be > 0, got {period}")
         self._period = float(period)
         self._X_WC = as_pose_matrix(X_WC)
         self._cfg = config or TaskConfig()
+        self._reach = reach
         init = TaskState()
         if initial_ee_position_W is not None:
             p = np.asarray(initial_ee_position_W, dtype=float).reshape(3)
@@ -126,7 +129,8 @@ class TaskManager(LeafSystem):
         r = [port.Eval(context) if default is None else eval_or(port, context, default)
              for port, default in self._reads]
         u = TaskInputs.from_vectors(context.get_time(), *r)
-        new = task_step(self.task_state(context), u, self._period, self._cfg, self._X_WC)
+        new = task_step(self.task_state(context), u, self._period, self._cfg, self._X_WC,
+                        self._reach)
         state.get_mutable_abstract_state(self._state_index).set_value(new)
         return EventStatus.Succeeded()
 

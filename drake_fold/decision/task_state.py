@@ -18,6 +18,7 @@ from drake_fold.control.grasp_core import (
     approach_waypoints,
     down_quaternion_wxyz,
     grasp_point_W,
+    quat_multiply,
 )
 from drake_fold.decision.corners import cloth_corner_problem, label_corners_world
 from drake_fold.decision.fold_plan import FoldPlan
@@ -69,6 +70,7 @@ class TaskState:
     end_since: float = math.nan
     hand_anchor_W: tuple[float, float, float] = _NAN3
     left_anchor: bool = False  # in Hold: the hand was seen beyond resume_radius of its anchor
+    refused: bool = False  # in Hold from Decide: no reachable plan for the grabbed corner
     events: tuple[TaskEvent, ...] = ()
 
     @property
@@ -113,7 +115,10 @@ def _stop_pose(s: TaskState, u: TaskInputs, keep_yaw: bool) -> dict:
     ee = u.ee_position_W
     out = {"target_W": float_tuple(ee) if all_finite(ee) else s.target_W}
     if keep_yaw and math.isfinite(u.ee_yaw_W):
-        out["quat_wxyz"] = tuple(float(v) for v in down_quaternion_wxyz(u.ee_yaw_W))
+        q = down_quaternion_wxyz(u.ee_yaw_W)
+        if s.plan is not None:  # the fold's tool tilt stays
+            q = quat_multiply(q, s.plan.tool_tilt_wxyz)
+        out["quat_wxyz"] = tuple(float(v) for v in q)
     return out
 
 

@@ -1,0 +1,219 @@
+"""Where the arm can grasp, carry and release a corner: tool poses by Drake's IK.
+
+The gripper may tilt: its axis (the grasp frame's z, pointing down at the cloth) lies within
+a cone of half-angle ``reach.tool_cone_deg`` about −W z, and its x axis keeps the grasp's
+heading (the corner's inward bisector, ``yaw``) in the table plane. A pose is *feasible* when
+Drake's :class:`~pydrake.multibody.inverse_kinematics.InverseKinematics` finds joints with
+
+* the grasp point within ``position_tolerance`` of the wanted point,
+* the tool axis inside the cone and the x axis within ``heading_tolerance_deg`` of the
+  vertical plane through the heading, on the heading's side,
+* every arm joint ``joint_margin_deg`` inside its limits,
+* the arm, the F/T sensor and the palm at least ``table_clearance`` from the table (the
+  fingers may touch it: the thumb slides under the corner),
+
+and the cost ``w_tilt · angle(R, R_down)² + w_q · |q − q_nominal|²`` picks the most upright
+pose. A fold uses one tilt for all its poses (relative to the straight-down grasp frame at
+each pose's heading), so the follower keeps the tool's orientation through the fold: none
+(straight down) when that reaches every pose, else the grasp pose's most upright one, or, when
+that fails elsewhere on the plan, the failing pose's. When a
+pose is not feasible the *shortfall* [m] is how far the nearest reachable grasp point (the
+same constraints, the position as a cost) is from it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.inverse_kinematics import InverseKinematics
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from pydrake.solvers import Solve
+from pydrake.systems.framework import DiagramBuilder
+
+from drake_fold.control.reach_poses import (
+    NO_TILT,
+    PlanReach,
+    PoseReach,
+    ToolPose,
+    tilt_angle_deg,
+)
+from drake_fold.station.plant_setup import (
+    GRASP_FRAME,
+    add_cell_models,
+    filter_robot_self_collisions,
+)
+
+
+def down_rotation(yaw: float) -> RotationMatrix:
+    """R_WG of the straight-down grasp frame with its x axis at ``yaw`` [rad]: Rz(yaw)·Rx(π)."""
+    return RotationMatrix.MakeZRotation(yaw) @ RotationMatrix.MakeXRotation(math.pi)
+
+
+class ReachModel:
+    """The arm, F/T sensor, gripper and table of a Scenario, for IK queries.
+
+    Args:
+        scenario: :class:`~drake_fold.scenario.Scenario` (cell geometry, arm start).
+        preset: the controller preset's ``reach`` section
+            (:class:`~drake_fold.control.presets.ReachPreset`).
+    """
+
+    def __init__(self, scenario, preset) -> None:
+        self.preset = preset
+        b = DiagramBuilder()
+        plant, scene_graph = AddMultibodyPlantSceneGraph(b, 0.0)
+        models = add_cell_models(plant, scenario, gripper=True, scene=True)
+        filter_robot_self_collisions(plant, scene_graph, models)
+        self._allow_finger_contact(plant, scene_graph, models)
+        plant.Finalize()
+        self._diagram = b.Build()
+        self._context = self._diagram.CreateDefaultContext()
+        self.plant = plant
+        self._plant_context = plant.GetMyContextFromRoot(self._context)
+        self._G = plant.GetFrameByName(GRASP_FRAME)
+        self._W = plant.world_frame()
+        nq = plant.num_positions()
+        arm = [plant.get_joint(j) for j in plant.GetJointIndices(models.arm)
+               if plant.get_joint(j).num_positions() == 1]
+        self._arm_idx = np.array([j.position_start() for j in arm])
+        margin = math.radians(preset.joint_margin_deg)
+        self._lower = plant.GetPositionLowerLimits().copy()
+        self._upper = plant.GetPositionUpperLimits().copy()
+        self._lower[self._arm_idx] += margin
+        self._upper[self._arm_idx] -= margin
+        rest = np.zeros(nq)  # the gripper open, every other joint at 0
+        self._lower = np.where(np.isfinite(self._lower), self._lower, -np.pi)
+        self._upper = np.where(np.isfinite(self._upper), self._upper, np.pi)
+        fixed = np.ones(nq, bool)
+        fixed[self._arm_idx] = False
+        self._lower[fixed] = self._upper[fixed] = np.clip(rest[fixed], self._lower[fixed],
+                                                          self._upper[fixed])
+        self._nominal = rest.copy()
+        self._nominal[self._arm_idx] = np.deg2rad(scenario.arm.initial_q_deg)
+
+    @staticmethod
+    def _allow_finger_contact(plant, scene_graph, models) -> None:
+        """Leave the fingers out of the table clearance (they reach under the corner)."""
+        from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
+
+        if models.gripper is None or models.table is None:
+            return
+        fingers = []
+        for i in plant.GetBodyIndices(models.gripper):
+            body = plant.get_body(i)
+            if "palm" not in body.name():
+                fingers += list(plant.GetCollisionGeometriesForBody(body))
+        table = []
+        for i in plant.GetBodyIndices(models.table):
+            table += list(plant.GetCollisionGeometriesForBody(plant.get_body(i)))
+        if fingers and table:
+            scene_graph.collision_filter_manager().Apply(
+                CollisionFilterDeclaration().ExcludeBetween(GeometrySet(fingers),
+                                                            GeometrySet(table)))
+
+    def _program(self, pose: ToolPose, tilt_wxyz, position_as_cost: bool):
+        pr = self.preset
+        ik = InverseKinematics(self.plant, self._plant_context, with_joint_limits=False)
+        q = ik.q()
+        prog = ik.get_mutable_prog()
+        prog.AddBoundingBoxConstraint(self._lower, self._upper, q)
+        p = np.asarray(pose.p_W, float)
+        if position_as_cost:
+            ik.AddPositionCost(self._G, np.zeros(3), self._W, p, 100.0 * np.eye(3))
+        else:
+            tol = pr.position_tolerance
+            ik.AddPositionConstraint(self._G, np.zeros(3), self._W, p - tol, p + tol)
+        R_down = down_rotation(pose.yaw)
+        if tilt_wxyz is None:
+            ik.AddAngleBetweenVectorsConstraint(self._G, [0.0, 0.0, 1.0], self._W,
+                                                [0.0, 0.0, -1.0], 0.0,
+                                                math.radians(pr.tool_cone_deg))
+            side = np.array([-math.sin(pose.yaw), math.cos(pose.yaw), 0.0])
+            tol = math.radians(pr.heading_tolerance_deg)
+            ik.AddAngleBetweenVectorsConstraint(self._G, [1.0, 0.0, 0.0], self._W, side,
+                                                0.5 * math.pi - tol, 0.5 * math.pi + tol)
+            heading = np.array([math.cos(pose.yaw), math.sin(pose.yaw), 0.0])
+            ik.AddAngleBetweenVectorsConstraint(self._G, [1.0, 0.0, 0.0], self._W, heading, 0.0,
+                                                math.radians(pr.tool_cone_deg) + tol)
+            ik.AddOrientationCost(self._W, R_down, self._G, RotationMatrix(), 1.0)
+        else:
+            w, x, y, z = (float(v) for v in tilt_wxyz)
+            from pydrake.common.eigen_geometry import Quaternion
+
+            R = R_down @ RotationMatrix(Quaternion(w, x, y, z))
+            ik.AddOrientationConstraint(self._W, R, self._G, RotationMatrix(),
+                                        math.radians(pr.tilt_tolerance_deg))
+        if pr.table_clearance > 0.0:
+            ik.AddMinimumDistanceLowerBoundConstraint(pr.table_clearance,
+                                                      pr.table_clearance + 0.02)
+        prog.AddQuadraticErrorCost(pr.posture_weight * np.eye(len(self._nominal)),
+                                   self._nominal, q)
+        return ik, q
+
+    def solve(self, pose: ToolPose, tilt_wxyz=None, q_seed=None) -> PoseReach:
+        """IK of one pose, within the cone (``tilt_wxyz`` None) or at that tilt."""
+        seed = self._nominal if q_seed is None else np.asarray(q_seed, float)
+        ik, q = self._program(pose, tilt_wxyz, position_as_cost=False)
+        ik.get_mutable_prog().SetInitialGuess(q, seed)
+        r = Solve(ik.prog())
+        if r.is_success():
+            return PoseReach(pose, True, 0.0, tuple(r.GetSolution(q)[self._arm_idx]))
+        return PoseReach(pose, False, self.shortfall(pose, tilt_wxyz, seed))
+
+    def shortfall(self, pose: ToolPose, tilt_wxyz, q_seed) -> float:
+        """Distance [m] from ``pose`` to the nearest grasp point the constraints allow."""
+        ik, q = self._program(pose, tilt_wxyz, position_as_cost=True)
+        ik.get_mutable_prog().SetInitialGuess(q, q_seed)
+        r = Solve(ik.prog())
+        if not r.is_success():
+            return math.inf
+        self.plant.SetPositions(self._plant_context, r.GetSolution(q))
+        X = self._G.CalcPoseInWorld(self._plant_context)
+        return float(np.linalg.norm(X.translation() - np.asarray(pose.p_W, float)))
+
+    def relative_tilt(self, reach: PoseReach) -> tuple[float, float, float, float]:
+        """The tool's rotation relative to the straight-down frame at its heading (w, x, y, z)."""
+        q = self._nominal.copy()
+        q[self._arm_idx] = reach.q
+        self.plant.SetPositions(self._plant_context, q)
+        R = self._G.CalcPoseInWorld(self._plant_context).rotation()
+        rel = (down_rotation(reach.pose.yaw).inverse() @ R).ToQuaternion()
+        v = np.array([rel.w(), rel.x(), rel.y(), rel.z()])
+        v = v if v[0] >= 0.0 else -v
+        if tilt_angle_deg(v) < 0.5:
+            return NO_TILT
+        return tuple(float(x) for x in v)
+
+    def check(self, poses: list[ToolPose]) -> PlanReach:
+        """Every pose at one tilt: straight down if that reaches them all, else the first
+        pose's most upright tilt in the cone, else a failing pose's (up to three tilts)."""
+        out = PlanReach(tuple(self.solve(p, NO_TILT) for p in poses), NO_TILT)
+        if out.feasible:
+            return out
+        first = self.solve(poses[0])
+        if not first.feasible:
+            return PlanReach((first, *(self.solve(p) for p in poses[1:])))
+        tried = [NO_TILT]
+        candidate = self.relative_tilt(first)
+        while len(tried) < 4 and not any(np.allclose(candidate, t, atol=1e-3) for t in tried):
+            tried.append(candidate)
+            out = PlanReach(tuple(self.solve(p, candidate) for p in poses), candidate)
+            if out.feasible:
+                return out
+            free = self.solve(next(v for v in out.poses if not v.feasible).pose)
+            if not free.feasible:
+                return PlanReach(tuple(v if v.pose is not free.pose else free
+                                       for v in out.poses), candidate)
+            candidate = self.relative_tilt(free)
+        return out
+
+    def grasp_point(self, q_arm) -> RigidTransform:
+        """X_WG of the grasp frame for arm joints ``q_arm`` [rad] (gripper open)."""
+        q = self._nominal.copy()
+        q[self._arm_idx] = np.asarray(q_arm, float)
+        self.plant.SetPositions(self._plant_context, q)
+        return self._G.CalcPoseInWorld(self._plant_context)
+
+
