@@ -40,6 +40,11 @@ def code_version() -> str:
     return f"{__version__}+g{head}" + ("+dirty" if dirty else "")
 
 
+# The version of the code this process imported (a long-lived worker keeps reporting it even
+# if the checkout moves on meanwhile); drake_fold.simulation imports this module.
+code_version()
+
+
 def run_provenance(scenario, preset) -> dict:
     """The ``provenance`` block of a run's metrics (the simulated Scenario and preset)."""
     return {"scenario_sha256": config_digest(scenario), "preset_sha256": config_digest(preset),

@@ -20,6 +20,7 @@ from pydrake.systems.analysis import InitializeParams, Simulator
 from pydrake.systems.framework import BasicVector, DiagramBuilder, EventStatus, LeafSystem
 from pydrake.systems.primitives import LogVectorOutput
 
+from drake_fold import provenance  # noqa: F401 (fixes the code version at import)
 from drake_fold.body import JointType, empty_body_frame
 from drake_fold.control.presets import ControllerPreset, load_preset
 from drake_fold.controller import CONTROLLER_INPUTS, ControllerParts, add_controller
