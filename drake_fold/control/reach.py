@@ -152,15 +152,26 @@ class ReachModel:
                                    self._nominal, q)
         return ik, q
 
+    def _seeds(self, pose: ToolPose, q_seed) -> list[np.ndarray]:
+        """Starting points: the given one (or the start posture), then the start posture turned
+        about joint 1 towards the point (the solver is local)."""
+        first = self._nominal if q_seed is None else np.asarray(q_seed, float)
+        turned = self._nominal.copy()
+        j1 = self._arm_idx[0]
+        turned[j1] = np.clip(math.atan2(pose.p_W[1], pose.p_W[0]), self._lower[j1],
+                             self._upper[j1])
+        return [first, turned]
+
     def solve(self, pose: ToolPose, tilt_wxyz=None, q_seed=None) -> PoseReach:
         """IK of one pose, within the cone (``tilt_wxyz`` None) or at that tilt."""
-        seed = self._nominal if q_seed is None else np.asarray(q_seed, float)
         ik, q = self._program(pose, tilt_wxyz, position_as_cost=False)
-        ik.get_mutable_prog().SetInitialGuess(q, seed)
-        r = Solve(ik.prog())
-        if r.is_success():
-            return PoseReach(pose, True, 0.0, tuple(r.GetSolution(q)[self._arm_idx]))
-        return PoseReach(pose, False, self.shortfall(pose, tilt_wxyz, seed))
+        seeds = self._seeds(pose, q_seed)
+        for seed in seeds:
+            ik.get_mutable_prog().SetInitialGuess(q, seed)
+            r = Solve(ik.prog())
+            if r.is_success():
+                return PoseReach(pose, True, 0.0, tuple(r.GetSolution(q)[self._arm_idx]))
+        return PoseReach(pose, False, self.shortfall(pose, tilt_wxyz, seeds[-1]))
 
     def shortfall(self, pose: ToolPose, tilt_wxyz, q_seed) -> float:
         """Distance [m] from ``pose`` to the nearest grasp point the constraints allow."""
