@@ -9,6 +9,8 @@ naming the key, before anything is built.
 import dataclasses
 from pathlib import Path
 
+import numpy as np
+
 from drake_fold.config.cell import ArmConfig, CellConfig, GripperConfig
 from drake_fold.config.fabric import FabricConfig
 from drake_fold.config.faults import FaultConfig
@@ -44,6 +46,78 @@ class Scenario:
     task: TaskConfig = spec(factory=TaskConfig)
     faults: list[FaultConfig] = spec(factory=list,
                                      doc="injected faults (drake_fold.config.faults; empty: none)")
+
+    def check(self) -> None:
+        """The cloth lies on the table, clear of the robot base and in the Kinect's view."""
+        xy = cloth_corners_xy(self)
+        c = self.cell
+        lo = np.asarray(c.table_center_xy) - 0.5 * np.asarray(c.table_size)
+        hi = np.asarray(c.table_center_xy) + 0.5 * np.asarray(c.table_size)
+        for p in xy:
+            if np.any(p < lo - 1e-9) or np.any(p > hi + 1e-9):
+                raise ConfigError(
+                    f"cell.fabric_center_xy: the {self.fabric.size[0]:g} x {self.fabric.size[1]:g}"
+                    f" m cloth does not fit on the table: its corner ({p[0]:.3f}, {p[1]:.3f}) m "
+                    f"is outside x {lo[0]:.3f}..{hi[0]:.3f}, y {lo[1]:.3f}..{hi[1]:.3f} m")
+        gap = _distance_to_polygon(np.zeros(2), xy)
+        if gap < BASE_CLEARANCE:
+            raise ConfigError(f"cell.fabric_center_xy: the cloth comes {gap:.3f} m from the robot "
+                              f"base's axis (at least {BASE_CLEARANCE} m: it would lie on the base)")
+        R = _rpy_matrix(np.deg2rad(c.kinect_rpy_deg))
+        half = np.deg2rad(self.kinect.field_of_view_deg) / 2.0
+        near, far = self.kinect.depth_range
+        z = c.table_top_height
+        for p in xy:
+            q = R.T @ (np.array([p[0], p[1], z]) - np.asarray(c.kinect_position))
+            inside = near <= q[2] <= far and abs(q[0]) <= np.tan(half[0]) * q[2] and abs(
+                q[1]) <= np.tan(half[1]) * q[2]
+            if not inside:
+                raise ConfigError(f"cell.kinect_position: the cloth corner ({p[0]:.3f}, "
+                                  f"{p[1]:.3f}) m is outside the Kinect's view (field of view "
+                                  f"{self.kinect.field_of_view_deg}°, depth {near}..{far} m)")
+
+
+#: The cloth must stay this far from the robot base's axis in the table plane [m] (the LWR's
+#: base and first links).
+BASE_CLEARANCE = 0.15
+
+
+def cloth_corners_xy(scenario: Scenario) -> np.ndarray:
+    """(4, 2) the cloth's corners as laid out in the table plane [m], around the outline."""
+    c = scenario.cell
+    sx, sy = scenario.fabric.size
+    yaw = np.deg2rad(c.fabric_yaw_deg)
+    R = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
+    local = 0.5 * np.array([[-sx, -sy], [sx, -sy], [sx, sy], [-sx, sy]])
+    return local @ R.T + np.asarray(c.fabric_center_xy, dtype=float)
+
+
+def _distance_to_polygon(p: np.ndarray, poly: np.ndarray) -> float:
+    """Distance [m] from ``p`` to a convex polygon (0 inside)."""
+    n = len(poly)
+
+    def side(k: int) -> float:  # z of (edge k) × (p − its start)
+        e, d = poly[(k + 1) % n] - poly[k], p - poly[k]
+        return float(e[0] * d[1] - e[1] * d[0])
+
+    inside = all(side(k) >= 0 for k in range(n)) or all(side(k) <= 0 for k in range(n))
+    if inside:
+        return 0.0
+    d = []
+    for k in range(n):
+        a, b = poly[k], poly[(k + 1) % n]
+        t = float(np.clip((p - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0))
+        d.append(float(np.linalg.norm(p - (a + t * (b - a)))))
+    return min(d)
+
+
+def _rpy_matrix(rpy: np.ndarray) -> np.ndarray:
+    """R = Rz(yaw)·Ry(pitch)·Rx(roll) (Drake's RollPitchYaw convention)."""
+    r, p, y = (float(v) for v in rpy)
+    Rx = np.array([[1, 0, 0], [0, np.cos(r), -np.sin(r)], [0, np.sin(r), np.cos(r)]])
+    Ry = np.array([[np.cos(p), 0, np.sin(p)], [0, 1, 0], [-np.sin(p), 0, np.cos(p)]])
+    Rz = np.array([[np.cos(y), -np.sin(y), 0], [np.sin(y), np.cos(y), 0], [0, 0, 1]])
+    return Rz @ Ry @ Rx
 
 
 def shipped_scenarios() -> list[str]:
