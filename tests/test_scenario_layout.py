@@ -5,7 +5,12 @@ from __future__ import annotations
 import pytest
 
 from drake_fold.config.validation import ConfigError
-from drake_fold.scenario import cloth_corners_xy, load_scenario, scenario_from_text, shipped_scenarios
+from drake_fold.scenario import (
+    cloth_corners_xy,
+    load_scenario,
+    scenario_from_text,
+    shipped_scenarios,
+)
 
 
 @pytest.mark.parametrize("name", shipped_scenarios())
