@@ -2,7 +2,9 @@
 
 Each sub-command lives in its own module in ``drake_fold/commands/`` and exposes
 ``register(subparsers)``; the modules are discovered here, so adding a command touches no
-other file. A command's handler returns an exit code (0 = success).
+other file. Only the module of the command being run is imported: the others are listed by
+the name and help of their ``add_parser`` call, read from their source (so ``drake-fold
+--help`` imports none of them). A command's handler returns an exit code (0 = success).
 
 One error path: an expected failure — a bad option value (argparse), a bad or unreadable
 file, a configuration error, an output that cannot be written, a resource limit — prints one
@@ -14,23 +16,30 @@ line ``drake-fold: error: COMMAND: ...`` on stderr and exits 2, without a traceb
 from __future__ import annotations
 
 import argparse
+import ast
 import importlib
 import json
 import pkgutil
 import sys
 import traceback
 import zipfile
-
-import numpy as np
+from pathlib import Path
 
 from drake_fold.cli_args import CliError
-from drake_fold.config.validation import ConfigError
+from drake_fold.config.errors import ConfigError
 
 #: Exit codes: an expected failure, an interrupted run.
 EXIT_ERROR, EXIT_INTERRUPTED = 2, 130
-#: What counts as an expected failure of a command (reported in one line, exit 2).
+#: What counts as an expected failure of a command (reported in one line, exit 2); numpy's
+#: LinAlgError too (:func:`_expected`), without importing numpy for it.
 EXPECTED_ERRORS = (CliError, ConfigError, OSError, UnicodeError, MemoryError, EOFError,
-                   zipfile.BadZipFile, json.JSONDecodeError, np.linalg.LinAlgError, ValueError)
+                   zipfile.BadZipFile, json.JSONDecodeError, ValueError)
+
+
+def _expected(e: BaseException) -> bool:
+    np = sys.modules.get("numpy")
+    return isinstance(e, EXPECTED_ERRORS) or (np is not None and isinstance(
+        e, np.linalg.LinAlgError))
 
 
 class _Parser(argparse.ArgumentParser):
@@ -41,10 +50,33 @@ class _Parser(argparse.ArgumentParser):
         raise CliError(f"{sub}: {message}" if sub else message)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The full argument parser with every discovered sub-command."""
+def command_table() -> dict[str, tuple[str, str]]:
+    """Command name → (module name, one-line help), from each command module's source: the
+    first ``add_parser(NAME, help=TEXT)`` call in its ``register`` (nothing is imported)."""
     from drake_fold import commands
 
+    table = {}
+    for info in pkgutil.iter_modules(commands.__path__):
+        if info.name.startswith("_"):
+            continue
+        path = Path(commands.__path__[0]) / f"{info.name}.py"
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.FunctionDef) and node.name == "register":
+                calls = [n for n in ast.walk(node) if isinstance(n, ast.Call)
+                         and getattr(n.func, "attr", "") == "add_parser"]
+                call = min(calls, key=lambda n: (n.lineno, n.col_offset))
+                text = next((ast.literal_eval(k.value) for k in call.keywords
+                             if k.arg == "help"), "")
+                table[ast.literal_eval(call.args[0])] = (info.name, text)
+                break
+    return table
+
+
+def build_parser(command: str | None = "") -> argparse.ArgumentParser:
+    """The argument parser: every command registered by its module when ``command`` is ""
+    (the default), only ``command``'s module imported otherwise (None: none; the others are
+    listed with their help and take no arguments here)."""
     parser = _Parser(
         prog="drake-fold",
         description="Human-robot collaborative fabric folding on Drake (sim and hardware).",
@@ -52,10 +84,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--debug", action="store_true", help="print tracebacks of errors")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    modules = [m for m in pkgutil.iter_modules(commands.__path__) if not m.name.startswith("_")]
-    for info in sorted(modules, key=lambda m: m.name):
-        module = importlib.import_module(f"drake_fold.commands.{info.name}")
-        module.register(sub)
+    for name, (module, text) in sorted(command_table().items()):
+        if command == "" or name == command:
+            importlib.import_module(f"drake_fold.commands.{module}").register(sub)
+        else:
+            sub.add_parser(name, help=text)
     return parser
 
 
@@ -83,7 +116,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = [a for a in argv if a != "--debug"]
     command = next((a for a in argv if not a.startswith("-")), None)
     try:
-        parser = build_parser()
+        parser = build_parser(command)
         args = parser.parse_args(argv)
         if not getattr(args, "handler", None):
             parser.print_help()
@@ -94,7 +127,9 @@ def main(argv: list[str] | None = None) -> int:
             traceback.print_exc()
         print("drake-fold: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
-    except EXPECTED_ERRORS as e:
+    except Exception as e:
+        if not _expected(e):
+            raise
         if debug:
             traceback.print_exc()
         print(error_line(e, None if isinstance(e, CliError) and str(e).startswith(

@@ -23,8 +23,10 @@ import shutil
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
+if TYPE_CHECKING:  # numpy is imported where an array is read (the CLI starts without it)
+    import numpy as np
 
 #: Largest image a command decodes [pixels] (a 50 MP colour image is 150 MB decoded).
 MAX_IMAGE_PIXELS = 50_000_000
@@ -143,6 +145,8 @@ def load_npy(path: str | Path, what: str = "array") -> np.ndarray:
         CliError: not a ``.npy`` file, a non-numeric dtype, over :data:`MAX_ARRAY_BYTES`, or
             truncated.
     """
+    import numpy as np
+
     p = input_file(path, what)
     try:
         with p.open("rb") as f:

@@ -144,3 +144,32 @@ def test_interrupt_handler_is_restored():
             os.kill(os.getpid(), signal.SIGINT)
             time.sleep(0.05)
     assert signal.getsignal(signal.SIGINT) == before
+
+
+def test_the_command_table_is_every_commands_own_name_and_help():
+    """``drake-fold --help`` lists the commands from their sources without importing them;
+    the listing must be what each module registers."""
+    import argparse
+
+    from drake_fold.cli import build_parser, command_table
+
+    table = command_table()
+    full = build_parser()  # every module imported and registered
+    sub = next(a for a in full._actions if isinstance(a, argparse._SubParsersAction))
+    registered = {c.dest: c.help for c in sub._choices_actions}
+    assert {name: text for name, (_, text) in table.items()} == registered
+    assert {"simulate", "compare", "cell", "faults", "hardware"} <= set(table)
+
+
+def test_help_imports_no_command_module():
+    import subprocess
+    import sys
+
+    code = ("import sys; from drake_fold.cli import main\n"
+            "try:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
+            "mods = [m for m in sys.modules if m.startswith('drake_fold.commands.')]\n"
+            "heavy = [m for m in ('numpy', 'pydrake') if m in sys.modules]\n"
+            "print(mods, heavy)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120, check=True).stdout.strip().splitlines()[-1]
+    assert out == "[] []", out

@@ -17,13 +17,10 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 import yaml
-from pydrake.common.yaml import yaml_load_typed
+
+from drake_fold.config.errors import ConfigError  # noqa: F401 (re-exported)
 
 T = TypeVar("T")
-
-
-class ConfigError(ValueError):
-    """A configuration value is missing, unknown, of the wrong type or out of range."""
 
 
 def spec(
@@ -184,6 +181,8 @@ def load_typed(schema: type[T], *, path: str | Path | None = None, text: str | N
     except yaml.YAMLError as e:
         raise ConfigError(f"<yaml>: not valid YAML: {e}") from None
     _check_raw(schema, raw, "")
+    from pydrake.common.yaml import yaml_load_typed
+
     try:
         if defaults is not None:
             obj = yaml_load_typed(data=text, defaults=defaults)
