@@ -103,8 +103,10 @@ def layout_verdict(model, scenario) -> tuple[bool, str]:
                                  scenario.task.release_height):
             r = model.solve(pose)
             if not r.feasible:
-                return False, (f"{pose.name} at ({p[0]:.3f}, {p[1]:.3f}) m out of reach by "
-                               f"{100 * r.shortfall_m:.1f} cm")
+                by = (f"by {100 * r.shortfall_m:.1f} cm" if math.isfinite(r.shortfall_m)
+                      else "(no pose within the constraints found near it)")
+                return False, (f"{pose.name} at ({p[0]:.3f}, {p[1]:.3f}) m, heading "
+                               f"{math.degrees(yaw):.0f}°, out of reach {by}")
     return True, "every corner and edge mid-point reachable"
 
 

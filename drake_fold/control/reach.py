@@ -153,14 +153,23 @@ class ReachModel:
         return ik, q
 
     def _seeds(self, pose: ToolPose, q_seed) -> list[np.ndarray]:
-        """Starting points: the given one (or the start posture), then the start posture turned
-        about joint 1 towards the point (the solver is local)."""
+        """Starting points (the solver is local): the given one (or the start posture), the
+        start posture turned about joint 1 towards the point, and that with joint 7 turned to
+        the pose's heading either way."""
         first = self._nominal if q_seed is None else np.asarray(q_seed, float)
         turned = self._nominal.copy()
-        j1 = self._arm_idx[0]
+        j1, j7 = self._arm_idx[0], self._arm_idx[-1]
         turned[j1] = np.clip(math.atan2(pose.p_W[1], pose.p_W[0]), self._lower[j1],
                              self._upper[j1])
-        return [first, turned]
+        seeds = [first, turned]
+        # ... and with the wrist turned to the pose's heading, either way round
+        R = self.grasp_point(turned[self._arm_idx]).rotation().matrix()
+        miss = (pose.yaw - math.atan2(R[1, 0], R[0, 0]) + math.pi) % (2 * math.pi) - math.pi
+        for turn in (miss, -miss):
+            q = turned.copy()
+            q[j7] = np.clip(q[j7] + turn, self._lower[j7], self._upper[j7])
+            seeds.append(q)
+        return seeds
 
     def solve(self, pose: ToolPose, tilt_wxyz=None, q_seed=None) -> PoseReach:
         """IK of one pose, within the cone (``tilt_wxyz`` None) or at that tilt."""
@@ -176,13 +185,16 @@ class ReachModel:
     def shortfall(self, pose: ToolPose, tilt_wxyz, q_seed) -> float:
         """Distance [m] from ``pose`` to the nearest grasp point the constraints allow."""
         ik, q = self._program(pose, tilt_wxyz, position_as_cost=True)
-        ik.get_mutable_prog().SetInitialGuess(q, q_seed)
-        r = Solve(ik.prog())
-        if not r.is_success():
-            return math.inf
-        self.plant.SetPositions(self._plant_context, r.GetSolution(q))
-        X = self._G.CalcPoseInWorld(self._plant_context)
-        return float(np.linalg.norm(X.translation() - np.asarray(pose.p_W, float)))
+        best = math.inf
+        for seed in (q_seed, *self._seeds(pose, None)):
+            ik.get_mutable_prog().SetInitialGuess(q, seed)
+            r = Solve(ik.prog())
+            if r.is_success():
+                self.plant.SetPositions(self._plant_context, r.GetSolution(q))
+                X = self._G.CalcPoseInWorld(self._plant_context)
+                best = min(best, float(np.linalg.norm(X.translation()
+                                                      - np.asarray(pose.p_W, float))))
+        return best
 
     def relative_tilt(self, reach: PoseReach) -> tuple[float, float, float, float]:
         """The tool's rotation relative to the straight-down frame at its heading (w, x, y, z)."""

@@ -61,7 +61,9 @@ class PlanReach:
             return f"reachable (tool tilt {tilt_angle_deg(self.tilt_wxyz):.0f}°)"
         others = [p.pose.name for p in self.poses if not p.feasible and p is not w]
         more = f" (also {', '.join(others)})" if others else ""
-        return f"{w.pose.name} out of reach by {100 * w.shortfall_m:.1f} cm{more}"
+        by = (f"by {100 * w.shortfall_m:.1f} cm" if math.isfinite(w.shortfall_m)
+              else "(no pose within the constraints found near it)")
+        return f"{w.pose.name} out of reach {by}{more}"
 
 
 def plan_poses(plan, grasp_W, yaw: float, grasp_cfg, place_W, samples: int = 3

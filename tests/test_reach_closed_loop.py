@@ -1,0 +1,33 @@
+"""The seed cell's own layout in closed loop: fold 1's far corner needs a tilted tool (slow)."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from drake_fold.report import compute_metrics
+from drake_fold.scenario import load_scenario
+from drake_fold.simulation import run_simulation
+
+pytestmark = pytest.mark.slow
+
+
+def test_seed_layout_completes_both_folds_with_a_tilted_grasp():
+    scenario = load_scenario("seed_layout")
+    result = run_simulation(scenario, record=False, progress=False)
+    m = compute_metrics(result)
+    assert m["completed"], result.task_events[-1]
+    assert all(f["robot_corner_correct"] for f in m["folds"])
+    decided = [e["reason"] for e in result.task_events if e["from"] == "Decide"]
+    tilts = [float(re.search(r"tool tilt (\d+)°", r).group(1)) for r in decided]
+    assert max(tilts) >= 5.0, decided  # the far corner is out of reach straight down
+    assert max(tilts) <= load_preset_cone()
+    assert not [e for e in result.task_events if "not reached" in e["reason"]]
+    assert m["safety"]["max_ee_speed_mps"] <= 0.25
+
+
+def load_preset_cone() -> float:
+    from drake_fold.control.presets import load_preset
+
+    return load_preset("default").reach.tool_cone_deg
