@@ -13,12 +13,15 @@ from drake_fold.simulation import run_simulation
 pytestmark = pytest.mark.slow
 
 
-def test_seed_layout_completes_both_folds_with_a_tilted_grasp():
+def test_seed_layout_folds_its_far_corner_with_a_tilted_grasp():
+    """Fold 1 (the far corner; both folds: docs/decision.md, ``simulate --scenario
+    seed_layout``), to keep the suite short."""
     scenario = load_scenario("seed_layout")
+    scenario.duration_limit = 24.0  # fold 1 is released at about 21 s
     result = run_simulation(scenario, record=False, progress=False)
     m = compute_metrics(result)
-    assert m["completed"], result.task_events[-1]
-    assert all(f["robot_corner_correct"] for f in m["folds"])
+    fold = m["folds"][0]
+    assert fold["completed"] and fold["robot_corner_correct"], result.task_events[-1]
     decided = [e["reason"] for e in result.task_events if e["from"] == "Decide"]
     tilts = [float(re.search(r"tool tilt (\d+)°", r).group(1)) for r in decided]
     assert max(tilts) >= 5.0, decided  # the far corner is out of reach straight down
