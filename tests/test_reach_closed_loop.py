@@ -17,7 +17,7 @@ def test_seed_layout_folds_its_far_corner_with_a_tilted_grasp():
     """Fold 1 (the far corner; both folds: docs/decision.md, ``simulate --scenario
     seed_layout``), to keep the suite short."""
     scenario = load_scenario("seed_layout")
-    scenario.duration_limit = 24.0  # fold 1 is released at about 21 s
+    scenario.duration_limit = 27.0  # fold 1 ends (Release → Setup) at about 24.5 s
     result = run_simulation(scenario, record=False, progress=False)
     m = compute_metrics(result)
     fold = m["folds"][0]
