@@ -32,7 +32,8 @@ def corner_poses(p_W, yaw: float, grasp_cfg, release_height: float) -> list[Tool
     up = [("grasp", 0.0), ("travel", max(c.travel_clearance, c.touch_height + c.approach_height)),
           ("pre-grasp", c.touch_height + c.approach_height), ("lift", c.lift_check_height),
           ("place", c.touch_height + release_height)]
-    return [ToolPose(name, tuple(g + [0.0, 0.0, dz]), yaw) for name, dz in up]
+    return [ToolPose(name, tuple(g + [0.0, 0.0, dz]), yaw, meets_cloth=name == "grasp")
+            for name, dz in up]
 
 
 def point_verdict(model, p_W, grasp_cfg, release_height: float,

@@ -283,7 +283,7 @@ class ReachPreset:
 
     check: bool = spec(True, doc="check every pose of a fold plan at Decide; refuse or re-plan "
                                  "a plan the arm cannot reach")
-    tool_cone_deg: float = spec(35.0, lo=0.0, hi=60.0,
+    tool_cone_deg: float = spec(20.0, lo=0.0, hi=60.0,
                                 doc="the gripper axis within this of the vertical [deg]")
     heading_tolerance_deg: float = spec(10.0, lo=0.0, hi=45.0,
                                         doc="the grasp x axis within this of the vertical plane "

@@ -11,6 +11,9 @@ Drake's :class:`~pydrake.multibody.inverse_kinematics.InverseKinematics` finds j
 * every arm joint ``joint_margin_deg`` inside its limits,
 * the arm, the F/T sensor and the palm at least ``table_clearance`` from the table (the
   fingers may touch it: the thumb slides under the corner),
+* for the grasp itself, the preshaped fingers low enough that the descent feels the table
+  before it stops (their lowest point at most ``max_overtravel − touch_height`` − half the
+  cloth's thickness − 2 mm above the grasp point; a tilted tool lifts the thumb),
 
 and the cost ``w_tilt · angle(R, R_down)² + w_q · |q − q_nominal|²`` picks the most upright
 pose. A fold uses one tilt for all its poses (relative to the straight-down grasp frame at
@@ -46,6 +49,21 @@ from drake_fold.station.plant_setup import (
 )
 
 
+def _half_extents(shape) -> np.ndarray:
+    """Half extents (3) [m] of a collision shape's bounding box in its own frame."""
+    from pydrake.geometry import Box, Capsule, Cylinder, Sphere
+
+    if isinstance(shape, Sphere):
+        return np.full(3, shape.radius())
+    if isinstance(shape, Box):
+        return 0.5 * np.array([shape.width(), shape.depth(), shape.height()])
+    if isinstance(shape, Cylinder | Capsule):
+        r = shape.radius()
+        extra = r if isinstance(shape, Capsule) else 0.0
+        return np.array([r, r, 0.5 * shape.length() + extra])
+    return np.zeros(3)
+
+
 def down_rotation(yaw: float) -> RotationMatrix:
     """R_WG of the straight-down grasp frame with its x axis at ``yaw`` [rad]: Rz(yaw)·Rx(π)."""
     return RotationMatrix.MakeZRotation(yaw) @ RotationMatrix.MakeXRotation(math.pi)
@@ -62,6 +80,13 @@ class ReachModel:
 
     def __init__(self, scenario, preset) -> None:
         self.preset = preset
+        g = scenario.task.grasp
+        # The descent to a corner at the cloth's mid-height stops max_overtravel below
+        # touch_height above it; the table must be felt (a finger touching it) before: the
+        # preshaped fingers' lowest point at most this high above the grasp point (less 2 mm).
+        self.max_fingers_above = (g.max_overtravel - g.touch_height
+                                  - 0.5 * scenario.fabric.thickness - 0.002)
+        self._preshape = np.array([g.finger_down, g.finger_down, 0.0, 0.0, 0.0])
         b = DiagramBuilder()
         plant, scene_graph = AddMultibodyPlantSceneGraph(b, 0.0)
         models = add_cell_models(plant, scenario, gripper=True, scene=True)
@@ -92,6 +117,16 @@ class ReachModel:
                                                           self._upper[fixed])
         self._nominal = rest.copy()
         self._nominal[self._arm_idx] = np.deg2rad(scenario.arm.initial_q_deg)
+        from drake_fold.station.plant_setup import GRIPPER_COUPLING
+
+        self._preshape_q = {plant.GetJointByName(name).position_start(): ratio * self._preshape[k]
+                            for name, (k, ratio) in GRIPPER_COUPLING.items()
+                            if plant.HasJointNamed(name)}
+        inspector = scene_graph.model_inspector()
+        self._gripper_geometry = [
+            (plant.get_body(i), inspector.GetPoseInFrame(gid), _half_extents(inspector.GetShape(gid)))
+            for i in plant.GetBodyIndices(models.gripper)
+            for gid in plant.GetCollisionGeometriesForBody(plant.get_body(i))]
 
     @staticmethod
     def _allow_finger_contact(plant, scene_graph, models) -> None:
@@ -175,12 +210,35 @@ class ReachModel:
         """IK of one pose, within the cone (``tilt_wxyz`` None) or at that tilt."""
         ik, q = self._program(pose, tilt_wxyz, position_as_cost=False)
         seeds = self._seeds(pose, q_seed)
+        above = 0.0
         for seed in seeds:
             ik.get_mutable_prog().SetInitialGuess(q, seed)
             r = Solve(ik.prog())
             if r.is_success():
-                return PoseReach(pose, True, 0.0, tuple(r.GetSolution(q)[self._arm_idx]))
+                q_arm = tuple(r.GetSolution(q)[self._arm_idx])
+                if not pose.meets_cloth:
+                    return PoseReach(pose, True, 0.0, q_arm)
+                above = self.fingers_above(q_arm)
+                if above <= self.max_fingers_above:
+                    return PoseReach(pose, True, 0.0, q_arm)
+        if above > 0.0:  # reachable, but the fingers would not meet the cloth
+            return PoseReach(pose, False, 0.0, None, above)
         return PoseReach(pose, False, self.shortfall(pose, tilt_wxyz, seeds[-1]))
+
+    def fingers_above(self, q_arm) -> float:
+        """Height [m] of the preshaped gripper's lowest point (of its collision geometry) above
+        the grasp point at arm joints ``q_arm`` (negative: below it)."""
+        q = self._nominal.copy()
+        q[self._arm_idx] = np.asarray(q_arm, float)
+        for i, v in self._preshape_q.items():
+            q[i] = v
+        self.plant.SetPositions(self._plant_context, q)
+        z_g = self._G.CalcPoseInWorld(self._plant_context).translation()[2]
+        low = math.inf
+        for body, X_BG, half in self._gripper_geometry:
+            X = self.plant.EvalBodyPoseInWorld(self._plant_context, body).multiply(X_BG)
+            low = min(low, X.translation()[2] - float(np.abs(X.rotation().matrix()[2]) @ half))
+        return float(low - z_g)
 
     def shortfall(self, pose: ToolPose, tilt_wxyz, q_seed) -> float:
         """Distance [m] from ``pose`` to the nearest grasp point the constraints allow."""

@@ -25,6 +25,7 @@ class ToolPose:
     name: str
     p_W: tuple[float, float, float]
     yaw: float
+    meets_cloth: bool = False  # the grasp itself: the preshaped fingers must reach the cloth
 
 
 @dataclasses.dataclass(frozen=True)
@@ -35,6 +36,7 @@ class PoseReach:
     feasible: bool
     shortfall_m: float = 0.0
     q: tuple[float, ...] | None = None
+    fingers_above_m: float = 0.0  # a grasp the fingers cannot make: their lowest point's height [m]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -61,6 +63,10 @@ class PlanReach:
             return f"reachable (tool tilt {tilt_angle_deg(self.tilt_wxyz):.0f}°)"
         others = [p.pose.name for p in self.poses if not p.feasible and p is not w]
         more = f" (also {', '.join(others)})" if others else ""
+        if w.fingers_above_m > 0.0:
+            return (f"{w.pose.name}: at the tilt it needs the preshaped fingers stay "
+                    f"{1000 * w.fingers_above_m:.0f} mm above the grasp point (the descent "
+                    f"would not feel the cloth){more}")
         by = (f"by {100 * w.shortfall_m:.1f} cm" if math.isfinite(w.shortfall_m)
               else "(no pose within the constraints found near it)")
         return f"{w.pose.name} out of reach {by}{more}"
@@ -90,7 +96,7 @@ def plan_poses(plan, grasp_W, yaw: float, grasp_cfg, place_W, samples: int = 3
     rise = float(np.clip(0.5 * np.linalg.norm((end - start)[:2]), lift, 0.25))
     place = np.asarray(place_W, float)
     travel = max(c.travel_clearance, c.touch_height + c.approach_height)
-    poses = [ToolPose("grasp", tuple(g), yaw),
+    poses = [ToolPose("grasp", tuple(g), yaw, meets_cloth=True),
              ToolPose("travel", tuple(g + [0.0, 0.0, travel]), yaw),
              ToolPose("pre-grasp", tuple(g + [0.0, 0.0, c.touch_height + c.approach_height]),
                       yaw),
