@@ -146,3 +146,24 @@ def test_system_outputs_and_initialises_from_measurement():
     events = sup.GetOutputPort("events").Eval(ctx)
     assert events[0][1] == "tension" and events[0][0] == pytest.approx(0.0)
     np.testing.assert_allclose(sup.GetOutputPort("lwr.position").Eval(ctx), Q0)
+
+
+def test_a_fresh_arm_status_after_a_stale_one_restarts_the_output_where_the_arm_is(core):
+    """Link lost: the readings freeze while the arm holds the last command it got, ahead of
+    them; the supervisor re-joins the frozen reading (tracking_error). When the status is fresh
+    again the output must start from the fresh reading, not send the 2.3° it drifted from the
+    arm."""
+    st, t, q = moving_state(core)
+    frozen = q - np.r_[0.0, 0.0, 0.0, 0.04, np.zeros(3)]  # the arm lagged its command
+    arm = q.copy()  # ... and then held that last command during the loss
+    for i in range(1, 500):  # 1 s stale
+        tt = t + i * H
+        st = core.step(st, tt, nominal(tt, q=q, q_measured=frozen, arm_status_stale=1.0))
+    assert "arm_stale" in st.active and st.status == STATUS_HOLD
+    assert any(e[1] == "tracking_error" for e in st.events)
+    assert np.max(np.abs(st.q_out - frozen)) < 0.005  # re-joined the frozen readings
+    assert np.max(np.abs(st.q_out - arm)) > 0.03  # ... 2.3° from where the arm holds itself
+    tt = t + 500 * H
+    st = core.step(st, tt, nominal(tt, q=q, q_measured=arm, arm_status_stale=0.0))
+    assert "arm_stale" not in st.active
+    assert np.max(np.abs(st.q_out - arm)) <= kin.V_MAX.max() * H * 0.01  # no step to send

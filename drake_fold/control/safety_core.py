@@ -25,7 +25,8 @@ cause              condition
 ``operator_lost``  in a vision phase, ``tracking_lost`` set
 ``arm_stale``      ``arm_status_stale`` set: the station's arm status is older than its expiry,
                    or the arm driver reports a link fault (hardware: ``DRIVER_STATUS``; the sim
-                   station's port is always 0)
+                   station's port is always 0); when it clears, the output restarts at rest
+                   from the fresh ``q_measured`` (where the arm held itself meanwhile)
 =================  ===============================================================================
 
 Reaction: status 0 (ok) passes ``q_command`` through. Any cause → status 1 (hold): the output
@@ -293,6 +294,13 @@ class SafetyCore:
             for cause in sorted(state.active - set(found)):
                 events.append((t, f"{cause}_cleared", ""))
         status, hold_since, clear_since = state.status, state.hold_since, state.clear_since
+        if "arm_stale" in state.active and "arm_stale" not in found and vec.all_finite(
+                x.q_measured):
+            # The arm's status is fresh again: while it was stale the arm held the last command
+            # it received, so the output starts from where the arm is now, not from a state
+            # built on the stale readings (sent at once, that difference is a jump).
+            state = dataclasses.replace(state, q_out=np.array(x.q_measured, dtype=float),
+                                        v_out=np.zeros(7))
         if found:
             clear_since = math.nan
             if status == STATUS_OK:
