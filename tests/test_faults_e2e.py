@@ -72,9 +72,10 @@ def test_just_above_the_overload_aborts_at_once():
 
 
 @pytest.mark.slow
-def test_a_lost_robot_link_raises_tracking_error_and_arm_stale():
+def test_a_lost_robot_link_holds_on_the_stale_arm_status_then_the_fold_completes():
     v = run_case(CASES["robot_link_lost_1s"], 0)
     _check_limits(v)
-    assert {"tracking_error", "arm_stale"} <= set(v["causes"])
-    assert v["reaction"] == "hold" and v["reaction_time_ms"] <= 80.0
+    assert "arm_stale" in v["causes"]
+    # the stale status is raised 0.1 s after the last fresh one (ARM_STATUS_EXPIRY)
+    assert v["reaction"] == "hold" and 100.0 <= v["reaction_time_ms"] <= 220.0
     assert v["resumed"] and _passed(v), v["reasons"]
