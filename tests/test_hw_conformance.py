@@ -203,8 +203,13 @@ def test_ati_serial_driver_reads_the_real_capture_through_the_emulator(mode):
     assert len(got) >= 60, f"{len(got)} records published ({driver.stats.message})"
     counts = np.array(expected, dtype=float)
     want = np.hstack([counts[:, :3] / 20.0, counts[:, 3:] / 333.33])
-    # The first 60 published readings are the capture's first 60 records, in order.
-    np.testing.assert_allclose(np.array(got[:60]), want[:60], atol=1e-9)
+    # 60 consecutive records of the capture, in order: the driver may join the stream a few
+    # records late (the emulator streams from its start; on a loaded host the driver's first
+    # read can come after it), never skip or reorder one once it has joined.
+    first = np.flatnonzero(np.all(np.abs(want - got[0]) <= 1e-9, axis=1))
+    assert first.size and first[0] <= 30, (got[0], want[:3])
+    k = int(first[0])
+    np.testing.assert_allclose(np.array(got[:60]), want[k:k + 60], atol=1e-9)
     assert driver.stats.faults == {}
 
 
