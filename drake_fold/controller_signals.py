@@ -36,14 +36,11 @@ def layout_corners_W(scenario: Scenario) -> np.ndarray:
     decision model's rule as seen from the Kinect.
     """
     from drake_fold.decision.corners import label_corners_world
+    from drake_fold.scenario import cloth_corners_xy
     from drake_fold.station.plant_setup import kinect_pose
 
     c = scenario.cell
-    sx, sy = scenario.fabric.size
-    yaw = np.deg2rad(c.fabric_yaw_deg)
-    R = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
-    local = np.array([[-sx, -sy], [sx, -sy], [sx, sy], [-sx, sy]]) * 0.5
-    xy = local @ R.T + np.asarray(c.fabric_center_xy)
+    xy = cloth_corners_xy(scenario)
     z = c.table_top_height + 0.5 * scenario.fabric.thickness
     p = np.column_stack([xy, np.full(4, z)])
     order = label_corners_world(p, kinect_pose(scenario).GetAsMatrix4())

@@ -19,21 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_fold.control.reach_poses import ToolPose
+from drake_fold.control.reach_poses import ToolPose, corner_poses
+from drake_fold.scenario import cloth_corners_xy
 
 #: The four corner headings of a cloth square to the table (inward bisectors) [rad].
 DIAGONALS = tuple(math.radians(a) for a in (45.0, 135.0, 225.0, 315.0))
-
-
-def corner_poses(p_W, yaw: float, grasp_cfg, release_height: float) -> list[ToolPose]:
-    """The poses a corner at ``p_W`` [m] needs where it lies (grasp first)."""
-    g = np.asarray(p_W, float)
-    c = grasp_cfg
-    up = [("grasp", 0.0), ("travel", max(c.travel_clearance, c.touch_height + c.approach_height)),
-          ("pre-grasp", c.touch_height + c.approach_height), ("lift", c.lift_check_height),
-          ("place", c.touch_height + release_height)]
-    return [ToolPose(name, tuple(g + [0.0, 0.0, dz]), yaw, meets_cloth=name == "grasp")
-            for name, dz in up]
 
 
 def point_verdict(model, p_W, grasp_cfg, release_height: float,
@@ -42,8 +32,8 @@ def point_verdict(model, p_W, grasp_cfg, release_height: float,
     and highest pose (grasp and travel; the others lie between them) are feasible."""
     n = 0
     for yaw in headings:
-        poses = corner_poses(p_W, yaw, grasp_cfg, release_height)[:2]
-        if all(model.solve(p).feasible for p in poses):
+        poses = corner_poses(p_W, yaw, grasp_cfg)[:2]
+        if all(model.solve(p, shortfall=False).feasible for p in poses):
             n += 1
     return n
 
@@ -72,21 +62,11 @@ def reach_grid(model, scenario, step: float = 0.05, progress: bool = True
     return xs, ys, counts
 
 
-def cloth_outline(scenario) -> np.ndarray:
-    """(4, 2) the Scenario's cloth corners in the table plane [m] (around the outline)."""
-    c = scenario.cell
-    sx, sy = scenario.fabric.size
-    yaw = math.radians(c.fabric_yaw_deg)
-    R = np.array([[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]])
-    local = 0.5 * np.array([[-sx, -sy], [sx, -sy], [sx, sy], [-sx, sy]])
-    return local @ R.T + np.asarray(c.fabric_center_xy)
-
-
 def layout_points(scenario) -> list[tuple[np.ndarray, float]]:
     """The corners a fold of this layout may ask the robot to handle, with their inward
     headings [m, rad]: the cloth's four corners and the mid-points of its four edges (the
     once-folded cloth's crease corners, whichever way fold 1 goes)."""
-    o = cloth_outline(scenario)
+    o = cloth_corners_xy(scenario)
     centre = o.mean(axis=0)
     pts = [(p, math.atan2(*(centre - p)[::-1])) for p in o]
     for k in range(4):
@@ -100,8 +80,10 @@ def layout_verdict(model, scenario) -> tuple[bool, str]:
     is not (with its shortfall)."""
     z = scenario.cell.table_top_height + scenario.fabric.thickness
     for p, yaw in layout_points(scenario):
-        for pose in corner_poses((p[0], p[1], z), yaw, scenario.task.grasp,
-                                 scenario.task.release_height):
+        c = scenario.task.grasp
+        place = ToolPose("place", (p[0], p[1], z + c.touch_height + scenario.task.release_height),
+                         yaw)
+        for pose in (*corner_poses((p[0], p[1], z), yaw, c), place):
             r = model.solve(pose)
             if not r.feasible:
                 by = (f"by {100 * r.shortfall_m:.1f} cm" if math.isfinite(r.shortfall_m)

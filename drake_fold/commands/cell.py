@@ -39,16 +39,16 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _reach(args: argparse.Namespace, scenario) -> int:
-    from drake_fold.analysis.reach_map import cloth_outline, plot_reach_map, reach_grid
+    from drake_fold.analysis.reach_map import plot_reach_map, reach_grid
     from drake_fold.cli_args import OutputFolder
     from drake_fold.control.presets import load_preset
     from drake_fold.control.reach import ReachModel
-    from drake_fold.scenario import load_scenario, shipped_scenarios
+    from drake_fold.scenario import cloth_corners_xy, load_scenario, shipped_scenarios
 
     step = args.reach_step
     model = ReachModel(scenario, load_preset(scenario.controller).reach)
     xs, ys, counts = reach_grid(model, scenario, step)
-    outlines = {name: cloth_outline(load_scenario(name)) for name in shipped_scenarios()}
+    outlines = {name: cloth_corners_xy(load_scenario(name)) for name in shipped_scenarios()}
     with OutputFolder(args.out) as folder:
         plot_reach_map(xs, ys, counts, scenario, outlines, folder.path / "reach.png")
     share = float((counts == 4).mean())

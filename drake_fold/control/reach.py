@@ -26,6 +26,7 @@ same constraints, the position as a cost) is from it.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -206,8 +207,10 @@ class ReachModel:
             seeds.append(q)
         return seeds
 
-    def solve(self, pose: ToolPose, tilt_wxyz=None, q_seed=None) -> PoseReach:
-        """IK of one pose, within the cone (``tilt_wxyz`` None) or at that tilt."""
+    def solve(self, pose: ToolPose, tilt_wxyz=None, q_seed=None, shortfall: bool = True
+              ) -> PoseReach:
+        """IK of one pose, within the cone (``tilt_wxyz`` None) or at that tilt; with
+        ``shortfall`` an unreachable pose also gets its distance out of reach (a second IK)."""
         ik, q = self._program(pose, tilt_wxyz, position_as_cost=False)
         seeds = self._seeds(pose, q_seed)
         above = 0.0
@@ -223,6 +226,8 @@ class ReachModel:
                     return PoseReach(pose, True, 0.0, q_arm)
         if above > 0.0:  # reachable, but the fingers would not meet the cloth
             return PoseReach(pose, False, 0.0, None, above)
+        if not shortfall:
+            return PoseReach(pose, False, math.nan)
         return PoseReach(pose, False, self.shortfall(pose, tilt_wxyz, seeds[-1]))
 
     def fingers_above(self, q_arm) -> float:
@@ -269,26 +274,38 @@ class ReachModel:
 
     def check(self, poses: list[ToolPose]) -> PlanReach:
         """Every pose at one tilt: straight down if that reaches them all, else the first
-        pose's most upright tilt in the cone, else a failing pose's (up to three tilts)."""
-        out = PlanReach(tuple(self.solve(p, NO_TILT) for p in poses), NO_TILT)
+        pose's most upright tilt in the cone, else a failing pose's (up to three tilts). The
+        shortfalls are worked out for the verdict returned only."""
+        out = self._try_tilt(poses, NO_TILT)
         if out.feasible:
             return out
-        first = self.solve(poses[0])
+        first = self.solve(poses[0], shortfall=False)
         if not first.feasible:
-            return PlanReach((first, *(self.solve(p) for p in poses[1:])))
+            return self._with_shortfalls(PlanReach(
+                (first, *(self.solve(p, shortfall=False) for p in poses[1:]))))
         tried = [NO_TILT]
         candidate = self.relative_tilt(first)
         while len(tried) < 4 and not any(np.allclose(candidate, t, atol=1e-3) for t in tried):
             tried.append(candidate)
-            out = PlanReach(tuple(self.solve(p, candidate) for p in poses), candidate)
+            out = self._try_tilt(poses, candidate)
             if out.feasible:
                 return out
-            free = self.solve(next(v for v in out.poses if not v.feasible).pose)
+            free = self.solve(next(v for v in out.poses if not v.feasible).pose, shortfall=False)
             if not free.feasible:
-                return PlanReach(tuple(v if v.pose is not free.pose else free
-                                       for v in out.poses), candidate)
+                out = PlanReach(tuple(v if v.pose is not free.pose else free for v in out.poses),
+                                candidate)
+                break
             candidate = self.relative_tilt(free)
-        return out
+        return self._with_shortfalls(out)
+
+    def _try_tilt(self, poses: list[ToolPose], tilt) -> PlanReach:
+        return PlanReach(tuple(self.solve(p, tilt, shortfall=False) for p in poses), tilt)
+
+    def _with_shortfalls(self, out: PlanReach) -> PlanReach:
+        """``out`` with the shortfall of each unreachable pose (within the cone)."""
+        return dataclasses.replace(out, poses=tuple(
+            dataclasses.replace(v, shortfall_m=self.shortfall(v.pose, None, self._nominal))
+            if not v.feasible and v.fingers_above_m <= 0.0 else v for v in out.poses))
 
     def grasp_point(self, q_arm) -> RigidTransform:
         """X_WG of the grasp frame for arm joints ``q_arm`` [rad] (gripper open)."""

@@ -72,6 +72,18 @@ class PlanReach:
         return f"{w.pose.name} out of reach {by}{more}"
 
 
+def corner_poses(grasp_W, yaw: float, grasp_cfg) -> list[ToolPose]:
+    """The poses at a corner, grasp first: the grasp, over it at travel height
+    (``travel_clearance``), the pre-grasp point (``touch_height + approach_height`` above it)
+    and the load check's lift (``lift_check_height``) [m, rad]."""
+    g = np.asarray(grasp_W, float)
+    c = grasp_cfg
+    up = (("travel", max(c.travel_clearance, c.touch_height + c.approach_height)),
+          ("pre-grasp", c.touch_height + c.approach_height), ("lift", c.lift_check_height))
+    return [ToolPose("grasp", tuple(g), yaw, meets_cloth=True),
+            *(ToolPose(name, tuple(g + [0.0, 0.0, dz]), yaw) for name, dz in up)]
+
+
 def plan_poses(plan, grasp_W, yaw: float, grasp_cfg, place_W, samples: int = 3
                ) -> list[ToolPose]:
     """The grasp-point poses a fold plan needs, grasp first [m, rad].
@@ -95,12 +107,7 @@ def plan_poses(plan, grasp_W, yaw: float, grasp_cfg, place_W, samples: int = 3
     lift = c.lift_check_height
     rise = float(np.clip(0.5 * np.linalg.norm((end - start)[:2]), lift, 0.25))
     place = np.asarray(place_W, float)
-    travel = max(c.travel_clearance, c.touch_height + c.approach_height)
-    poses = [ToolPose("grasp", tuple(g), yaw, meets_cloth=True),
-             ToolPose("travel", tuple(g + [0.0, 0.0, travel]), yaw),
-             ToolPose("pre-grasp", tuple(g + [0.0, 0.0, c.touch_height + c.approach_height]),
-                      yaw),
-             ToolPose("lift", tuple(g + [0.0, 0.0, lift]), yaw)]
+    poses = corner_poses(g, yaw, c)
     for k in range(1, samples + 1):
         f = k / (samples + 1)
         p = g + f * (place - g)
