@@ -27,6 +27,9 @@ from drake_fold.drivers.base import DriverBase
 from drake_fold.drivers.link_stats import STATE_OK
 
 MAX_BAD_IN_A_ROW = 3
+#: Bytes received since the last valid record past which a silent-of-records link is garbled,
+#: not quiet (two ASCII records' worth) [bytes].
+GARBLED_BYTES = 128
 
 
 def wrench_message(wrench: np.ndarray, now: float) -> lcmt_force_torque:
@@ -118,13 +121,19 @@ class AtiDriver(DriverBase):
             if self.cfg.mode == "ascii" and rest[:1] == bytes((ati.ACK,)):
                 rest = rest[1:]  # the ACK after the echo
             bad = 0
-            last_good = time.monotonic()
+            last_good, junk = time.monotonic(), 0
             while not stop.is_set():
                 data = rest + port.read(max(1, port.in_waiting))
                 rest = b""
+                junk += len(data)
                 if self.cfg.mode == "ascii":
+                    dropped = splitter.dropped
                     records = splitter.feed(data)
                     parse = ati.parse_ascii_record
+                    bad += splitter.dropped - dropped  # an over-long line is a bad record
+                    if bad >= MAX_BAD_IN_A_ROW:
+                        raise ati.AtiProtocolError(
+                            f"garbled ASCII stream: {bad} bad records in a row")
                 else:
                     counts, n_bad = framer.feed(data)
                     if n_bad:
@@ -139,13 +148,17 @@ class AtiDriver(DriverBase):
                         continue
                     try:
                         self._publish(rec if parse is None else parse(rec))
-                        bad, last_good = 0, time.monotonic()
+                        bad, last_good, junk = 0, time.monotonic(), 0
                     except ati.AtiProtocolError as e:
                         bad += 1
                         if bad >= MAX_BAD_IN_A_ROW:
                             raise ati.AtiProtocolError(
                                 f"{bad} bad records in a row, last: {e}") from None
                 if time.monotonic() - last_good > self.cfg.io_timeout:
+                    if junk > GARBLED_BYTES:  # bytes keep coming, none of them a record
+                        raise ati.AtiProtocolError(
+                            f"garbled stream: bytes but no valid record for "
+                            f"{self.cfg.io_timeout:g} s")
                     raise TimeoutError(f"serial {self.cfg.serial_port}: no valid record for "
                                        f"{self.cfg.io_timeout:g} s")
         finally:
