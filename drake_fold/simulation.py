@@ -158,7 +158,8 @@ def run_simulation(scenario: Scenario, preset: ControllerPreset | None = None, *
                    progress: bool = True, record: bool = True,
                    interpose: Callable | None = None,
                    extend: Callable | None = None,
-                   stop: Callable[[], bool] | None = None) -> RunResult:
+                   stop: Callable[[], bool] | None = None,
+                   stop_after_folds: int | None = None) -> RunResult:
     """Run the simulated cell until the task is Done/Aborted or ``scenario.duration_limit``.
 
     Args:
@@ -175,6 +176,8 @@ def run_simulation(scenario: Scenario, preset: ControllerPreset | None = None, *
         stop: optional ``fn() -> bool`` polled at every simulator step (a Simulator monitor):
             when it returns True the run ends at that step, with ``interrupted`` set and every
             log up to that time (the per-tick timing is then skipped).
+        stop_after_folds: end the run 1 s after this many folds are done (as after Done or
+            Abort), not at the end of the task; None: run the whole task.
     """
     preset = preset or load_preset(scenario.controller)
     scenario = effective_scenario(scenario, preset)
@@ -303,7 +306,8 @@ def run_simulation(scenario: Scenario, preset: ControllerPreset | None = None, *
             print(line.ljust(150) if tty else line.lstrip("\r"), end="" if tty else "\n",
                   file=sys.stderr, flush=True)
             next_line = t + 5.0
-        if phase in (int(Phase.Done), int(Phase.Abort)) and done_at is None:
+        folds_done = stop_after_folds is not None and fold >= stop_after_folds
+        if (phase in (int(Phase.Done), int(Phase.Abort)) or folds_done) and done_at is None:
             done_at = t
         if done_at is not None and t >= done_at + 1.0:
             break

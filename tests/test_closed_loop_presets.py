@@ -26,9 +26,11 @@ pytestmark = pytest.mark.slow
 def test_preset_runs_the_two_fold_scenario_within_the_limits(name):
     preset = load_preset(name)
     scenario = load_scenario("two_folds")
-    result = run_simulation(scenario, preset, record=False, progress=False)
+    # Only fold 1 is judged: the run ends 1 s after it.
+    result = run_simulation(scenario, preset, record=False, progress=False, stop_after_folds=1)
     m = compute_metrics(result)
     assert m["controller"] == name
+    assert result.sim_time < scenario.duration_limit
     assert m["folds"][0]["grasp_success"]
     assert m["folds"][0]["robot_corner_correct"]
     if name.startswith("original"):
