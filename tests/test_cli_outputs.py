@@ -173,3 +173,21 @@ def test_help_imports_no_command_module():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=120, check=True).stdout.strip().splitlines()[-1]
     assert out == "[] []", out
+
+
+def test_every_commands_help_imports_no_heavy_library():
+    """``drake-fold CMD --help`` builds one parser: Drake, OpenCV, SciPy, filterpy, matplotlib
+    and numba (each 0.3-2 s to import) are imported when a command runs, not for its help."""
+    import subprocess
+    import sys
+
+    from drake_fold.cli import command_table
+
+    heavy = ("pydrake", "cv2", "scipy", "filterpy", "matplotlib", "numba")
+    code = ("import sys; from drake_fold.cli import main\n"
+            "for name in sys.argv[1:]:\n"
+            "    try:\n        main([name, '--help'])\n    except SystemExit:\n        pass\n"
+            f"print(sorted(m for m in {heavy!r} if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code, *command_table()], capture_output=True,
+                         text=True, timeout=120, check=True).stdout.strip().splitlines()[-1]
+    assert out == "[]", out

@@ -79,7 +79,7 @@ def test_admittance_follower_moves_along_the_fold_when_pulled():
 
 
 def test_bench_writes_the_three_timings(tmp_path):
-    from drake_fold.commands.bench import run_bench
+    from drake_fold.analysis.benchmark import run_bench
     result = run_bench(tmp_path, "default", ticks=200)
     data = json.loads((tmp_path / "bench.json").read_text())
     for key in ("diff_ik_ms", "mpc_ms", "controller_tick_ms", "host_reference_ms"):

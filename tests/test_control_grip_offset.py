@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from drake_fold.commands.bench import demo_plan
+from drake_fold.analysis.benchmark import demo_plan
 from drake_fold.control.mpc_core import FollowerState, latch_plan, refine_grip_offset, seed_yaw
 
 H = 0.004

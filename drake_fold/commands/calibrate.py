@@ -7,10 +7,6 @@ import json
 import sys
 from pathlib import Path
 
-import cv2
-import numpy as np
-from pydrake.math import RigidTransform, RollPitchYaw
-
 from drake_fold.cli_args import (
     CliError,
     check_out_file,
@@ -19,11 +15,6 @@ from drake_fold.cli_args import (
     number,
     read_image,
     write_text_atomic,
-)
-from drake_fold.perception.calibration import (
-    calibrate_intrinsics,
-    camera_pose_from_board,
-    find_board,
 )
 
 #: Inner corners per side of a chessboard (OpenCV needs at least 2; 50 is a 51-square side).
@@ -44,6 +35,17 @@ def board_pattern(text: str) -> tuple[int, int]:
 
 
 def run(args) -> int:
+    # (OpenCV and Drake are imported when the command runs, not for `calibrate --help`)
+    import cv2
+    import numpy as np
+    from pydrake.math import RigidTransform, RollPitchYaw
+
+    from drake_fold.perception.calibration import (
+        calibrate_intrinsics,
+        camera_pose_from_board,
+        find_board,
+    )
+
     pattern = board_pattern(args.board)
     pose = floats(args.board_pose, 6, "--board-pose")
     if args.out:

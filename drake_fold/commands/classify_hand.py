@@ -6,10 +6,7 @@ import csv
 import json
 from pathlib import Path
 
-import cv2
-
 from drake_fold.cli_args import CliError, floats, number, read_image
-from drake_fold.perception.hand_state import classify_hand
 
 
 def _bbox(text: str | None, width: int, height: int) -> tuple[int, int, int, int] | None:
@@ -31,6 +28,10 @@ def evaluate_directory(directory: Path) -> dict:
     """Open-vs-closed accuracy on a folder with ``labels.csv`` (hands data set layout:
     filename, hand_state open/closed/partial, xmin, ymin, xmax, ymax). Partial hands are
     reported separately (they count as correct when classified open)."""
+    import cv2  # (imported when the command runs, not for `classify-hand --help`)
+
+    from drake_fold.perception.hand_state import classify_hand
+
     if not directory.is_dir():
         raise CliError(f"--evaluate {directory}: not a folder")
     labels = directory / "labels.csv"
@@ -67,6 +68,10 @@ def run(args) -> int:
         return 0
     if not args.image:
         raise CliError("give IMAGE or --evaluate DIR")
+    import cv2
+
+    from drake_fold.perception.hand_state import classify_hand
+
     image = read_image(args.image, cv2.IMREAD_UNCHANGED)
     if image.dtype != "uint8":
         raise CliError(f"image {args.image}: {image.dtype} pixels, expected 8-bit")

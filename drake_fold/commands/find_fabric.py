@@ -5,9 +5,6 @@ from __future__ import annotations
 import json
 import sys
 
-import cv2
-import numpy as np
-
 from drake_fold.cli_args import (
     CliError,
     floats,
@@ -15,13 +12,6 @@ from drake_fold.cli_args import (
     load_npy,
     number,
     read_image,
-)
-from drake_fold.perception.fabric_finder import (
-    CORNER_LABELS,
-    back_project,
-    depth_at,
-    find_fabric_corners,
-    plane_edge_lengths,
 )
 
 
@@ -36,6 +26,18 @@ def _hue(text: str | None) -> tuple[int, int] | None:
 
 
 def run(args) -> int:
+    # (OpenCV is imported when the command runs, not for `find-fabric --help`)
+    import cv2
+    import numpy as np
+
+    from drake_fold.perception.fabric_finder import (
+        CORNER_LABELS,
+        back_project,
+        depth_at,
+        find_fabric_corners,
+        plane_edge_lengths,
+    )
+
     hue = _hue(args.hue)
     if args.depth and not args.intrinsics:
         raise CliError("--depth needs --intrinsics")

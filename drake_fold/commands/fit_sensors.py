@@ -5,10 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-import numpy as np
-
 from drake_fold.cli_args import CliError, input_file, number
-from drake_fold.sim.sensor_fit import fit_ati_noise, fit_kinect
 
 _SHARED = Path(__file__).resolve().parents[2].parent / "shared" / "data"
 
@@ -31,10 +28,14 @@ def register(subparsers) -> None:
 
 
 def _fmt(v) -> str:
+    import numpy as np
+
     return "[" + ", ".join(f"{x:.4g}" for x in np.atleast_1d(v)) + "]"
 
 
 def run(args: argparse.Namespace) -> int:
+    from drake_fold.sim.sensor_fit import fit_ati_noise, fit_kinect  # (scipy: imported when run)
+
     if not args.keraal.is_dir():
         raise CliError(f"--keraal {args.keraal}: not a folder (the KERAAL Kinect/Vicon trials)")
     input_file(args.ati, "--ati")

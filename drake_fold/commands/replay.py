@@ -21,7 +21,6 @@ import numpy as np
 from drake_fold.body import BodyFrame, JointType
 from drake_fold.cli_args import CliError, OutputFolder, check_out_dir, input_file
 from drake_fold.config.estimation import TRACKER_PRESETS, tracker_preset
-from drake_fold.estimation.hand_tracker_core import TRACKED_JOINTS, HandTrackerCore
 
 
 def _warn(msg: str) -> None:
@@ -81,6 +80,9 @@ def check_stream(frames: list[BodyFrame], path: Path) -> None:
     Raises:
         CliError: nothing to replay.
     """
+    # (imported here: filterpy takes a second to import, and `replay --help` needs none of it)
+    from drake_fold.estimation.hand_tracker_core import TRACKED_JOINTS
+
     if not frames:
         raise CliError(f"{path}: no body frames")
     finite = any(np.all(np.isfinite(b.positions[int(j)])) for f in frames for b in f.bodies
@@ -102,6 +104,8 @@ def replay(frames: list[BodyFrame], preset: str, out: Path) -> tuple[Path, int]:
     Returns:
         (the CSV path, the number of frames the tracker used).
     """
+    from drake_fold.estimation.hand_tracker_core import TRACKED_JOINTS, HandTrackerCore
+
     out.mkdir(parents=True, exist_ok=True)
     core = HandTrackerCore(tracker_preset(preset))
     rows = []

@@ -123,6 +123,12 @@ def fault_begin(case: FaultCase, windows: list[tuple[float, float]], logs: dict,
     return float(t[k[0] + 1]) if k.size else math.nan
 
 
+def folds_judged(case: FaultCase) -> int:
+    """The folds a case's verdict needs: up to the last fold a fault is triggered in (a run
+    ends 1 s after it, as after an abort; fold 1 for a time trigger or an operator change)."""
+    return max([f.fold for f in case.scenario.faults if f.trigger == "grasped"], default=1)
+
+
 def reference_run(case: FaultCase, seed: int) -> tuple[np.ndarray, np.ndarray]:
     """(times [s], grasp point W [m]) of the case's scenario with this seed and no fault."""
     from drake_fold.control.presets import load_preset
@@ -131,7 +137,7 @@ def reference_run(case: FaultCase, seed: int) -> tuple[np.ndarray, np.ndarray]:
     scenario = dataclasses.replace(case.scenario, faults=[], seed=int(seed))
     scenario.operator = dataclasses.replace(scenario.operator)
     result = run_simulation(scenario, load_preset(scenario.controller), record=False,
-                            progress=False)
+                            progress=False, stop_after_folds=folds_judged(case))
     return np.asarray(result.logs["t"]), np.asarray(result.logs["ee_W"])
 
 
@@ -160,7 +166,8 @@ def run_case(case: FaultCase, seed: int | None = None, progress: bool = False,
         reference = reference_run(case, scenario.seed)
     wiring = FaultWiring(scenario)
     result = run_simulation(scenario, preset, record=False, progress=progress,
-                            interpose=wiring.interpose, extend=wiring.extend)
+                            interpose=wiring.interpose, extend=wiring.extend,
+                            stop_after_folds=folds_judged(case))
     windows = wiring.windows()
     begin = fault_begin(case, windows, result.logs, result.task_events)
     final = Phase(result.final_phase).name
