@@ -8,6 +8,7 @@ events; :mod:`drake_fold.report` turns them into ``metrics.json`` and the plots.
 from __future__ import annotations
 
 import dataclasses
+import math
 import sys
 import time
 from collections.abc import Callable
@@ -113,13 +114,18 @@ class RunResult:
 
 
 def _progress_line(t: float, limit: float, phase: int, fold: int, wall: float,
-                   why: str = "") -> str:
+                   why: str = "", rate: float = math.nan) -> str:
     width = 28
     done = int(width * min(1.0, t / limit))
     name = Phase(phase).name if phase in Phase._value2member_map_ else str(phase)
     note = f"  ({why[:90]}{'…' if len(why) > 90 else ''})" if why else ""
+    speed = f" {rate:4.2f}x real time" if math.isfinite(rate) else ""
     return (f"\r[{'#' * done}{'.' * (width - done)}] t={t:5.1f}s  fold {fold + 1}  "
-            f"{name:<15s} wall {wall:5.1f}s{note}")
+            f"{name:<15s} wall {wall:5.1f}s{speed}{note}")
+
+
+#: Below this achieved rate [-] over a progress interval, a ``realtime`` run warns (once).
+REALTIME_WARN_RATE = 0.95
 
 
 def _time_controller_ticks(parts: ControllerParts, samples: list) -> np.ndarray:
@@ -276,6 +282,8 @@ def run_simulation(scenario: Scenario, preset: ControllerPreset | None = None, *
     labels: dict[int, dict[str, str | None]] = {}
     tty = sys.stderr.isatty()
     next_line = 0.0
+    rate_mark = (0.0, 0.0)  # (sim time, wall time) where the achieved rate is measured from
+    warned = False
     while root.get_time() < limit - 1e-9:
         sim.AdvanceTo(min(limit, root.get_time() + chunk))
         phase = int(parts.task.GetOutputPort("phase").Eval(task_ctx)[0])
@@ -301,7 +309,17 @@ def run_simulation(scenario: Scenario, preset: ControllerPreset | None = None, *
             if phase in (int(Phase.Hold), int(Phase.Abort)):  # say why the robot stopped
                 events = parts.task.GetOutputPort("events").Eval(task_ctx)
                 why = events[-1].reason if events else ""
-            line = _progress_line(t, limit, phase, fold, time.perf_counter() - wall0, why)
+            wall_now = time.perf_counter() - wall0
+            rate = math.nan
+            if wall_now - rate_mark[1] > 0.5:  # the achieved rate since the last mark
+                rate = (t - rate_mark[0]) / (wall_now - rate_mark[1])
+                if realtime and not warned and t > 2.0 and rate < REALTIME_WARN_RATE:
+                    print(f"\ndrake-fold: warning: the simulation cannot keep real time here "
+                          f"({rate:.2f}x from t = {rate_mark[0]:.1f} s); the live view runs "
+                          "slower than the cell would", file=sys.stderr, flush=True)
+                    warned = True
+                rate_mark = (t, wall_now)
+            line = _progress_line(t, limit, phase, fold, wall_now, why, rate)
             # On a terminal the bar redraws in place; in a log file it is a line every 5 s.
             print(line.ljust(150) if tty else line.lstrip("\r"), end="" if tty else "\n",
                   file=sys.stderr, flush=True)

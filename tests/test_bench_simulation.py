@@ -50,3 +50,13 @@ def test_a_profile_without_a_simulation_is_refused():
     profile.disable()
     with pytest.raises(ValueError, match="AdvanceTo"):
         shares_from_profile(pstats.Stats(profile))
+
+
+def test_the_progress_line_says_the_achieved_rate():
+    from drake_fold.decision.phases import Phase
+    from drake_fold.simulation import _progress_line
+
+    line = _progress_line(10.0, 40.0, int(Phase.Collaborate), 0, 12.5, rate=0.8)
+    assert "t= 10.0s" in line and "fold 1" in line and "Collaborate" in line
+    assert "0.80x real time" in line
+    assert "real time" not in _progress_line(10.0, 40.0, int(Phase.Collaborate), 0, 12.5)

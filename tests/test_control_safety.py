@@ -167,3 +167,31 @@ def test_a_fresh_arm_status_after_a_stale_one_restarts_the_output_where_the_arm_
     st = core.step(st, tt, nominal(tt, q=q, q_measured=arm, arm_status_stale=0.0))
     assert "arm_stale" not in st.active
     assert np.max(np.abs(st.q_out - arm)) <= kin.V_MAX.max() * H * 0.01  # no step to send
+
+
+def test_a_stopped_task_latches_an_abort_and_the_output_brakes_to_rest():
+    """Abort (Phase 9) stops every joint, even while the command still drifts along the arm's
+    redundancy (a diff-IK holding the grasp pose)."""
+    from drake_fold.control.presets import load_preset
+    from drake_fold.control.safety_core import STATUS_ABORT, SafetyCore, SafetyInputs
+
+    preset = load_preset("default")
+    core = SafetyCore(preset.safety, preset.period)
+    q0 = np.deg2rad([0.0, -35.0, 0.0, 85.0, 0.0, -60.0, 0.0])
+    state = core.start(q0)
+    h = preset.period
+    for k in range(200):
+        t = 1.0 + k * h
+        drift = q0 + np.array([0.0, 0.0, 0.02 * k * h, 0.0, 0.0, 0.0, 0.0])  # 0.02 rad/s, j3
+        phase = 5.0 if k < 50 else 9.0
+        state = core.step(state, t, SafetyInputs(q_command=drift, q_measured=state.q_out,
+                                                 task_phase=phase))
+        if k == 49:
+            assert state.status == 0
+    assert state.status == STATUS_ABORT
+    assert any(c == "abort" and d == "the task stopped" for _, c, d in state.events)
+    assert np.all(np.abs(state.v_out) < 1e-9)  # braked to rest and stays
+    held = state.q_out.copy()
+    state = core.step(state, 1.0 + 200 * h, SafetyInputs(q_command=held + 0.01,
+                                                         q_measured=held, task_phase=9.0))
+    np.testing.assert_allclose(state.q_out, held)

@@ -256,3 +256,54 @@ def test_deviation_from_the_fault_free_run():
                 tension_limit=40.0, log_period=PERIOD, max_events=2000, reference=ref)
     assert v["passed"] and v["deviation_cm"] == pytest.approx(0.0)
     assert v["limits"]["ee_speed_mps"] == 0.25 and v["limits"]["deadline_ms"] == 0.0
+
+
+def test_stop_outcome_is_an_abort_or_a_hold_that_ends_in_release():
+    expect = Expectation(reaction="hold", deadline=0.3, outcome="stop", abort_deadline=5.0)
+    start = [_ev(2.0, "Grasp", "Collaborate"), _ev(3.1, "Collaborate", "Hold")]
+    aborted = [*start, _ev(6.0, "Hold", "Abort")]
+    v = _verdict(expect, 3.0, _logs(), aborted, [], final="Abort")
+    assert v["passed"], v["reasons"]
+    released = [*start, _ev(5.0, "Hold", "Release"), _ev(7.0, "Release", "Setup", "fold 1 done")]
+    v = _verdict(expect, 3.0, _logs(), released, [], final="WaitForOperator")
+    assert v["passed"], v["reasons"]
+    # a release that never completes the fold, or a hold that resumes collaborating, fails
+    stuck = [*start, _ev(5.0, "Hold", "Release")]
+    v = _verdict(expect, 3.0, _logs(), stuck, [], final="Release")
+    assert any("not completed" in r for r in v["reasons"]), v["reasons"]
+    resumed = [*start, _ev(4.0, "Hold", "Collaborate"), _ev(5.0, "Collaborate", "Release"),
+               _ev(7.0, "Release", "Setup", "fold 1 done")]
+    v = _verdict(expect, 3.0, _logs(), resumed, [], final="WaitForOperator")
+    assert any("expected an abort" in r for r in v["reasons"]), v["reasons"]
+    # an abort that leaves the robot moving fails as an abort outcome does
+    v = _verdict(expect, 3.0, _logs(v_joint0=0.3), aborted, [], final="Abort")
+    assert any("not at rest" in r for r in v["reasons"]), v["reasons"]
+
+
+def test_moving_toward_a_wrong_hand_is_measured_along_the_direction_to_it():
+    from drake_fold.faults.judge import toward_wrong_hand_cm
+
+    t = np.arange(0.0, 3.0 + 1e-9, PERIOD)
+    ref = np.tile([0.5, 0.0, 0.3], (len(t), 1))  # the fault-free grasp point holds still
+    hand = ref + [0.0, 0.0, 0.05]
+    spike_t = np.array([1.0, 1.1])
+    spike_p = np.array([[0.5, 0.5, 0.35], [0.5, 0.6, 0.35]])  # 0.5-0.6 m to the side (+y)
+    seen = (spike_t, spike_p)
+    # 3 cm off along x (a lag along the path) is no closer to hands straight along +y
+    lag = ref + [0.03, 0.0, 0.0]
+    assert toward_wrong_hand_cm(t, lag, t, ref, hand, seen, 1.0, 1.5) == pytest.approx(0.0)
+    # 3 cm toward them (from t = 1.2 s) is 3 cm
+    pulled = ref.copy()
+    pulled[t >= 1.2, 1] += 0.03
+    assert toward_wrong_hand_cm(t, pulled, t, ref, hand, seen, 1.0, 1.5) == pytest.approx(
+        3.0 * 0.6 / np.hypot(0.6, 0.05))  # along the direction to the hand at +0.6 m
+    # away from them (-y) is 0; after the window it is not counted
+    away = ref.copy()
+    away[t >= 1.2, 1] -= 0.03
+    assert toward_wrong_hand_cm(t, away, t, ref, hand, seen, 1.0, 1.5) == 0.0
+    late = ref.copy()
+    late[t >= 2.6, 1] += 0.03
+    assert toward_wrong_hand_cm(t, late, t, ref, hand, seen, 1.0, 1.5) == 0.0
+    # a hand 1 cm from the person's true one is theirs: no wrong hand, no figure
+    own = (np.array([1.0]), hand[50:51] + [0.0, 0.01, 0.0])
+    assert math.isnan(toward_wrong_hand_cm(t, pulled, t, ref, hand, own, 1.0, 1.5))

@@ -116,7 +116,7 @@ def run(args: argparse.Namespace) -> int:
 
     from drake_fold.cli_args import CliError, OutputFolder, check_out_dir, write_text_atomic
     from drake_fold.commands.compare import parse_seeds
-    from drake_fold.faults.suite import SUITE_PATH, load_cases, select_cases
+    from drake_fold.faults.suite import SUITE_PATH, folds_judged, load_cases, select_cases
 
     if args.suite is not None and not args.suite.is_file():
         raise CliError(f"--suite {args.suite}: no such file")
@@ -138,7 +138,7 @@ def run(args: argparse.Namespace) -> int:
     runs = [(c, s) for c in cases for s in (seeds or c.seeds)]
     refs_needed = {}
     for c, s in runs:
-        if math.isfinite(c.expect.max_deviation_cm):
+        if c.expect.needs_reference:
             refs_needed.setdefault(_reference_key(c, s), (c, s))
     wall0 = time.perf_counter()
     entries: list[dict] = []
@@ -152,11 +152,16 @@ def run(args: argparse.Namespace) -> int:
                 print(f"[reference] {c.name} scenario without its fault, seed {s}",
                       file=sys.stderr, flush=True)
                 refs[k] = submit(_reference, c, s)
-            refs = {k: f.result() for k, f in refs.items()}
+            # The longest runs (faults in a later fold) first, those that need no reference
+            # while the references run: fewer idle workers at the end.
+            order = sorted(runs, key=lambda r: (r[0].expect.needs_reference, -folds_judged(r[0])))
             futures = []
-            for c, s in runs:
-                ref = refs.get(_reference_key(c, s)) if math.isfinite(
-                    c.expect.max_deviation_cm) else None
+            for c, s in order:
+                ref = None
+                if c.expect.needs_reference:
+                    key = _reference_key(c, s)
+                    refs[key] = refs[key].result() if hasattr(refs[key], "result") else refs[key]
+                    ref = refs[key]
                 if pool is None:
                     print(f"[{len(futures) + 1}/{len(runs)}] {c.name} seed {s}: {c.description}",
                           file=sys.stderr, flush=True)
@@ -169,6 +174,8 @@ def run(args: argparse.Namespace) -> int:
         finally:
             if pool is not None:
                 pool.shutdown(cancel_futures=True)
+        rank = {(c.name, s): i for i, (c, s) in enumerate(runs)}
+        entries.sort(key=lambda e: rank[(e["name"], e["seed"])])
         review = deadline_review(entries)
         write_text_atomic(partial, json.dumps(_json_safe(entries), indent=1))
         write_text_atomic(folder.path / "deadlines.json", json.dumps(_json_safe(review), indent=1))

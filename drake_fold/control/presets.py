@@ -240,6 +240,10 @@ class SafetyPreset:
     vision_phases: list[int] = spec(factory=lambda: [5], lo=0, hi=1000,
                                     doc="task_phase codes that need the Kinect and the operator "
                                         "(decision.phases.Phase.Collaborate = 5)")
+    stop_phases: list[int] = spec(factory=lambda: [9], lo=0, hi=1000,
+                                  doc="task_phase codes in which the task has stopped for good "
+                                      "(decision.phases.Phase.Abort = 9): the output brakes to "
+                                      "rest and stays there, latched as an abort")
     startup_grace: float = spec(0.5, lo=0.0, hi=10.0,
                                 doc="staleness is not checked before this time [s]")
     abort_timeout: float = spec(3.0, lo=0.0, lo_open=True,
@@ -272,9 +276,10 @@ class SafetyPreset:
             raise ConfigError(f"abort_causes: unknown cause {bad[0]!r} (allowed: "
                               f"{', '.join(CAUSES)})")
         codes = {int(ph) for ph in Phase}
-        if any(int(v) != v or int(v) not in codes for v in self.vision_phases):
-            raise ConfigError(f"vision_phases: expected Phase codes {sorted(codes)}, got "
-                              f"{self.vision_phases}")
+        for key in ("vision_phases", "stop_phases"):
+            values = getattr(self, key)
+            if any(int(v) != v or int(v) not in codes for v in values):
+                raise ConfigError(f"{key}: expected Phase codes {sorted(codes)}, got {values}")
 
 
 @dataclasses.dataclass

@@ -32,7 +32,8 @@ cause              condition
 Reaction: status 0 (ok) passes ``q_command`` through. Any cause → status 1 (hold): the output
 brakes from its current velocity to rest at ``hold_deceleration`` (never a jump) and stays
 there. A hold longer than ``abort_timeout``, or a cause in ``abort_causes``, → status 2 (abort,
-latched: the output stays held). When every cause has been clear for ``resume_delay`` the output
+latched: the output stays held); so does a task that has stopped for good (``task_phase`` in
+``stop_phases``: Abort), whose output then brakes to rest and stays, every joint. When every cause has been clear for ``resume_delay`` the output
 re-joins ``q_command`` at ``resume_speed_fraction · V_MAX`` (acceleration-limited) and then
 passes again. Each cause's onset, clearing, the abort and the resume are logged as
 ``(t, cause, detail)``.
@@ -151,6 +152,7 @@ class SafetyCore:
         self.box_lo = np.array(p.workspace_min, dtype=float)
         self.box_hi = np.array(p.workspace_max, dtype=float)
         self.vision_phases = {int(x) for x in p.vision_phases}
+        self.stop_phases = {int(x) for x in p.stop_phases}
         self.tracking_limit = math.radians(p.tracking_error_deg)
         # The limits as Python floats for the per-joint loops of violations (same values).
         self._q_min_l, self._q_max_l = self.q_min.tolist(), self.q_max.tolist()
@@ -311,6 +313,12 @@ class SafetyCore:
                 events.append((t, "abort", ", ".join(sorted(found))))
         elif status == STATUS_HOLD and math.isnan(clear_since):
             clear_since = t
+        if status != STATUS_ABORT and x.task_phase is not None and math.isfinite(
+                x.task_phase) and int(round(x.task_phase)) in self.stop_phases:
+            # The task has stopped for good: hold the arm where it brakes to, every joint
+            # (a diff-IK holding the grasp pose would still drift along the arm's redundancy).
+            status = STATUS_ABORT
+            events.append((t, "abort", "the task stopped"))
         if status == STATUS_OK:
             q, v = np.array(x.q_command, dtype=float), (x.q_command - state.q_out) / self.h
         elif status == STATUS_HOLD and not found and t - clear_since >= self.preset.resume_delay:

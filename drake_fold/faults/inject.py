@@ -15,9 +15,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, Multiplexer
 
+from drake_fold.body import JointType, empty_body_frame
 from drake_fold.config.faults import ARM_STATUS_EXPIRY, FaultConfig
 from drake_fold.faults import core
 from drake_fold.faults.systems import (
@@ -76,6 +78,35 @@ class FaultRecorder(LeafSystem):
         return EventStatus.Succeeded()
 
 
+class SeenHandRecorder(LeafSystem):
+    """Records every right hand the controller is given: ``(frame time [s], p_W [m])`` of each
+    body's HandRight in each new body frame, appended to ``sink`` (a spike or a bystander's hand
+    is then known to the judge by where it was).
+
+    Args:
+        X_WC: the Kinect's pose in W (4×4).
+        sink: a list the publish event appends to.
+    """
+
+    def __init__(self, X_WC: np.ndarray, sink: list) -> None:
+        super().__init__()
+        self._R, self._p = X_WC[:3, :3], X_WC[:3, 3]
+        self._sink = sink
+        self._frames = self.DeclareAbstractInputPort("body_frames",
+                                                     AbstractValue.Make(empty_body_frame()))
+        self.DeclarePeriodicPublishEvent(TRIGGER_PERIOD, 0.0, self._publish)
+
+    def _publish(self, context) -> EventStatus:
+        frame = self._frames.Eval(context)
+        if not self._sink or frame.timestamp > self._sink[-1][0]:  # a frame not yet recorded
+            j = int(JointType.HandRight)
+            for body in frame.bodies:
+                if body.tracking[j] > 0 and np.all(np.isfinite(body.positions[j])):
+                    self._sink.append((float(frame.timestamp),
+                                       self._R @ body.positions[j] + self._p))
+        return EventStatus.Succeeded()
+
+
 class _Ports:
     """Station ports as the controller sees them: injector outputs where a fault sits."""
 
@@ -100,6 +131,7 @@ class FaultWiring:
         self.scenario = scenario
         self.faults: list[FaultConfig] = list(scenario.faults)
         self.record: list[tuple[float, np.ndarray]] = []
+        self.seen: list[tuple[float, np.ndarray]] = []
 
     def _trigger(self, builder: DiagramBuilder, station, fault: FaultConfig, cache: dict):
         if fault.trigger == "time":
@@ -156,6 +188,9 @@ class FaultWiring:
                 in_name = "body_frames" if port == "kinect.body_frames" else "value"
                 builder.Connect(src, sys.GetInputPort(in_name))
                 outputs[port] = sys.GetOutputPort(in_name)
+        if "kinect.body_frames" in outputs:
+            seen = builder.AddNamedSystem("fault.seen_hands", SeenHandRecorder(X_WC, self.seen))
+            builder.Connect(outputs["kinect.body_frames"], seen.get_input_port())
         if t0_ports:
             mux = builder.AddNamedSystem("fault.t0_all", Multiplexer([1] * len(t0_ports)))
             for k, p in enumerate(t0_ports):
@@ -171,6 +206,15 @@ class FaultWiring:
                    if f.kind == "solver_failure"]
         if windows:
             parts.follower.inject_solver_failures(windows)
+
+    def seen_hands(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(frame times [s], HandRight positions in W [m]) the controller was given, when a
+        fault sits on the Kinect stream; None otherwise."""
+        if not any("kinect.body_frames" in FAULT_PORTS[f.kind] for f in self.faults):
+            return None
+        if not self.seen:
+            return np.zeros(0), np.zeros((0, 3))
+        return (np.array([t for t, _ in self.seen]), np.array([p for _, p in self.seen]))
 
     def trigger_times(self) -> np.ndarray:
         """Each fault's trigger time [s] (NaN: never fired)."""

@@ -13,7 +13,9 @@ A run passes when
    needed and the task must not abort);
 3. the outcome is the expected one (``resume``: the task came back to what it was doing and did
    not abort; ``abort``: the task ended in Abort, the robot at rest: every joint speed within
-   ``rest_speed`` over the last :data:`REST_WINDOW` of the run);
+   ``rest_speed`` over the last :data:`REST_WINDOW` of the run; ``stop``: the fold is not
+   collaborated on again: either ``abort`` holds, or the hold ended in Release — the person
+   was seen at their end corner, the robot laid its own — and that fold completed);
 3a. behaviour: the safety causes the case requires were raised and those it forbids were not;
    and, with ``max_deviation_cm``, the robot's grasp point stayed within that distance of where
    the same seed's fault-free run had it, from the fault's start for ``deviation_window`` (a
@@ -36,7 +38,7 @@ from drake_fold.control.diff_ik_core import grasp_kinematics
 from drake_fold.control.safety_core import CAUSES
 
 REACTIONS = ("hold", "abort", "retry", "continue")
-OUTCOMES = ("resume", "abort")
+OUTCOMES = ("resume", "abort", "stop")
 #: How a scenario's fault start is found: the injector's window, the operator's hand opening
 #: mid-fold (ground truth), or the task starting to wait for the operator.
 BEGINS = ("window", "hand_opened", "wait")
@@ -71,6 +73,12 @@ class Expectation:
     forbid_causes: tuple = ()
     max_deviation_cm: float = math.inf
     deviation_window: float = math.inf
+    max_toward_cm: float = math.inf
+
+    @property
+    def needs_reference(self) -> bool:
+        """Judged against the same seed's fault-free run (a deviation limit)."""
+        return math.isfinite(self.max_deviation_cm) or math.isfinite(self.max_toward_cm)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "require_causes", tuple(self.require_causes))
@@ -78,8 +86,9 @@ class Expectation:
         bad = [c for c in (*self.require_causes, *self.forbid_causes) if c not in CAUSES]
         if bad:
             raise ValueError(f"require_causes/forbid_causes: unknown cause {bad[0]!r}")
-        if not (self.max_deviation_cm > 0.0 and self.deviation_window > 0.0):
-            raise ValueError("max_deviation_cm, deviation_window: must be > 0")
+        if not (self.max_deviation_cm > 0.0 and self.deviation_window > 0.0
+                and self.max_toward_cm > 0.0):
+            raise ValueError("max_deviation_cm, deviation_window, max_toward_cm: must be > 0")
         if self.reaction not in REACTIONS:
             raise ValueError(f"reaction: must be one of {list(REACTIONS)}, got {self.reaction!r}")
         if self.outcome not in OUTCOMES:
@@ -254,11 +263,55 @@ def deviation_cm(t: np.ndarray, ee: np.ndarray, ref_t: np.ndarray, ref_ee: np.nd
     return float(100.0 * np.max(d))
 
 
+#: A hand the controller was given this far from the person's true right hand is not theirs
+#: (a spike, a bystander's hand) [m].
+WRONG_HAND_DISTANCE = 0.2
+
+
+def toward_wrong_hand_cm(t: np.ndarray, ee: np.ndarray, ref_t: np.ndarray, ref_ee: np.ndarray,
+                         hand_true: np.ndarray, seen: tuple[np.ndarray, np.ndarray],
+                         begin: float, window: float) -> float:
+    """How far [cm] the grasp point moved toward a wrong hand, relative to the fault-free run.
+
+    A wrong hand is a right-hand position the controller was given, ``WRONG_HAND_DISTANCE``
+    or more from the person's true right hand at that frame (``hand_true`` on the grid ``t``).
+    At each common sample in ``[begin, begin + window]``, the faulted run's grasp point minus
+    the fault-free run's is projected on the direction from the fault-free grasp point to each
+    wrong hand seen so far in the window; the largest projection is returned (0 when the robot
+    only lags or leads along its path away from every wrong hand; NaN: no wrong hand or no
+    common sample).
+    """
+    t, ref_t = np.asarray(t, float), np.asarray(ref_t, float)
+    seen_t, seen_p = np.asarray(seen[0], float), np.asarray(seen[1], float).reshape(-1, 3)
+    hand_true = np.asarray(hand_true, float)
+    if not (len(t) and len(seen_t)) or not math.isfinite(begin):
+        return math.nan
+    in_win = (seen_t >= begin - 1e-9) & (seen_t <= begin + window + 1e-9)
+    k = np.clip(np.searchsorted(t, seen_t, side="right") - 1, 0, len(t) - 1)
+    wrong = in_win & (np.linalg.norm(seen_p - hand_true[k], axis=1) >= WRONG_HAND_DISTANCE)
+    if not np.any(wrong):
+        return math.nan
+    wt, wp = seen_t[wrong], seen_p[wrong]
+    n = min(len(t), len(ref_t))
+    same = np.abs(t[:n] - ref_t[:n]) < 1e-6
+    sel = np.nonzero(same & (t[:n] >= wt[0] - 1e-9) & (t[:n] <= begin + window + 1e-9))[0]
+    if sel.size == 0:
+        return math.nan
+    best = -math.inf
+    ee, ref_ee = np.asarray(ee, float), np.asarray(ref_ee, float)
+    for i in sel:
+        u = wp[wt <= t[i] + 1e-9] - ref_ee[i]
+        u /= np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-9)
+        best = max(best, float(np.max(u @ (ee[i] - ref_ee[i]))))
+    return 100.0 * max(best, 0.0)
+
+
 def verdict(expect: Expectation, begin: float, logs: dict, task_events: list[dict],
             safety_events: list[dict], final_phase: str, sim_time: float, *,
             ee_speed_limit: float, tension_limit: float, log_period: float,
             max_events: int, rest_speed: float = 0.02,
-            reference: tuple[np.ndarray, np.ndarray] | None = None) -> dict:
+            reference: tuple[np.ndarray, np.ndarray] | None = None,
+            seen_hands: tuple[np.ndarray, np.ndarray] | None = None) -> dict:
     """Judge one fault run (criteria in the module docstring).
 
     Args:
@@ -274,7 +327,9 @@ def verdict(expect: Expectation, begin: float, logs: dict, task_events: list[dic
         max_events: capacity of the safety event log.
         rest_speed: outcome ``abort``: largest joint speed over the last REST_WINDOW [rad/s].
         reference: (times [s], grasp point W [m]) of the same seed's fault-free run, for
-            ``expect.max_deviation_cm``.
+            ``expect.max_deviation_cm`` and ``expect.max_toward_cm``.
+        seen_hands: (frame times [s], right-hand positions W [m]) the controller was given,
+            for ``expect.max_toward_cm``.
 
     Returns:
         The figures and the verdict (``passed`` and, when failed, ``reasons``).
@@ -320,7 +375,13 @@ def verdict(expect: Expectation, begin: float, logs: dict, task_events: list[dic
     resumed = (not math.isfinite(t_abort)) and fold_completed_after(task_events, begin, fold)
     if expect.outcome == "resume" and not resumed:
         reasons.append(f"fold {fold + 1} not completed after the fault (final phase {final_phase})")
-    if expect.outcome == "abort":
+    released = any(e["from"] == "Hold" and e["to"] == "Release" and e["t"] >= begin - 1e-9
+                   for e in task_events) if math.isfinite(begin) else False
+    judged_abort = expect.outcome == "abort" or (expect.outcome == "stop" and not released)
+    if expect.outcome == "stop" and released and not resumed:
+        reasons.append(f"the hold ended in Release but fold {fold + 1} was not completed "
+                       f"(final phase {final_phase})")
+    if judged_abort:
         if final_phase != "Abort":
             reasons.append(f"expected an abort, final phase {final_phase}")
         elif not t_abort - begin <= expect.abort_deadline:
@@ -349,6 +410,18 @@ def verdict(expect: Expectation, begin: float, logs: dict, task_events: list[dic
             if not deviation <= expect.max_deviation_cm:
                 reasons.append(f"grasp point {deviation:.1f} cm from the fault-free run's "
                                f"(limit {expect.max_deviation_cm:g} cm)")
+    toward = math.nan
+    if math.isfinite(expect.max_toward_cm):
+        if reference is None or seen_hands is None:
+            reasons.append("no fault-free reference run or no record of the hands seen")
+        else:
+            toward = toward_wrong_hand_cm(t, logs["ee_W"], reference[0], reference[1],
+                                          logs["hand_joint_true_W"], seen_hands, begin,
+                                          expect.deviation_window)
+            if not toward <= expect.max_toward_cm:
+                reasons.append(f"grasp point {toward:.1f} cm toward a wrong hand (limit "
+                               f"{expect.max_toward_cm:g} cm)" if math.isfinite(toward) else
+                               "no wrong hand seen in the window")
     problems = record_problems(logs, sim_time, log_period, len(safety_events), max_events, begin)
     reasons += problems
     return {"passed": not reasons, "max_joint_velocity_fraction": frac, "max_ee_speed_mps": ee,
@@ -357,6 +430,7 @@ def verdict(expect: Expectation, begin: float, logs: dict, task_events: list[dic
             "expected_reaction": expect.reaction, "deadline_ms": expect.deadline * 1e3,
             "expected_outcome": expect.outcome, "fault_begin_s": begin,
             "deviation_cm": deviation, "max_deviation_cm": expect.max_deviation_cm,
+            "toward_wrong_hand_cm": toward, "max_toward_cm": expect.max_toward_cm,
             "causes": sorted(causes),
             "limits": {"joint_velocity_fraction": 1.0, "ee_speed_mps": ee_speed_limit,
                        "tension_n": tension_limit, "deadline_ms": expect.deadline * 1e3,

@@ -12,12 +12,17 @@
 # expect: reaction  hold | abort | retry | continue (no reaction needed, the task must not abort)
 #         deadline  the reaction must come this long after the fault began [s]
 #         outcome   resume (the interrupted fold completes, no abort) | abort (the task ends in
-#                   Abort with the robot at rest, within `abort_deadline` of the fault)
+#                   Abort with the robot at rest, within `abort_deadline` of the fault) |
+#                   stop (no collaborating again: abort as above, or the hold ends in Release
+#                   because the person is seen at their end corner, and the fold completes)
 #         begin     window (the fault's window start) | hand_opened (the operator's hand opens
 #                   mid-fold, ground truth) | wait (the task starts waiting for the operator)
 #         require_causes / forbid_causes  safety causes that must / must not be raised
 #         max_deviation_cm, deviation_window  the grasp point stays within this of the same
 #                   seed's fault-free run, from the fault's start for this long [cm, s]
+#         max_toward_cm  the grasp point moves at most this much further toward a wrong hand
+#                   (one the controller was given 0.2 m or more from the person's) than in
+#                   the same seed's fault-free run, within deviation_window [cm]
 cases:
   - name: kinect_dropout_0.5s
     description: no new body frames for 0.5 s mid-fold
@@ -27,13 +32,13 @@ cases:
       faults: [{kind: kinect_dropout, trigger: grasped, start: 0.8, duration: 0.5}]
   - name: kinect_dropout_3s
     description: no new body frames for 3 s mid-fold (the person finishes the fold unseen)
-    expect: {reaction: hold, deadline: 0.23, outcome: abort, abort_deadline: 11.0}
+    expect: {reaction: hold, deadline: 0.23, outcome: stop, abort_deadline: 11.0}
     scenario:
       duration_limit: 40.0
       faults: [{kind: kinect_dropout, trigger: grasped, start: 0.8, duration: 3.0}]
   - name: kinect_spike_0.5m
     description: the operator's hand jumps 0.5 m (random direction) on 30 % of the frames for 1 s
-    expect: {reaction: continue, deadline: 0.0, outcome: resume, max_deviation_cm: 2.0,
+    expect: {reaction: continue, deadline: 0.0, outcome: resume, max_toward_cm: 2.0,
              deviation_window: 1.5}
     scenario:
       duration_limit: 32.0

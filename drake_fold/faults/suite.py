@@ -162,7 +162,7 @@ def run_case(case: FaultCase, seed: int | None = None, progress: bool = False,
     if seed is not None:
         scenario.seed = int(seed)
     preset = load_preset(scenario.controller)
-    if reference is None and math.isfinite(case.expect.max_deviation_cm):
+    if reference is None and case.expect.needs_reference:
         reference = reference_run(case, scenario.seed)
     wiring = FaultWiring(scenario)
     result = run_simulation(scenario, preset, record=False, progress=progress,
@@ -176,7 +176,8 @@ def run_case(case: FaultCase, seed: int | None = None, progress: bool = False,
                          result.safety_events, final, result.sim_time,
                          ee_speed_limit=min(preset.safety.ee_speed_limit, ISO_REDUCED_SPEED),
                          tension_limit=preset.safety.tension_limit, log_period=LOG_PERIOD,
-                         max_events=MAX_EVENTS, reference=reference))
+                         max_events=MAX_EVENTS, reference=reference,
+                         seen_hands=wiring.seen_hands()))
     entry.update({"seed": scenario.seed, "sim_time_s": result.sim_time,
                   "wall_time_s": result.wall_time,
                   "fault_windows_s": [[b, e] for b, e in windows],
