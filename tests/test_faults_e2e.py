@@ -40,7 +40,7 @@ def test_half_second_kinect_dropout_holds_then_the_fold_completes():
 def test_200_newton_spike_aborts_at_once():
     v = run_case(CASES["ft_spike_200N"])
     _check_limits(v)
-    assert v["reaction"] == "abort" and v["reaction_time_ms"] <= 8.0
+    assert v["reaction"] == "abort" and v["reaction_time_ms"] <= 4.0
     assert v["final_phase"] == "Abort" and not v["resumed"]
     assert any(e["cause"] == "ft_overload" for e in v["safety_events"])
     assert _passed(v), v["reasons"]
@@ -50,7 +50,7 @@ def test_200_newton_spike_aborts_at_once():
 def test_nan_joints_hold_within_a_tick_then_the_fold_completes():
     v = run_case(CASES["joint_nan_inf"])
     _check_limits(v)
-    assert v["reaction"] == "hold" and v["reaction_time_ms"] <= 8.0
+    assert v["reaction"] == "hold" and v["reaction_time_ms"] <= 4.0
     assert [e["cause"] for e in v["safety_events"]][0] == "nan"
     assert v["resumed"] and _passed(v), v["reasons"]
 
@@ -67,7 +67,7 @@ def test_just_below_the_overload_nothing_aborts():
 def test_just_above_the_overload_aborts_at_once():
     v = run_case(CASES["ft_level_1.05x"], 0)
     _check_limits(v)
-    assert v["reaction"] == "abort" and v["reaction_time_ms"] <= 8.0
+    assert v["reaction"] == "abort" and v["reaction_time_ms"] <= 4.0
     assert "ft_overload" in v["causes"] and _passed(v), v["reasons"]
 
 
@@ -77,5 +77,5 @@ def test_a_lost_robot_link_holds_on_the_stale_arm_status_then_the_fold_completes
     _check_limits(v)
     assert "arm_stale" in v["causes"]
     # the stale status is raised 0.1 s after the last fresh one (ARM_STATUS_EXPIRY)
-    assert v["reaction"] == "hold" and 100.0 <= v["reaction_time_ms"] <= 220.0
+    assert v["reaction"] == "hold" and 100.0 <= v["reaction_time_ms"] <= 200.0
     assert v["resumed"] and _passed(v), v["reasons"]

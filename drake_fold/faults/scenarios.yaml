@@ -46,7 +46,7 @@ cases:
                 magnitude: 0.5, rate: 0.3, seed: 1}]
   - name: joint_nan_inf
     description: measured joints read NaN for 50 ms, then ±inf for 50 ms
-    expect: {reaction: hold, deadline: 0.008, outcome: resume, require_causes: [nan]}
+    expect: {reaction: hold, deadline: 0.004, outcome: resume, require_causes: [nan]}
     scenario:
       duration_limit: 32.0
       faults: [{kind: joint_nan, trigger: grasped, start: 0.8, duration: 0.1}]
@@ -90,7 +90,7 @@ cases:
                 seed: 3}]
   - name: ft_spike_200N
     description: +200 N on the sensor's z axis for 50 ms (beyond the 65 N overload)
-    expect: {reaction: abort, deadline: 0.008, outcome: abort, abort_deadline: 0.02,
+    expect: {reaction: abort, deadline: 0.004, outcome: abort, abort_deadline: 0.02,
              require_causes: [ft_overload]}
     scenario:
       duration_limit: 30.0
@@ -104,7 +104,7 @@ cases:
                 axis: 2}]
   - name: ft_level_1.05x
     description: the sensor's z force reads 68.25 N (1.05 of the 65 N overload) for 50 ms
-    expect: {reaction: abort, deadline: 0.008, outcome: abort, abort_deadline: 0.02,
+    expect: {reaction: abort, deadline: 0.004, outcome: abort, abort_deadline: 0.02,
              require_causes: [ft_overload]}
     scenario:
       duration_limit: 30.0
@@ -112,7 +112,7 @@ cases:
                 axis: 2}]
   - name: torque_level_1.05x
     description: the sensor's x torque reads 5.25 N·m (1.05 of the 5 N·m overload) for 50 ms
-    expect: {reaction: abort, deadline: 0.008, outcome: abort, abort_deadline: 0.02,
+    expect: {reaction: abort, deadline: 0.004, outcome: abort, abort_deadline: 0.02,
              require_causes: [ft_overload]}
     scenario:
       duration_limit: 30.0
@@ -144,7 +144,7 @@ cases:
     # the arm moves slowly this early in the fold, so its command stays within the 1.5 deg
     # tracking limit of the frozen readings and the stale status (0.1 s) holds it: measured
     # 110 ms (seed 0, commit 952d534), deadline twice that
-    expect: {reaction: hold, deadline: 0.22, outcome: resume, require_causes: [arm_stale]}
+    expect: {reaction: hold, deadline: 0.2, outcome: resume, require_causes: [arm_stale]}
     scenario:
       duration_limit: 32.0
       faults: [{kind: robot_link_lost, trigger: grasped, start: 0.8, duration: 1.0}]
@@ -162,7 +162,7 @@ cases:
       faults: [{kind: kinect_dropout, trigger: grasped, fold: 2, start: 0.8, duration: 0.5}]
   - name: ft_spike_200N_fold2
     description: +200 N on the sensor's z axis for 50 ms in the middle of fold 2
-    expect: {reaction: abort, deadline: 0.008, outcome: abort, abort_deadline: 0.02,
+    expect: {reaction: abort, deadline: 0.004, outcome: abort, abort_deadline: 0.02,
              require_causes: [ft_overload]}
     scenario:
       duration_limit: 70.0
