@@ -34,6 +34,9 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if _uses_module_fixture(item):
             item.add_marker(pytest.mark.xdist_group(item.module.__name__))
+    # The long cases first (a stable sort: otherwise in file order), so that the workers do
+    # not end with one of them running alone.
+    items.sort(key=lambda item: 0 if "slow" in item.keywords else 1)
     if os.environ.get("DRAKE_FOLD_HARDWARE") == "1":
         return
     skip = pytest.mark.skip(reason="needs the real cell (set DRAKE_FOLD_HARDWARE=1)")
