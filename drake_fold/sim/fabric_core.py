@@ -27,7 +27,6 @@ import scipy.sparse.linalg
 
 from drake_fold.sim.cloth_geometry import ClothGrid
 from drake_fold.sim.fabric_contact import separate_layers, table_contact
-from drake_fold.sim.fabric_kernels import spring_projection_rhs
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 
@@ -110,10 +109,9 @@ class ClothSolver:
                             grid.shear_weight * params.shear_stiffness])
         keep = w > 0
         edges, self.rest, w = edges[keep], self.rest[keep], w[keep]
-        self.edges = np.ascontiguousarray(edges, dtype=np.int64)
-        self.rest = np.ascontiguousarray(self.rest, dtype=float)
-        self.w = np.ascontiguousarray(w, dtype=float)
+        self.edges, self.w = edges, w
         self.L = _edge_matrix(edges, n)
+        self.LtW = (self.L.T @ sp.diags(w)).tocsr()
         K = self.L.T @ sp.diags(w) @ self.L
         S = grid.bend_stencils
         nb = len(S)
@@ -174,11 +172,12 @@ class ClothSolver:
                 x_n[att.index] + h * att.target_velocity)
             np.add.at(b0, att.index, rhs_att)
         solve = self._factor(tuple(sorted(int(i) for i in att.index)))
-        x = np.ascontiguousarray(y)
-        rhs = np.empty_like(b0)
+        x = y.copy()
         for _ in range(p.iterations):
-            spring_projection_rhs(x, b0, self.edges, self.rest, self.w, rhs)
-            x = np.ascontiguousarray(solve(rhs))
+            d = self.L @ x
+            length = np.sqrt(np.einsum("ij,ij->i", d, d))
+            scale = self.rest / np.maximum(length, 1e-12)
+            x = solve(b0 + self.LtW @ (d * scale[:, None]))
         v_free = (x - x_n) / h
         x, hit_first = table_contact(x, x_n, p.table_height, p.thickness, p.table_lo_xy,
                                      p.table_hi_xy, p.friction)
