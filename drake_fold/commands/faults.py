@@ -157,11 +157,7 @@ def run(args: argparse.Namespace) -> int:
             order = sorted(runs, key=lambda r: (r[0].expect.needs_reference, -folds_judged(r[0])))
             futures = []
             for c, s in order:
-                ref = None
-                if c.expect.needs_reference:
-                    key = _reference_key(c, s)
-                    refs[key] = refs[key].result() if hasattr(refs[key], "result") else refs[key]
-                    ref = refs[key]
+                ref = refs[_reference_key(c, s)].result() if c.expect.needs_reference else None
                 if pool is None:
                     print(f"[{len(futures) + 1}/{len(runs)}] {c.name} seed {s}: {c.description}",
                           file=sys.stderr, flush=True)

@@ -33,10 +33,10 @@ Reaction: status 0 (ok) passes ``q_command`` through. Any cause → status 1 (ho
 brakes from its current velocity to rest at ``hold_deceleration`` (never a jump) and stays
 there. A hold longer than ``abort_timeout``, or a cause in ``abort_causes``, → status 2 (abort,
 latched: the output stays held); so does a task that has stopped for good (``task_phase`` in
-``stop_phases``: Abort), whose output then brakes to rest and stays, every joint. When every cause has been clear for ``resume_delay`` the output
-re-joins ``q_command`` at ``resume_speed_fraction · V_MAX`` (acceleration-limited) and then
-passes again. Each cause's onset, clearing, the abort and the resume are logged as
-``(t, cause, detail)``.
+``stop_phases``: Abort), whose output then brakes to rest and stays, every joint. When every
+cause has been clear for ``resume_delay`` the output re-joins ``q_command`` at
+``resume_speed_fraction · V_MAX`` (acceleration-limited) and then passes again. Each cause's
+onset, clearing, the abort and the resume are logged as ``(t, cause, detail)``.
 """
 
 from __future__ import annotations

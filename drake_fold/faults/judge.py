@@ -20,7 +20,9 @@ A run passes when
    and, with ``max_deviation_cm``, the robot's grasp point stayed within that distance of where
    the same seed's fault-free run had it, from the fault's start for ``deviation_window`` (a
    ``continue`` fault must not move the robot: a Kinect spike does not pull the corner toward
-   it, a bystander's hand is not followed);
+   it, a bystander's hand is not followed); with ``max_toward_cm``, the grasp point came no
+   more than that much closer than in the fault-free run to a wrong hand the controller was
+   given (:func:`toward_wrong_hand_cm`);
 4. the record is complete: logged times on the 50 Hz grid from 0 to the end without a gap,
    every series as long as the times and finite where it must be, the fault's window known,
    and events logged for the reaction.
