@@ -25,7 +25,7 @@ from drake_fold.config.estimation import tracker_preset, wrench_preset
 from drake_fold.config.validation import ConfigError
 from drake_fold.control.diff_ik import DifferentialIK
 from drake_fold.control.mpc import AdmittanceFollower, CollaborativeMpc
-from drake_fold.control.original import OriginalFollower
+from drake_fold.control.original import OriginalFollower, command_period
 from drake_fold.control.presets import ControllerPreset
 from drake_fold.control.safety import SafetySupervisor
 from drake_fold.controller_signals import (
@@ -196,8 +196,12 @@ def _wire(builder: DiagramBuilder, station: _StationPorts, scenario: Scenario,
     # Kinect frames come at 30 Hz: the tracker polls at 100 Hz, offset from the task manager's
     # ticks (TRACKER_OFFSET); a poll without a new frame does nothing.
     slow = period > TRACKER_PERIOD
+    tracker_config = tracker_preset(preset.tracker)
+    if preset.follower == "original" and preset.original.kf_per_tick:
+        # The seed's loop filtered the newest frame once per (blocking) robot command.
+        tracker_config.frame_interval = command_period(preset)
     tracker = add("hand_tracker", HandTracker(
-        tracker_preset(preset.tracker), X_WC, period if slow else TRACKER_PERIOD,
+        tracker_config, X_WC, period if slow else TRACKER_PERIOD,
         offset=0.0 if slow else TRACKER_OFFSET))
     no_classifier = add("hand_classifier_absent", ConstantVectorSource(np.zeros(2)))
     builder.Connect(no_classifier.get_output_port(), tracker.get_hand_state_classified_input_port())

@@ -38,6 +38,10 @@ class TrackerConfig:
     unit_scale: float = spec(1.0, lo=0.0, lo_open=True, doc="filter length unit per metre [-]")
     fixed_dt: float = spec(0.0, lo=0.0, hi=10.0,
                            doc="assumed step [s]; 0 = use the frames' timestamps")
+    frame_interval: float = spec(0.0, lo=0.0, hi=10.0,
+                                 doc="the joint filters take only the first frame of each "
+                                     "interval k·h of this length [s]; 0 = every frame (the "
+                                     "hand state and the operator choice see every frame)")
     accel_std: float = spec(12.0, lo=0.0, lo_open=True,
                             doc="white-noise acceleration std σ_a [filter units/s²]")
     measurement_var: float = spec(1.44e-4, lo=0.0, lo_open=True,
@@ -113,6 +117,10 @@ class TrackerConfig:
     coast_velocity_decay: float = spec(0.5, lo=0.0, hi=1.0,
                                        doc="student_t: velocity factor ρ per rejected frame "
                                            "(the coast is bounded by |v|·Δt·ρ/(1 − ρ)) [-]")
+    coast_noise_scale: float = spec(0.5, lo=0.0, hi=1.0,
+                                    doc="student_t: share of the process noise added per "
+                                        "rejected or missing frame (the gate's growth while "
+                                        "coasting) [-]")
     confirm_frames: int = spec(3, lo=2, hi=30,
                                doc="student_t: consecutive outliers on one constant-velocity "
                                    "line that restart the filter on it [-]")

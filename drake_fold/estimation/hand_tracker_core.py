@@ -30,7 +30,8 @@ LEFT_COUNTERPART = {JointType.HandRight: JointType.HandLeft,
 #: How :meth:`HandTrackerCore.copy` copies each attribute ("shared": immutable or never changed
 #: in place; "own": its own copy). A new attribute must be added here (tested).
 COPY_FIELDS = {"config": "shared", "operator_point_C": "shared", "filters": "own",
-               "fusion": "own", "operator_id": "shared", "time": "shared", "raw": "own",
+               "fusion": "own", "operator_id": "shared", "time": "shared",
+               "filtered_time": "shared", "raw": "own",
                "results": "own", "deferred": "shared",
                "merged": "own"}
 #: The joint the follower steers by: always filtered in the frame's own update. The others
@@ -108,6 +109,8 @@ class HandTrackerCore:
         self.fusion = HandStateFusion(fusion_config or HandStateFusionConfig())
         self.operator_id: int | None = None
         self.time = float("-inf")
+        #: Timestamp of the last frame the joint filters took [s] (``frame_interval``).
+        self.filtered_time = float("-inf")
         self.raw = {j: np.full(3, np.nan) for j in TRACKED_JOINTS}
         self.results = {j: MeasurementResult.SKIPPED for j in TRACKED_JOINTS}
         #: Whether each joint's last measurement was a merge onto its left counterpart.
@@ -151,7 +154,13 @@ class HandTrackerCore:
             self.operator_id = body.body_id
         votes: list[float] = []
         later = []
-        for j in self.filters:
+        h = self.config.frame_interval
+        # The first frame of each interval of the grid k·h (a mean rate of exactly 1/h).
+        filter_now = h <= 0.0 or not np.isfinite(self.filtered_time) or (
+            np.floor(t / h) > np.floor(self.filtered_time / h))
+        if filter_now:
+            self.filtered_time = t
+        for j in (self.filters if filter_now else ()):
             if body is None:
                 p, tracking = np.full(3, np.nan), int(TrackingState.NotTracked)
                 merged = False

@@ -160,7 +160,8 @@ class RobustJointFilter:
         F = np.eye(6)
         F[:3, 3:] = rho * dt * _I3
         F[3:, 3:] = rho * _I3
-        return F @ x0, F @ P0 @ F.T + process_noise(dt, self.config.accel_std)
+        Q = process_noise(dt, self.config.accel_std)
+        return F @ x0, F @ P0 @ F.T + self.config.coast_noise_scale * Q
 
     def _coast(self, x0: np.ndarray, P0: np.ndarray, dt: float) -> None:
         """Replace the prediction from (x0, P0) by one with the velocity damped by ρ."""
