@@ -11,7 +11,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from drake_fold.body import NUM_JOINTS, Body, BodyFrame, HandState
+from drake_fold.body import NUM_JOINTS, Body, BodyFrame, HandState, TrackingState
 from drake_fold.config.faults import FaultConfig
 from drake_fold.drivers.safety import MotionLimits
 from drake_fold.faults import core
@@ -98,6 +98,27 @@ def test_spike_frame_moves_the_right_hand_by_the_magnitude():
     assert 40 <= hits <= 80  # rate 0.3 of 200 frames
     walker = _frame(1.0, body_id=core.WALKER_ID)
     assert core.spike_frame(walker, 0.5, 1.0, seed=1).bodies[0] is walker.bodies[0]
+
+
+def test_hand_drop_removes_the_hand_on_exactly_the_spiked_frames():
+    """The spike case's reference: the frames a spike would jump carry no right hand."""
+    dropped = 0
+    for k in range(200):
+        f = _frame(1.0 + k / 30.0)
+        spiked = core.spike_frame(f, 0.5, 0.3, seed=1).bodies[0] is not f.bodies[0]
+        out = core.drop_hand_frame(f, 0.3, seed=1).bodies[0]
+        assert (out is not f.bodies[0]) == spiked
+        if spiked:
+            dropped += 1
+            hand = list(core.HAND_JOINTS)
+            assert np.all(np.isnan(out.positions[hand]))
+            assert np.all(out.tracking[hand] == int(TrackingState.NotTracked))
+            others = [j for j in range(NUM_JOINTS) if j not in core.HAND_JOINTS]
+            assert np.array_equal(out.positions[others], f.bodies[0].positions[others])
+            assert np.all(out.tracking[others] == 2)
+    assert 40 <= dropped <= 80
+    walker = _frame(1.0, body_id=core.WALKER_ID)
+    assert core.drop_hand_frame(walker, 1.0, seed=1).bodies[0] is walker.bodies[0]
 
 
 def test_flip_state_and_flip_frame():

@@ -96,3 +96,19 @@ def test_solver_failure_windows_reach_the_follower():
     wiring.extend(DiagramBuilder(), None, types.SimpleNamespace(follower=follower))
     assert len(follower._solver_faults) == 1
     assert follower._solver_faults[0] == pytest.approx((16.6, 17.0))
+
+
+def test_the_spike_case_is_judged_against_its_frames_without_a_hand():
+    """Reference runs: the spike case's spikes become hand drops of the same frames (same
+    window, rate and seed); a case judged against the fault-free run gets no fault."""
+    from drake_fold.faults.suite import load_cases, reference_faults
+
+    cases = {c.name: c for c in load_cases()}
+    spike = cases["kinect_spike_0.5m"]
+    (drop,) = reference_faults(spike)
+    (fault,) = spike.scenario.faults
+    assert drop.kind == "kinect_hand_drop"
+    assert (drop.trigger, drop.start, drop.duration, drop.rate, drop.seed) == (
+        fault.trigger, fault.start, fault.duration, fault.rate, fault.seed)
+    assert reference_faults(cases["second_person"]) == []
+    assert reference_faults(cases["joint_nan_inf"]) == []

@@ -76,9 +76,11 @@ def _json_safe(x):
 def _reference_key(case, seed: int) -> tuple[str, int]:
     import dataclasses
 
+    from drake_fold.faults.suite import reference_faults
     from drake_fold.provenance import config_digest
 
-    return config_digest(dataclasses.replace(case.scenario, faults=[], name="")), int(seed)
+    return config_digest(dataclasses.replace(case.scenario, faults=reference_faults(case),
+                                             name="")), int(seed)
 
 
 def _reference(case, seed: int):
@@ -116,7 +118,13 @@ def run(args: argparse.Namespace) -> int:
 
     from drake_fold.cli_args import CliError, OutputFolder, check_out_dir, write_text_atomic
     from drake_fold.commands.compare import parse_seeds
-    from drake_fold.faults.suite import SUITE_PATH, folds_judged, load_cases, select_cases
+    from drake_fold.faults.suite import (
+        SUITE_PATH,
+        folds_judged,
+        load_cases,
+        reference_faults,
+        select_cases,
+    )
 
     if args.suite is not None and not args.suite.is_file():
         raise CliError(f"--suite {args.suite}: no such file")
@@ -149,8 +157,10 @@ def run(args: argparse.Namespace) -> int:
             submit = (pool.submit if pool else lambda fn, *a: _Done(fn(*a)))
             refs = {}
             for k, (c, s) in refs_needed.items():
-                print(f"[reference] {c.name} scenario without its fault, seed {s}",
-                      file=sys.stderr, flush=True)
+                what = ("its spiked frames without a hand" if reference_faults(c)
+                        else "without its fault")
+                print(f"[reference] {c.name} scenario, {what}, seed {s}", file=sys.stderr,
+                      flush=True)
                 refs[k] = submit(_reference, c, s)
             # The longest runs (faults in a later fold) first, those that need no reference
             # while the references run: fewer idle workers at the end.

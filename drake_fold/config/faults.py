@@ -13,6 +13,10 @@ kinect_dropout     no new body frames (the last one stays on the port)   —
 kinect_spike       the operator's hands jump by ``magnitude`` on frames  jump [m]
                    (a random direction per frame, every frame with
                    probability ``rate``)
+kinect_hand_drop   the operator's right hand is untracked (NaN,          —
+                   NotTracked) on the frames a ``kinect_spike`` with
+                   the same ``rate`` and ``seed`` would jump (the
+                   reference a spike case is judged against)
 kinect_reorder     frames arrive out of order (pairs swapped) or an      —
                    older frame is delivered again (duplicated), chosen
                    per frame with probability ``rate``
@@ -49,8 +53,8 @@ import dataclasses
 
 from drake_fold.config.validation import ConfigError, spec
 
-FAULT_KINDS = ("kinect_dropout", "kinect_spike", "kinect_reorder", "second_person",
-               "hand_flip_storm", "joint_nan", "ft_spike", "ft_level", "ft_stale",
+FAULT_KINDS = ("kinect_dropout", "kinect_spike", "kinect_hand_drop", "kinect_reorder",
+               "second_person", "hand_flip_storm", "joint_nan", "ft_spike", "ft_level", "ft_stale",
                "ft_bias_drift", "gripper_slip", "robot_link_lost", "solver_failure")
 TRIGGERS = ("time", "grasped")
 #: Arm status older than this reads stale (the hardware station's default

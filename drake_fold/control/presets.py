@@ -209,9 +209,10 @@ class OriginalPreset:
     clamp_up: float = spec(0.007, lo=0.0, doc="per-tick clamp of upward W z motion [m]")
     clamp_down: float = spec(0.0035, lo=0.0, doc="per-tick clamp of downward W z motion [m]")
     truncate_to_mm: bool = spec(True, doc="truncate each step toward zero to whole mm")
-    kf_per_tick: bool = spec(True, doc="the hand KF takes one Kinect frame per command tick, "
-                                       "as the seed's loop read the newest frame once per "
-                                       "iteration (false: every frame)")
+    kf_per_tick: bool = spec(False, doc="the hand KF takes one Kinect frame per command "
+                                        "tick, as the seed's loop read the newest frame once "
+                                        "per iteration (false: every frame; controllers/"
+                                        "README.md says why that is the default)")
 
 
 @dataclasses.dataclass

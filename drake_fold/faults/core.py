@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from drake_fold.body import NUM_JOINTS, Body, BodyFrame, HandState, JointType
+from drake_fold.body import NUM_JOINTS, Body, BodyFrame, HandState, JointType, TrackingState
 
 #: Right-hand joints moved together by a tracker spike (the Kinect's spikes move the hand).
 HAND_JOINTS = (int(JointType.WristRight), int(JointType.HandRight), int(JointType.HandTipRight),
@@ -143,6 +143,25 @@ def spike_frame(frame: BodyFrame, magnitude: float, rate: float, seed: int,
         p = b.positions.copy()
         p[list(HAND_JOINTS)] += d
         bodies.append(dataclasses.replace(b, positions=p))
+    return BodyFrame(timestamp=frame.timestamp, bodies=bodies)
+
+
+def drop_hand_frame(frame: BodyFrame, rate: float, seed: int,
+                    skip_ids: tuple = (WALKER_ID,)) -> BodyFrame:
+    """The frame with every body's right hand untracked (NaN, NotTracked) on exactly the frames
+    :func:`spike_frame` with this ``rate`` and ``seed`` would jump: the spike's frames carrying
+    no hand measurement, which is what a perfect outlier rejector makes of them."""
+    if frame_rng(seed, frame.timestamp).random() >= rate:
+        return frame
+    bodies = []
+    for b in frame.bodies:
+        if b.body_id in skip_ids:
+            bodies.append(b)
+            continue
+        p, tracking = b.positions.copy(), b.tracking.copy()
+        p[list(HAND_JOINTS)] = np.nan
+        tracking[list(HAND_JOINTS)] = int(TrackingState.NotTracked)
+        bodies.append(dataclasses.replace(b, positions=p, tracking=tracking))
     return BodyFrame(timestamp=frame.timestamp, bodies=bodies)
 
 

@@ -38,6 +38,7 @@ from drake_fold.station.plant_setup import kinect_pose
 FAULT_PORTS: dict[str, tuple[str, ...]] = {
     "kinect_dropout": ("kinect.body_frames",),
     "kinect_spike": ("kinect.body_frames",),
+    "kinect_hand_drop": ("kinect.body_frames",),
     "kinect_reorder": ("kinect.body_frames",),
     "second_person": ("kinect.body_frames",),
     "hand_flip_storm": ("kinect.body_frames",),

@@ -129,15 +129,39 @@ def folds_judged(case: FaultCase) -> int:
     return max([f.fold for f in case.scenario.faults if f.trigger == "grasped"], default=1)
 
 
+def reference_faults(case: FaultCase) -> list:
+    """The faults of a case's reference run: none, except that for a case judged on
+    ``max_toward_cm`` each ``kinect_spike`` becomes a ``kinect_hand_drop`` of the same frames.
+
+    A spike is judged by what its *content* does to the robot: against a run in which those
+    frames carry no hand at all (what a perfect outlier rejector makes of them). Against the
+    fault-free run the difference would also hold everything the missing frames change, e.g.
+    the fault-free tracker confirming a several-frame jump of the simulated Kinect that the
+    spikes broke up.
+    """
+    if not math.isfinite(case.expect.max_toward_cm):
+        return []
+    return [dataclasses.replace(f, kind="kinect_hand_drop")
+            for f in case.scenario.faults if f.kind == "kinect_spike"]
+
+
 def reference_run(case: FaultCase, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """(times [s], grasp point W [m]) of the case's scenario with this seed and no fault."""
+    """(times [s], grasp point W [m]) of the case's scenario with this seed and its
+    :func:`reference_faults` (none for most cases)."""
     from drake_fold.control.presets import load_preset
     from drake_fold.simulation import run_simulation
 
-    scenario = dataclasses.replace(case.scenario, faults=[], seed=int(seed))
+    scenario = dataclasses.replace(case.scenario, faults=reference_faults(case), seed=int(seed))
     scenario.operator = dataclasses.replace(scenario.operator)
+    if scenario.faults:
+        from drake_fold.faults.inject import FaultWiring
+
+        wiring = FaultWiring(scenario)
+        hooks = {"interpose": wiring.interpose, "extend": wiring.extend}
+    else:
+        hooks = {}
     result = run_simulation(scenario, load_preset(scenario.controller), record=False,
-                            progress=False, stop_after_folds=folds_judged(case))
+                            progress=False, stop_after_folds=folds_judged(case), **hooks)
     return np.asarray(result.logs["t"]), np.asarray(result.logs["ee_W"])
 
 

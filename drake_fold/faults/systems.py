@@ -97,16 +97,18 @@ class _Windowed(LeafSystem):
 
 
 class BodyFrameTransform(_Windowed):
-    """Spike / flip storm / walking bystander on ``body_frames`` (abstract BodyFrame, C).
+    """Spike / hand drop / flip storm / walking bystander on ``body_frames`` (abstract
+    BodyFrame, C).
 
     Args:
-        fault: a ``kinect_spike``, ``hand_flip_storm`` or ``second_person`` fault.
+        fault: a ``kinect_spike``, ``kinect_hand_drop``, ``hand_flip_storm`` or
+            ``second_person`` fault.
         X_WC: 4×4 pose of the Kinect in W (for the bystander).
         operator_feet_W: the operator's feet [m] (the bystander stops 0.6 m to their side).
         height: bystander height [m].
     """
 
-    KINDS = ("kinect_spike", "hand_flip_storm", "second_person")
+    KINDS = ("kinect_spike", "kinect_hand_drop", "hand_flip_storm", "second_person")
 
     def __init__(self, fault: FaultConfig, X_WC: np.ndarray | None = None,
                  operator_feet_W=(1.35, 0.0, -0.70), height: float = 1.70) -> None:
@@ -142,6 +144,8 @@ class BodyFrameTransform(_Windowed):
             return
         if f.kind == "kinect_spike":
             frame = core.spike_frame(frame, f.magnitude, f.rate, f.seed)
+        elif f.kind == "kinect_hand_drop":
+            frame = core.drop_hand_frame(frame, f.rate, f.seed)
         elif f.kind == "hand_flip_storm":
             frame = core.flip_frame(frame, f.rate, f.seed)
         else:
