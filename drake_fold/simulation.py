@@ -18,11 +18,19 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.geometry import Meshcat
 from pydrake.systems.analysis import InitializeParams, Simulator
-from pydrake.systems.framework import BasicVector, DiagramBuilder, EventStatus, LeafSystem
+from pydrake.systems.framework import (
+    BasicVector,
+    Context,
+    Diagram,
+    DiagramBuilder,
+    EventStatus,
+    LeafSystem,
+)
 from pydrake.systems.primitives import LogVectorOutput
 
-from drake_fold import provenance  # noqa: F401 (fixes the code version at import)
+from drake_fold import branching, provenance  # noqa: F401 (provenance: the code version)
 from drake_fold.body import JointType, empty_body_frame
+from drake_fold.branching import Branch
 from drake_fold.control.presets import ControllerPreset, load_preset
 from drake_fold.controller import CONTROLLER_INPUTS, ControllerParts, add_controller
 from drake_fold.decision.phases import Phase
@@ -111,6 +119,8 @@ class RunResult:
     replay_html: str | None
     fold_labels: dict[int, dict[str, str | None]] = dataclasses.field(default_factory=dict)
     interrupted: bool = False
+    #: With ``branch_before``: the state to start branch runs from (None otherwise).
+    branch: Branch | None = None
 
 
 def _progress_line(t: float, limit: float, phase: int, fold: int, wall: float,
@@ -165,7 +175,10 @@ def run_simulation(scenario: Scenario, preset: ControllerPreset | None = None, *
                    interpose: Callable | None = None,
                    extend: Callable | None = None,
                    stop: Callable[[], bool] | None = None,
-                   stop_after_folds: int | None = None) -> RunResult:
+                   stop_after_folds: int | None = None,
+                   start: Branch | None = None,
+                   branch_before: Callable[[Diagram, Context], bool] | None = None
+                   ) -> RunResult:
     """Run the simulated cell until the task is Done/Aborted or ``scenario.duration_limit``.
 
     Args:
@@ -184,6 +197,12 @@ def run_simulation(scenario: Scenario, preset: ControllerPreset | None = None, *
             log up to that time (the per-tick timing is then skipped).
         stop_after_folds: end the run 1 s after this many folds are done (as after Done or
             Abort), not at the end of the task; None: run the whole task.
+        start: continue from a trunk run's :class:`~drake_fold.branching.Branch` (same cell;
+            see :mod:`drake_fold.branching`) instead of from t = 0.
+        branch_before: optional ``fn(diagram, root_context) -> bool`` checked every 0.5 s:
+            the run stops at the first check that returns True and ``RunResult.branch`` is
+            the state at the check before it (a trunk for branch runs; None if it never
+            returned True).
     """
     preset = preset or load_preset(scenario.controller)
     scenario = effective_scenario(scenario, preset)
@@ -250,6 +269,8 @@ def run_simulation(scenario: Scenario, preset: ControllerPreset | None = None, *
     loggers = {name: LogVectorOutput(port, builder, LOG_PERIOD) for name, port in sources.items()}
     loggers["particles"] = LogVectorOutput(station.GetOutputPort("truth.cloth_particles"), builder,
                                            PARTICLE_LOG_PERIOD)
+    for name, logger in loggers.items():  # named, so that a branch run finds its trunk's
+        logger.set_name(f"logger.{name}")
     diagram = builder.Build()
     diagram.set_name("drake_fold_cell")
 
@@ -266,7 +287,11 @@ def run_simulation(scenario: Scenario, preset: ControllerPreset | None = None, *
     root = sim.get_mutable_context()
     task_ctx = parts.task.GetMyContextFromRoot(root)
     ctrl_ctx = parts.diagram.GetMyContextFromRoot(root)
-    sim.Initialize()
+    if start is not None:
+        branching.start_from(start, diagram, root)
+        sim.Initialize(InitializeParams(suppress_initialization_events=True))
+    else:
+        sim.Initialize()
     if meshcat is not None:
         # Look at the table from the operator's left, over the robot's shoulder.
         meshcat.SetCameraPose(CAMERA_IN_WORLD, CAMERA_TARGET)
@@ -279,7 +304,10 @@ def run_simulation(scenario: Scenario, preset: ControllerPreset | None = None, *
     sample_every = max(limit / TICK_SAMPLES, 0.25)
     phase = int(Phase.Setup)
     done_at = None
-    labels: dict[int, dict[str, str | None]] = {}
+    labels: dict[int, dict[str, str | None]] = dict(start.fold_labels) if start else {}
+    branch, branched = None, False
+    if branch_before is not None:
+        branch = branching.take(diagram, root, loggers, labels)
     tty = sys.stderr.isatty()
     next_line = 0.0
     rate_mark = (0.0, 0.0)  # (sim time, wall time) where the achieved rate is measured from
@@ -298,6 +326,11 @@ def run_simulation(scenario: Scenario, preset: ControllerPreset | None = None, *
         if stop is not None and stop():
             interrupted = True
             break
+        if branch_before is not None:
+            if branch_before(diagram, root):
+                branched = True
+                break
+            branch = branching.take(diagram, root, loggers, labels)
         if t >= next_sample and len(samples) < TICK_SAMPLES:
             inputs = {n: parts.diagram.GetInputPort(n).Eval(ctrl_ctx) for n in CONTROLLER_INPUTS}
             copy = parts.diagram.CreateDefaultContext()
@@ -341,11 +374,14 @@ def run_simulation(scenario: Scenario, preset: ControllerPreset | None = None, *
     logs = {}
     for name, logger in loggers.items():
         log = logger.FindLog(root)
-        logs[name] = log.data().T.copy()
+        times, data = log.sample_times().copy(), log.data().T.copy()
+        if start is not None:
+            times, data = branching.join_logs(start, name, times, data)
+        logs[name] = data
         if name == "ee_W":
-            logs["t"] = log.sample_times().copy()
+            logs["t"] = times
         if name == "particles":
-            logs["particles_t"] = log.sample_times().copy()
+            logs["particles_t"] = times
     task_events = [{"t": float(e.t), "from": Phase(e.phase_from).name, "to": Phase(e.phase_to).name,
                     "reason": e.reason}
                    for e in parts.task.GetOutputPort("events").Eval(task_ctx)]
@@ -356,7 +392,7 @@ def run_simulation(scenario: Scenario, preset: ControllerPreset | None = None, *
     return RunResult(scenario=scenario, preset=preset, logs=logs, task_events=task_events,
                      safety_events=safety_events, final_phase=phase, sim_time=root.get_time(),
                      wall_time=wall, tick_s=ticks, replay_html=replay, fold_labels=labels,
-                     interrupted=interrupted)
+                     interrupted=interrupted, branch=branch if branched else None)
 
 
 def effective_scenario(scenario: Scenario, preset: ControllerPreset) -> Scenario:

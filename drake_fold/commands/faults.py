@@ -38,6 +38,10 @@ def register(subparsers) -> None:
     p.add_argument("--jobs", type=number(1, 64, integer=True), default=1,
                    help="runs in parallel processes (default 1)")
     p.add_argument("--suite", type=Path, default=None, help="suite YAML (default: the shipped one)")
+    p.add_argument("--from-start", action="store_true",
+                   help="simulate every run from t = 0 (default: runs of a seed start from "
+                        "one shared fault-free run stopped just before the robot's first "
+                        "lift, drake_fold/branching.py)")
     p.add_argument("--list", action="store_true", help="list the scenarios and exit")
     p.set_defaults(handler=run)
 
@@ -83,16 +87,16 @@ def _reference_key(case, seed: int) -> tuple[str, int]:
                                              name="")), int(seed)
 
 
-def _reference(case, seed: int):
+def _reference(case, seed: int, branched: bool):
     from drake_fold.faults.suite import reference_run
 
-    return reference_run(case, seed)
+    return reference_run(case, seed, branched)
 
 
-def _case_run(case, seed: int, reference):
+def _case_run(case, seed: int, reference, branched: bool):
     from drake_fold.faults.suite import run_case
 
-    return run_case(case, seed, progress=False, reference=reference)
+    return run_case(case, seed, progress=False, reference=reference, branched=branched)
 
 
 def deadline_review(entries: list[dict]) -> dict:
@@ -161,7 +165,7 @@ def run(args: argparse.Namespace) -> int:
                         else "without its fault")
                 print(f"[reference] {c.name} scenario, {what}, seed {s}", file=sys.stderr,
                       flush=True)
-                refs[k] = submit(_reference, c, s)
+                refs[k] = submit(_reference, c, s, not args.from_start)
             # The longest runs (faults in a later fold) first, those that need no reference
             # while the references run: fewer idle workers at the end.
             order = sorted(runs, key=lambda r: (r[0].expect.needs_reference, -folds_judged(r[0])))
@@ -171,7 +175,7 @@ def run(args: argparse.Namespace) -> int:
                 if pool is None:
                     print(f"[{len(futures) + 1}/{len(runs)}] {c.name} seed {s}: {c.description}",
                           file=sys.stderr, flush=True)
-                futures.append(submit(_case_run, c, s, ref))
+                futures.append(submit(_case_run, c, s, ref, not args.from_start))
                 if pool is None:
                     _report(futures[-1].result(), entries, partial, len(runs))
             if pool is not None:

@@ -56,6 +56,12 @@ _VECTOR_SIZES = {"lwr.position_measured": 7, "lwr.velocity_estimated": 7, "lwr.p
                  "ft.wrench_measured": 6}
 
 
+def trigger_name(fold: int) -> str:
+    """The name of the ``grasped`` trigger of fold ``fold`` in a run's Diagram (a trunk run
+    has the same ones, so that a branch's triggers carry the lifts counted before it)."""
+    return "fault.trigger_grasped" + ("" if fold == 1 else f"_fold{fold}")
+
+
 class FaultRecorder(LeafSystem):
     """Records ``(t, t0 vector)`` into ``sink`` each time a trigger time changes.
 
@@ -143,8 +149,7 @@ class FaultWiring:
         key = f"grasped_{fault.fold}"
         if key not in cache:
             held = station.GetOutputPort("truth.grasp_held")
-            name = "fault.trigger_grasped" + ("" if fault.fold == 1 else f"_fold{fault.fold}")
-            trig = builder.AddNamedSystem(name, FaultTrigger(
+            trig = builder.AddNamedSystem(trigger_name(fault.fold), FaultTrigger(
                 held.size(), self.scenario.cell.table_top_height, fault.fold))
             builder.Connect(held, trig.GetInputPort("grasp_held"))
             builder.Connect(station.GetOutputPort("truth.ee_W"), trig.GetInputPort("grasp_point_W"))
@@ -229,4 +234,4 @@ class FaultWiring:
                 for t0, f in zip(self.trigger_times(), self.faults, strict=True)]
 
 
-__all__ = ["FAULT_PORTS", "FaultRecorder", "FaultWiring"]
+__all__ = ["FAULT_PORTS", "FaultRecorder", "FaultWiring", "trigger_name"]

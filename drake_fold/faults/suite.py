@@ -129,6 +129,74 @@ def folds_judged(case: FaultCase) -> int:
     return max([f.fold for f in case.scenario.faults if f.trigger == "grasped"], default=1)
 
 
+#: Folds whose ``grasped`` triggers a trunk runs (the task folds twice).
+TRUNK_TRIGGER_FOLDS = (1, 2)
+#: Trunks computed in this process: (fault-free scenario digest, seed) → Branch (or None: the
+#: robot never lifted its corner).
+_TRUNKS: dict = {}
+
+
+def trunk_key(case: FaultCase, seed: int) -> tuple[str, int]:
+    """Which trunk a case's runs with this seed branch from: its scenario without the faults,
+    the time limit and the name (cases that change nothing else share one)."""
+    from drake_fold.provenance import config_digest
+
+    plain = dataclasses.replace(case.scenario, faults=[], duration_limit=0.0, name="")
+    return config_digest(plain), int(seed)
+
+
+def trunk(case: FaultCase, seed: int):
+    """The fault-free run of the case's scenario with this seed, stopped at the last 0.5 s
+    chunk before the robot first holds its corner lifted (every ``grasped`` trigger lies
+    after it): a :class:`~drake_fold.branching.Branch`, or None when it never lifts. Cached
+    per process."""
+    key = trunk_key(case, seed)
+    if key in _TRUNKS:
+        return _TRUNKS[key]
+    from drake_fold.control.presets import load_preset
+    from drake_fold.faults.inject import trigger_name
+    from drake_fold.faults.systems import FaultTrigger
+    from drake_fold.simulation import run_simulation
+
+    scenario = dataclasses.replace(case.scenario, faults=[], seed=int(seed))
+    scenario.operator = dataclasses.replace(scenario.operator)
+    probes = {}
+
+    def add_probes(builder, station, parts) -> None:
+        # The injectors' own triggers, under their names: a branch's carry the lifts counted.
+        held = station.GetOutputPort("truth.grasp_held")
+        for fold in TRUNK_TRIGGER_FOLDS:
+            p = builder.AddNamedSystem(trigger_name(fold), FaultTrigger(
+                held.size(), scenario.cell.table_top_height, fold))
+            builder.Connect(held, p.GetInputPort("grasp_held"))
+            builder.Connect(station.GetOutputPort("truth.ee_W"), p.GetInputPort("grasp_point_W"))
+            probes[fold] = p
+
+    def lifted(diagram, root) -> bool:
+        p = probes[1]
+        return math.isfinite(float(p.get_output_port().Eval(p.GetMyContextFromRoot(root))[0]))
+
+    result = run_simulation(scenario, load_preset(scenario.controller), record=False,
+                            progress=False, extend=add_probes, branch_before=lifted)
+    _TRUNKS[key] = result.branch
+    return result.branch
+
+
+def branch_for(case: FaultCase, seed: int, faults: list):
+    """The trunk a run of ``case`` (or of its reference) with ``faults`` may start from, or
+    None (run from t = 0): a case without a fault (it differs from the start), no trunk, or a
+    ``time`` trigger's window opening before the branch time."""
+    if not case.scenario.faults:
+        return None
+    start = trunk(case, seed)
+    if start is None:
+        return None
+    for f in faults:
+        if f.trigger == "time" and f.start < start.time:
+            return None
+    return start
+
+
 def reference_faults(case: FaultCase) -> list:
     """The faults of a case's reference run: none, except that for a case judged on
     ``max_toward_cm`` each ``kinect_spike`` becomes a ``kinect_hand_drop`` of the same frames.
@@ -145,9 +213,11 @@ def reference_faults(case: FaultCase) -> list:
             for f in case.scenario.faults if f.kind == "kinect_spike"]
 
 
-def reference_run(case: FaultCase, seed: int) -> tuple[np.ndarray, np.ndarray]:
+def reference_run(case: FaultCase, seed: int, branched: bool = False
+                  ) -> tuple[np.ndarray, np.ndarray]:
     """(times [s], grasp point W [m]) of the case's scenario with this seed and its
-    :func:`reference_faults` (none for most cases)."""
+    :func:`reference_faults` (none for most cases); ``branched``: from the seed's
+    :func:`trunk` where it can."""
     from drake_fold.control.presets import load_preset
     from drake_fold.simulation import run_simulation
 
@@ -160,13 +230,16 @@ def reference_run(case: FaultCase, seed: int) -> tuple[np.ndarray, np.ndarray]:
         hooks = {"interpose": wiring.interpose, "extend": wiring.extend}
     else:
         hooks = {}
+    start = branch_for(case, seed, scenario.faults) if branched else None
     result = run_simulation(scenario, load_preset(scenario.controller), record=False,
-                            progress=False, stop_after_folds=folds_judged(case), **hooks)
+                            progress=False, stop_after_folds=folds_judged(case), start=start,
+                            **hooks)
     return np.asarray(result.logs["t"]), np.asarray(result.logs["ee_W"])
 
 
 def run_case(case: FaultCase, seed: int | None = None, progress: bool = False,
-             reference: tuple[np.ndarray, np.ndarray] | None = None) -> dict:
+             reference: tuple[np.ndarray, np.ndarray] | None = None,
+             branched: bool = False) -> dict:
     """Run one case in closed loop and judge it; returns its faults.json entry.
 
     Args:
@@ -175,6 +248,8 @@ def run_case(case: FaultCase, seed: int | None = None, progress: bool = False,
         progress: print the simulation's progress bar.
         reference: :func:`reference_run` of this seed, for a case with ``max_deviation_cm``
             (computed here when not given).
+        branched: start from the seed's :func:`trunk` where it can (:func:`branch_for`;
+            the entry's ``branched_at_s`` says from when), not from t = 0.
     """
     from drake_fold.control.presets import load_preset
     from drake_fold.control.safety_core import MAX_EVENTS
@@ -187,11 +262,12 @@ def run_case(case: FaultCase, seed: int | None = None, progress: bool = False,
         scenario.seed = int(seed)
     preset = load_preset(scenario.controller)
     if reference is None and case.expect.needs_reference:
-        reference = reference_run(case, scenario.seed)
+        reference = reference_run(case, scenario.seed, branched)
     wiring = FaultWiring(scenario)
+    start = branch_for(case, scenario.seed, scenario.faults) if branched else None
     result = run_simulation(scenario, preset, record=False, progress=progress,
                             interpose=wiring.interpose, extend=wiring.extend,
-                            stop_after_folds=folds_judged(case))
+                            stop_after_folds=folds_judged(case), start=start)
     windows = wiring.windows()
     begin = fault_begin(case, windows, result.logs, result.task_events)
     final = Phase(result.final_phase).name
@@ -203,6 +279,7 @@ def run_case(case: FaultCase, seed: int | None = None, progress: bool = False,
                          max_events=MAX_EVENTS, reference=reference,
                          seen_hands=wiring.seen_hands()))
     entry.update({"seed": scenario.seed, "sim_time_s": result.sim_time,
+                  "branched_at_s": None if start is None else start.time,
                   "wall_time_s": result.wall_time,
                   "fault_windows_s": [[b, e] for b, e in windows],
                   "task_events": result.task_events, "safety_events": result.safety_events})
