@@ -87,7 +87,7 @@ def test_a_fault_case_branched_from_its_trunk_is_judged_as_from_the_start():
 
     case = {c.name: c for c in load_cases()}["joint_nan_inf"]
     start = trunk(case, 0)
-    assert start is not None and 5.0 < start.time
+    assert start is not None and start.time > 5.0
     entry = run_case(case, 0, branched=True)
     assert entry["branched_at_s"] == start.time
     assert entry["fault_windows_s"][0][0] > start.time

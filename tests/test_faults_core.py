@@ -322,6 +322,11 @@ def test_nth_lift_counts_lifts_separated_by_a_release():
     assert first == pytest.approx(1.0)
     # the 0.1 s drop at 3.0 s is within one fold (< 0.5 s): the second lift is at 6.0 s
     assert second == pytest.approx(6.0)
+    # A trigger started at 0.8 s (a branch run's), 0.2 s before the first lift, counts it.
+    s1 = state
+    for t, h in holding[80:]:
+        s1 = core.nth_lift_update(*s1, float(t), h, 1)
+    assert s1[0] == pytest.approx(1.0)
 
 
 def test_arm_status_reads_stale_after_the_expiry_inside_the_link_loss():

@@ -109,7 +109,7 @@ def test_kvp_fault_holds_reports_and_recovers(kvp_rig, kind, reported):
     t_fault = time.monotonic()
     emu.inject(kind, duration)
     wait_for(lambda: rig.driver.stats.state == STATE_FAULT, 1.0, f"{kind} reported")
-    time.sleep(t_fault + duration - time.monotonic() - 0.05)
+    time.sleep(max(0.0, t_fault + duration - time.monotonic() - 0.05))
     # The KRC applied no new target after one control period into the fault ...
     assert targets_between(emu.krc.target_log, t_fault + KVP_PERIOD, t_fault + duration) == 0
     # ... so the arm moved at most one limited step (plus its tracking lag of that step).

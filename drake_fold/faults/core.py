@@ -77,8 +77,10 @@ def nth_lift_update(t0: float, count: float, holding_since: float, released_sinc
     since) [s].
 
     A lift counts when the robot starts holding its corner lifted after at least ``settle``
-    [s] without (so a grasp that flickers within a fold counts once); ``t0`` is the time of the
-    ``nth`` lift (NaN before).
+    [s] without since its last release, or for the first time (so a grasp that flickers within
+    a fold counts once); ``t0`` is the time of the ``nth`` lift (NaN before). A trigger that
+    starts mid-run (a branch run's, :mod:`drake_fold.branching`) counts the next lift as one
+    from t = 0 would.
     """
     if math.isfinite(t0):
         return t0, count, holding_since, released_since
@@ -91,7 +93,7 @@ def nth_lift_update(t0: float, count: float, holding_since: float, released_sinc
                     t0 = t
         released_since = math.nan
     else:
-        if math.isfinite(holding_since) or not math.isfinite(released_since):
+        if math.isfinite(holding_since):
             released_since = t
         holding_since = math.nan
     return t0, count, holding_since, released_since
