@@ -215,29 +215,37 @@ def test_default_against_cv_baseline_on_full_keraal_trials(trial):
     assert tuned[1] <= cv[1]
 
 
-def _jump_after_spike(cfg) -> float:
+def _jump_after_spike(cfg) -> tuple[list, float]:
     """A still hand; one 0.5 m spike, then a two-frame 15 cm jump whose frames agree (the
-    simulated Kinect's own artefact); the largest estimate error over the next 10 frames [m]."""
+    simulated Kinect's own artefact). Returns what the filter did with frames 40-44 and its
+    error two frames after the jump [m]."""
     f = RobustJointFilter(cfg)
     rng = np.random.default_rng(3)
     truth = np.array([0.0, 0.0, 1.5])
-    worst = 0.0
-    for k in range(60):
+    results = []
+    for k in range(45):
         z = truth + rng.normal(0.0, 0.004, 3)
         if k == 40:
             z = truth + np.array([0.3, -0.3, 0.3])
         elif k in (41, 42):
             z = truth + np.array([0.0, -0.09, -0.12])
-        f.step(k / RATE, z)
+        r = f.step(k / RATE, z)
         if k >= 40:
-            worst = max(worst, float(np.linalg.norm(f.position() - truth)))
-    return worst
+            results.append(r)
+    return results, float(np.linalg.norm(f.position() - truth))
 
 
 def test_a_jump_right_after_a_spike_is_not_taken_in():
-    """With the gate growing at half the process noise while coasting, the jump after a spike
-    stays rejected (< 2 cm of error); with the full process noise it is taken in."""
+    """With the gate growing at half the process noise while coasting, both jump frames after
+    the spike are rejected and the next true frames are taken (< 2 cm off after them); with
+    the full process noise the jump's second frame is taken in and the true frames after it
+    are rejected (> 5 cm off)."""
     cfg = tracker_preset("tuned")
     assert cfg.coast_noise_scale == 0.5
-    assert _jump_after_spike(cfg) < 0.02
-    assert _jump_after_spike(dataclasses.replace(cfg, coast_noise_scale=1.0)) > 0.05
+    results, error = _jump_after_spike(cfg)
+    gated, accepted = MeasurementResult.GATED, MeasurementResult.ACCEPTED
+    assert results == [gated, gated, gated, accepted, accepted]
+    assert error < 0.02
+    results, error = _jump_after_spike(dataclasses.replace(cfg, coast_noise_scale=1.0))
+    assert results[2] == accepted and results[3] == gated
+    assert error > 0.05

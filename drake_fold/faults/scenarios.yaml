@@ -26,13 +26,13 @@
 cases:
   - name: kinect_dropout_0.5s
     description: no new body frames for 0.5 s mid-fold
-    expect: {reaction: hold, deadline: 0.23, outcome: resume}
+    expect: {reaction: hold, deadline: 0.225, outcome: resume}
     scenario:
       duration_limit: 32.0
       faults: [{kind: kinect_dropout, trigger: grasped, start: 0.8, duration: 0.5}]
   - name: kinect_dropout_3s
     description: no new body frames for 3 s mid-fold (the person finishes the fold unseen)
-    expect: {reaction: hold, deadline: 0.23, outcome: stop, abort_deadline: 11.0}
+    expect: {reaction: hold, deadline: 0.225, outcome: stop, abort_deadline: 11.0}
     scenario:
       duration_limit: 40.0
       faults: [{kind: kinect_dropout, trigger: grasped, start: 0.8, duration: 3.0}]
