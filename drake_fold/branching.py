@@ -51,24 +51,29 @@ class Branch:
     fold_labels: dict
 
 
-def _key(system: System, index: int) -> str:
-    """A child's name, or for a system Drake named by its address (``drake/…@0x…``, different
-    in every Diagram) its place among its parent's children and its type."""
-    name = system.get_name()
-    if "@" in name:
-        return f"#{index}:{type(system).__name__}"
-    return name
+def _auto_named(system: System) -> bool:
+    """Drake named the system by its address (``drake/…@0x…``): a different name in every
+    Diagram."""
+    return "@" in system.get_name()
 
 
 def leaf_systems(system: System, path: str | None = None) -> dict[str, System]:
-    """Every leaf system under ``system`` by its path of names (``::cell::station::plant``;
-    an unnamed child by its place, :func:`_key`)."""
+    """Every leaf system under ``system`` by its path of names (``::cell::station::plant``).
+    A child Drake named by its address is named by its type and its place among its parent's
+    children of that type so named (``#DiscreteDerivative:0``), which named systems added
+    beside it (injectors) do not change."""
     path = path or f"::{system.get_name()}"
     if not isinstance(system, Diagram):
         return {path: system}
     out: dict[str, System] = {}
-    for i, sub in enumerate(system.GetSystems()):
-        out.update(leaf_systems(sub, f"{path}::{_key(sub, i)}"))
+    seen: dict[str, int] = {}
+    for sub in system.GetSystems():
+        name = sub.get_name()
+        if _auto_named(sub):
+            kind = type(sub).__name__
+            name = f"#{kind}:{seen.get(kind, 0)}"
+            seen[kind] = seen.get(kind, 0) + 1
+        out.update(leaf_systems(sub, f"{path}::{name}"))
     return out
 
 

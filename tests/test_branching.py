@@ -94,3 +94,24 @@ def test_a_fault_case_branched_from_its_trunk_is_judged_as_from_the_start():
     assert entry["passed"], entry["reasons"]
     assert entry["log_complete"] and entry["reaction"] == "hold"
     assert entry["reaction_time_ms"] <= 4.0
+
+
+def test_an_unnamed_system_is_found_by_its_type_and_place_whatever_is_added_before_it():
+    def cell(injector_first: bool):
+        b = DiagramBuilder()
+        if injector_first:
+            b.AddNamedSystem("injector", Counter(step=10.0))
+        counter = b.AddSystem(Counter(step=2.0))  # Drake names it by its address
+        d = b.Build()
+        d.set_name("cell")
+        return d, counter
+
+    trunk, counter = cell(False)
+    sim = Simulator(trunk)
+    sim.AdvanceTo(1.0)
+    snap = branching.take(trunk, sim.get_context(), {}, {})
+    branch, twin = cell(True)
+    root = branch.CreateDefaultContext()
+    assert branching.start_from(snap, branch, root) == ["::cell::injector"]
+    x = twin.GetMyContextFromRoot(root).get_discrete_state(0).get_value()
+    assert x[0] == pytest.approx(2.0 * 10)  # ten updates of +2 (t = 0, 0.1, …, 0.9)
