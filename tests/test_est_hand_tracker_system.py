@@ -94,3 +94,19 @@ def test_a_cloned_context_keeps_its_tracker_state_while_the_original_runs_on():
 def test_bad_period_is_rejected():
     with pytest.raises(ValueError, match="period"):
         HandTracker(TrackerConfig(), RigidTransform(), period=0.0)
+
+
+def test_the_plain_cv_baseline_runs_in_a_tracker_system_and_nan_dof_is_refused():
+    """cv_baseline (student_dof = +inf: a Gaussian update) is a valid closed-loop tracker; a
+    NaN or −inf degrees of freedom is still a configuration error naming the key."""
+    import dataclasses
+    import math
+
+    from drake_fold.config.estimation import tracker_preset
+    from drake_fold.config.validation import ConfigError
+
+    HandTracker(tracker_preset("cv_baseline"), RigidTransform(), 0.01)
+    for bad in (math.nan, -math.inf):
+        with pytest.raises(ConfigError, match="student_dof"):
+            HandTracker(dataclasses.replace(tracker_preset("tuned"), student_dof=bad),
+                        RigidTransform(), 0.01)

@@ -111,7 +111,7 @@ class TrackerConfig:
     manoeuvre_soft_gate: bool = spec(True, doc="while manoeuvring, inflate R of measurements "
                                                "outside the gate instead of rejecting them")
     manoeuvre_soft_power: float = spec(1.0, lo=0.0, hi=4.0, doc="R × (d²/gate)^power [-]")
-    student_dof: float = spec(30.0, lo=0.0, lo_open=True,
+    student_dof: float = spec(30.0, lo=0.0, lo_open=True, inf_ok=True,
                               doc="student_t: degrees of freedom ν of the measurement noise; "
                                   "weight (ν + 3)/(ν + d²); inf = Gaussian [-]")
     coast_velocity_decay: float = spec(0.5, lo=0.0, hi=1.0,

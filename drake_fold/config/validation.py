@@ -31,6 +31,7 @@ def spec(
     hi: float | None = None,
     lo_open: bool = False,
     choices: tuple | None = None,
+    inf_ok: bool = False,
     doc: str = "",
 ) -> Any:
     """A dataclass field with validation metadata.
@@ -41,9 +42,11 @@ def spec(
         lo, hi: inclusive bounds for numbers (each element for lists of numbers).
         lo_open: if True the lower bound is strict (value > lo).
         choices: allowed values.
+        inf_ok: +inf is a meaningful value (e.g. "no limit", "Gaussian"); NaN and −inf are not.
         doc: one line with units, shown in errors and docs.
     """
-    meta = {"lo": lo, "hi": hi, "lo_open": lo_open, "choices": choices, "doc": doc}
+    meta = {"lo": lo, "hi": hi, "lo_open": lo_open, "choices": choices, "inf_ok": inf_ok,
+            "doc": doc}
     if factory is not dataclasses.MISSING:
         return dataclasses.field(default_factory=factory, metadata=meta)
     return dataclasses.field(default=default, metadata=meta)
@@ -107,6 +110,8 @@ def _check_raw(schema: Any, raw: Any, key: str) -> None:
 
 def _check_number(v: Any, meta: dict, key: str) -> None:
     if isinstance(v, bool) or not isinstance(v, int | float):
+        return
+    if meta.get("inf_ok") and v == math.inf:
         return
     if not math.isfinite(v):
         raise ConfigError(f"{key}: must be finite, got {v!r}")
