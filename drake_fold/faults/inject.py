@@ -28,8 +28,8 @@ from drake_fold.faults.systems import (
     BodyFrameDelivery,
     BodyFrameTransform,
     CommandLinkFault,
-    FaultTrigger,
     VectorFault,
+    add_lift_trigger,
 )
 from drake_fold.scenario import Scenario
 from drake_fold.station.plant_setup import kinect_pose
@@ -57,8 +57,7 @@ _VECTOR_SIZES = {"lwr.position_measured": 7, "lwr.velocity_estimated": 7, "lwr.p
 
 
 def trigger_name(fold: int) -> str:
-    """The name of the ``grasped`` trigger of fold ``fold`` in a run's Diagram (a trunk run
-    has the same ones, so that a branch's triggers carry the lifts counted before it)."""
+    """The name of the ``grasped`` trigger of fold ``fold`` in a run's Diagram."""
     return "fault.trigger_grasped" + ("" if fold == 1 else f"_fold{fold}")
 
 
@@ -148,12 +147,10 @@ class FaultWiring:
             return cache["time"].get_output_port()
         key = f"grasped_{fault.fold}"
         if key not in cache:
-            held = station.GetOutputPort("truth.grasp_held")
-            trig = builder.AddNamedSystem(trigger_name(fault.fold), FaultTrigger(
-                held.size(), self.scenario.cell.table_top_height, fault.fold))
-            builder.Connect(held, trig.GetInputPort("grasp_held"))
-            builder.Connect(station.GetOutputPort("truth.ee_W"), trig.GetInputPort("grasp_point_W"))
-            cache[key] = trig
+            cache[key] = add_lift_trigger(
+                builder, trigger_name(fault.fold), station.GetOutputPort("truth.grasp_held"),
+                station.GetOutputPort("truth.ee_W"), self.scenario.cell.table_top_height,
+                fault.fold)
         return cache[key].get_output_port()
 
     def interpose(self, builder: DiagramBuilder, station) -> _Ports:

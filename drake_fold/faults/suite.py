@@ -129,8 +129,6 @@ def folds_judged(case: FaultCase) -> int:
     return max([f.fold for f in case.scenario.faults if f.trigger == "grasped"], default=1)
 
 
-#: Folds whose ``grasped`` triggers a trunk runs (the task folds twice).
-TRUNK_TRIGGER_FOLDS = (1, 2)
 #: Trunks computed in this process: (fault-free scenario digest, seed) → Branch (or None: the
 #: robot never lifted its corner).
 _TRUNKS: dict = {}
@@ -154,30 +152,24 @@ def trunk(case: FaultCase, seed: int):
     if key in _TRUNKS:
         return _TRUNKS[key]
     from drake_fold.control.presets import load_preset
-    from drake_fold.faults.inject import trigger_name
-    from drake_fold.faults.systems import FaultTrigger
+    from drake_fold.faults.systems import add_lift_trigger
     from drake_fold.simulation import run_simulation
 
     scenario = dataclasses.replace(case.scenario, faults=[], seed=int(seed))
     scenario.operator = dataclasses.replace(scenario.operator)
-    probes = {}
+    probe = {}
 
-    def add_probes(builder, station, parts) -> None:
-        # The injectors' own triggers, under their names: a branch's carry the lifts counted.
-        held = station.GetOutputPort("truth.grasp_held")
-        for fold in TRUNK_TRIGGER_FOLDS:
-            p = builder.AddNamedSystem(trigger_name(fold), FaultTrigger(
-                held.size(), scenario.cell.table_top_height, fold))
-            builder.Connect(held, p.GetInputPort("grasp_held"))
-            builder.Connect(station.GetOutputPort("truth.ee_W"), p.GetInputPort("grasp_point_W"))
-            probes[fold] = p
+    def add_probe(builder, station, parts) -> None:
+        probe["lift"] = add_lift_trigger(
+            builder, "trunk.first_lift", station.GetOutputPort("truth.grasp_held"),
+            station.GetOutputPort("truth.ee_W"), scenario.cell.table_top_height)
 
     def lifted(diagram, root) -> bool:
-        p = probes[1]
+        p = probe["lift"]
         return math.isfinite(float(p.get_output_port().Eval(p.GetMyContextFromRoot(root))[0]))
 
     result = run_simulation(scenario, load_preset(scenario.controller), record=False,
-                            progress=False, extend=add_probes, branch_before=lifted)
+                            progress=False, extend=add_probe, branch_before=lifted)
     _TRUNKS[key] = result.branch
     return result.branch
 

@@ -76,6 +76,17 @@ class FaultTrigger(LeafSystem):
         output.SetAtIndex(0, context.get_discrete_state(self._t0).get_value()[0])
 
 
+def add_lift_trigger(builder, name: str, grasp_held_port, grasp_point_port,
+                     table_height: float, fold: int = 1) -> FaultTrigger:
+    """Add a :class:`FaultTrigger` named ``name`` for fold ``fold``'s lift, wired to the sim
+    station's ``grasp_held`` and grasp-point ports (``table_height`` [m])."""
+    trigger = builder.AddNamedSystem(name, FaultTrigger(grasp_held_port.size(), table_height,
+                                                        fold))
+    builder.Connect(grasp_held_port, trigger.GetInputPort("grasp_held"))
+    builder.Connect(grasp_point_port, trigger.GetInputPort("grasp_point_W"))
+    return trigger
+
+
 class _Windowed(LeafSystem):
     """Base: a ``t0`` input and an ``active`` output for one FaultConfig."""
 
@@ -347,10 +358,8 @@ def add_gripper_slip(builder, faults: list, closed_port, grasp_held_port, grasp_
             t0 = builder.AddNamedSystem(f"fault.slip{i}.t0", _ZeroTime()).get_output_port()
         else:
             if trigger is None:
-                trigger = builder.AddNamedSystem("fault.slip_trigger", FaultTrigger(
-                    grasp_held_port.size(), table_height))
-                builder.Connect(grasp_held_port, trigger.GetInputPort("grasp_held"))
-                builder.Connect(grasp_point_port, trigger.GetInputPort("grasp_point_W"))
+                trigger = add_lift_trigger(builder, "fault.slip_trigger", grasp_held_port,
+                                           grasp_point_port, table_height)
             t0 = trigger.get_output_port()
         slip = builder.AddNamedSystem(f"fault.slip{i}", GripperSlip(f))
         builder.Connect(t0, slip.GetInputPort("t0"))
