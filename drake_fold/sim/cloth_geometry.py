@@ -17,6 +17,9 @@ import dataclasses
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
 
+from drake_fold.compiled import as_f64
+from drake_fold.sim.fabric_kernels import vertex_normals_into
+
 #: Names of the corner order used everywhere.
 CORNER_NAMES = ("BR", "BL", "TL", "TR")
 
@@ -209,16 +212,9 @@ def vertex_normals(grid: ClothGrid, x: np.ndarray) -> np.ndarray:
     Cross product of the grid-line tangents (central differences, one-sided at the border);
     (0, 0, 1) where that is degenerate.
     """
-    X = x.reshape(grid.nx, grid.ny, 3)
-    tu = np.empty_like(X)
-    tv = np.empty_like(X)
-    tu[1:-1] = X[2:] - X[:-2]
-    tu[0], tu[-1] = X[1] - X[0], X[-1] - X[-2]
-    tv[:, 1:-1] = X[:, 2:] - X[:, :-2]
-    tv[:, 0], tv[:, -1] = X[:, 1] - X[:, 0], X[:, -1] - X[:, -2]
-    vn = np.cross(tu, tv).reshape(-1, 3)
-    norm = np.sqrt(np.einsum("ij,ij->i", vn, vn))[:, None]
-    return np.where(norm > 1e-12, vn / np.maximum(norm, 1e-12), np.array([0.0, 0.0, 1.0]))
+    out = np.empty((grid.num_particles, 3))
+    vertex_normals_into(as_f64(x), grid.nx, grid.ny, out)
+    return out
 
 
 def slab_vertices(grid: ClothGrid, x: np.ndarray, thickness: float) -> np.ndarray:

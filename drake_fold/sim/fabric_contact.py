@@ -3,17 +3,22 @@
 Both work on the positions at the end of a step ``x`` given the positions at its start
 ``x_n``; friction limits the tangential displacement of a contact over the step by
 ``μ × (normal correction)``, which is Coulomb friction for an impulse-based step (the normal
-correction is the normal impulse divided by m/h). All pure numpy.
+correction is the normal impulse divided by m/h). The loops are compiled
+(:mod:`drake_fold.sim.fabric_kernels`).
 """
 
 from __future__ import annotations
 
-from functools import lru_cache
-
 import numpy as np
-from scipy.spatial import cKDTree
 
-from drake_fold.sim.cloth_geometry import ClothGrid, vertex_normals
+from drake_fold.compiled import as_f64
+from drake_fold.sim.cloth_geometry import ClothGrid
+from drake_fold.sim.fabric_kernels import (
+    flat_layer_pairs,
+    separate_layers_into,
+    table_contact_into,
+    vertex_normals_into,
+)
 
 #: A pair whose separation normal has a z component above this counts as lying flat.
 FLAT_NZ = 0.7
@@ -22,13 +27,7 @@ PROPER_GAP = 0.9
 #: Fraction of an overlap already present at the start of a step opened in that step.
 OLD_OVERLAP_RATE = 0.05
 
-
-def _friction(dxy: np.ndarray, normal_correction: np.ndarray, mu: float) -> np.ndarray:
-    """Tangential displacement left after Coulomb friction (rows of ``dxy``, shape (M, 2))."""
-    mag = np.linalg.norm(dxy, axis=1)
-    limit = mu * normal_correction
-    keep = np.where(mag > limit, (mag - limit) / np.maximum(mag, 1e-15), 0.0)
-    return dxy * keep[:, None]
+_NO_EXTRA = np.zeros(0)
 
 
 def table_contact(x: np.ndarray, x_n: np.ndarray, table_height: float, thickness: float,
@@ -51,59 +50,13 @@ def table_contact(x: np.ndarray, x_n: np.ndarray, table_height: float, thickness
     Returns:
         (N, 3) projected positions (a new array) and the (N,) mask of particles in contact.
     """
-    z_min = table_height + 0.5 * thickness
-    over = ((x[:, 0] >= lo_xy[0]) & (x[:, 0] <= hi_xy[0])
-            & (x[:, 1] >= lo_xy[1]) & (x[:, 1] <= hi_xy[1]))
-    pen = z_min - x[:, 2]
-    started_above = x_n[:, 2] >= table_height - thickness
-    normal = np.maximum(pen, 0.0)
-    if extra_normal is not None:
-        normal = normal + extra_normal * (pen > -0.5 * thickness)
-    hit = over & started_above & (normal > 0)
-    out = x.copy()
-    if not np.any(hit):
-        return out, hit
-    out[hit, 2] = np.maximum(out[hit, 2], z_min)
-    d = _friction(x[hit, :2] - x_n[hit, :2], normal[hit], mu)
-    out[hit, :2] = x_n[hit, :2] + d
+    out = np.empty_like(x, dtype=float)
+    hit = np.empty(len(x), dtype=bool)
+    extra = _NO_EXTRA if extra_normal is None else as_f64(extra_normal)
+    table_contact_into(as_f64(x), as_f64(x_n), float(table_height), float(thickness),
+                       float(lo_xy[0]), float(lo_xy[1]), float(hi_xy[0]), float(hi_xy[1]),
+                       float(mu), extra, out, hit)
     return out, hit
-
-
-@lru_cache(maxsize=8)
-def _far_in_grid(nx: int, ny: int) -> np.ndarray:
-    """(N, N) bool: particles at least 2 cells apart along some grid axis."""
-    i, j = np.divmod(np.arange(nx * ny), ny)
-    return (np.abs(i[:, None] - i[None, :]) >= 2) | (np.abs(j[:, None] - j[None, :]) >= 2)
-
-
-def layer_pairs(grid: ClothGrid, x: np.ndarray, thickness: float,
-                group: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Candidate pairs (a, b) of particles from non-adjacent parts of the cloth that are close.
-
-    A 3-D broad phase (radius: half the grid-cell diagonal widened by twice the thickness);
-    pairs closer than 2 cells in the grid are dropped (the springs keep those apart), and so
-    are pairs held by the same grasp (``group[i]`` = grasp holding i, −1 = none).
-    """
-    radius = 0.5 * np.hypot(grid.dx, grid.dy) * 1.05
-    pairs = cKDTree(x).query_pairs(np.hypot(radius, 2.0 * thickness), output_type="ndarray")
-    if len(pairs) == 0:
-        return np.zeros(0, int), np.zeros(0, int)
-    a, b = pairs[:, 0], pairs[:, 1]
-    far = _far_in_grid(grid.nx, grid.ny)[a, b]
-    if group is not None:
-        far &= ~((group[a] >= 0) & (group[a] == group[b]))
-    return a[far], b[far]
-
-
-def _pair_normals(normals: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Unit separation direction of each pair: the mean of the two surface normals (one
-    flipped when the layers face each other, as in a fold), oriented with n_z ≥ 0."""
-    na, nb = normals[a], normals[b]
-    sign = np.where(np.einsum("ij,ij->i", na, nb) >= 0, 1.0, -1.0)
-    n = na + sign[:, None] * nb
-    norm = np.linalg.norm(n, axis=1, keepdims=True)
-    n = np.where(norm > 1e-9, n / np.maximum(norm, 1e-9), na)
-    return n * np.where(n[:, 2] < 0, -1.0, 1.0)[:, None]
 
 
 def separate_layers(grid: ClothGrid, x: np.ndarray, x_n: np.ndarray, v_free: np.ndarray,
@@ -112,8 +65,10 @@ def separate_layers(grid: ClothGrid, x: np.ndarray, x_n: np.ndarray, v_free: np.
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Keep cloth layers lying on each other ``thickness`` apart along their normal.
 
-    For every candidate pair (see :func:`layer_pairs`) the separation direction n is the
-    pair's mean surface normal (oriented up). Only pairs lying roughly flat (n_z > FLAT_NZ)
+    Candidate pairs are particles from non-adjacent parts of the cloth (at least 2 grid cells
+    apart along some grid axis, not held by the same grasp) within half the grid-cell
+    diagonal (× 1.05) widened by twice the thickness. For each the separation direction n is
+    the pair's mean surface normal (one flipped when the layers face each other, oriented up). Only pairs lying roughly flat (n_z > FLAT_NZ)
     are handled: for hanging, near-vertical double layers the which-side test is fragile and
     tangles them, and such layers separate again once they lie down. The particle that was on
     the +n side at the start of the step is "upper". When the two overlap sideways (distance
@@ -138,50 +93,27 @@ def separate_layers(grid: ClothGrid, x: np.ndarray, x_n: np.ndarray, v_free: np.
         corrections; only their z is meant to be used); (N,) normal correction [m] pressed
         onto each lower particle (it adds to that particle's friction with the table).
     """
+    x, x_n, v_free = as_f64(x), as_f64(x_n), as_f64(v_free)
     out = x.copy()
-    v = (v_free if v_support is None else v_support).copy()
+    v = (v_free if v_support is None else as_f64(v_support)).copy()
     load = np.zeros(len(x))
-    a, b = layer_pairs(grid, out, thickness, group)
-    if len(a) == 0:
-        return out, v, load
-    n = _pair_normals(vertex_normals(grid, out), a, b)
-    keep = n[:, 2] > FLAT_NZ
-    a, b, n = a[keep], b[keep], n[keep]
-    a_up = np.einsum("ij,ij->i", x_n[a] - x_n[b], n) >= 0
-    up, lo = np.where(a_up, a, b), np.where(a_up, b, a)
-    r2 = (0.5 * np.hypot(grid.dx, grid.dy) * 1.05) ** 2
-    m = len(out)
-    # Pairs that were properly apart at the start of the step (a stack) must end it a
-    # thickness apart, following their lower particle if it is pushed up itself. Pairs that
-    # already overlapped (a tangle) only stop approaching and open up by a small fraction per
-    # step, without following: a tangle has no consistent "above", and pushing it apart every
-    # step would pump energy into it.
-    gap_n = np.einsum("ij,ij->i", x_n[up] - x_n[lo], n)
-    gap_0 = np.einsum("ij,ij->i", out[up] - out[lo], n)
-    proper = gap_n >= PROPER_GAP * thickness
-    target = np.where(proper, thickness, gap_n + OLD_OVERLAP_RATE * (thickness - gap_n))
-    budget = np.where(proper, np.inf, np.maximum(gap_n - gap_0, 0.0)
-                      + OLD_OVERLAP_RATE * np.maximum(thickness - gap_n, 0.0))
-    for _ in range(passes):
-        d = out[up] - out[lo]
-        gap = np.einsum("ij,ij->i", d, n)
-        viol = (gap < target) & (budget > 0) & (np.einsum("ij,ij->i", d, d) - gap * gap < r2)
-        if not np.any(viol):
+    n = len(x)
+    normals = np.empty((n, 3))
+    vertex_normals_into(x, grid.nx, grid.ny, normals)
+    cell_radius = 0.5 * np.hypot(grid.dx, grid.dy) * 1.05
+    groups = np.full(n, -1, dtype=np.int64) if group is None else np.asarray(group, np.int64)
+    room = max(8 * n, 64)
+    while True:   # pairs buffer: grown in the rare step with more pairs than room
+        pairs, pair_n = np.empty((room, 2), np.int64), np.empty((room, 3))
+        m = flat_layer_pairs(x, normals, groups, grid.nx, grid.ny,
+                             float(np.hypot(cell_radius, 2.0 * thickness)), FLAT_NZ,
+                             pairs, pair_n)
+        if m < room or room >= n * (n - 1) // 2:
             break
-        push = np.minimum(target[viol] - gap[viol], budget[viol])
-        budget[viol] -= push
-        u, lw, nv = up[viol], lo[viol], n[viol]
-        dp = push[:, None] * nv
-        cnt = np.maximum(np.bincount(u, minlength=m), 1)[:, None]
-        out += np.stack([np.bincount(u, dp[:, c], m) for c in range(3)], axis=1) / cnt
-        rel = (out[u, :2] - x_n[u, :2]) - (out[lw, :2] - x_n[lw, :2])
-        out[u, :2] = x_n[u, :2] + (out[lw, :2] - x_n[lw, :2]) + _friction(rel, push, mu)
-        load += np.bincount(lw, push, m)
-        # Assignments (not increments) from v_free: each pass may revisit the same pairs; the
-        # lower particle's reference is its current (already corrected) velocity.
-        approach = np.minimum(np.einsum("ij,ij->i", v_free[u] - v[lw], nv), 0.0)
-        v[u] = v_free[u] - approach[:, None] * nv
-    # Safety: no particle is lifted more than a thickness above both its start-of-step and its
-    # solved height in one step.
-    np.minimum(out[:, 2], np.maximum(x_n[:, 2], x[:, 2]) + thickness, out=out[:, 2])
+        room = min(4 * room, n * (n - 1) // 2)
+    if m == 0:
+        return out, v, load
+    separate_layers_into(x, x_n, v_free, pairs[:m], pair_n[:m], float(thickness), float(mu),
+                         cell_radius ** 2, PROPER_GAP, OLD_OVERLAP_RATE, int(passes),
+                         out, v, load)
     return out, v, load

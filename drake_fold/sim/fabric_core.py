@@ -23,10 +23,12 @@ from functools import lru_cache
 import numpy as np
 import scipy.linalg
 import scipy.sparse as sp
-import scipy.sparse.linalg
+from scipy.sparse.csgraph import reverse_cuthill_mckee
 
+from drake_fold.compiled import as_f64
 from drake_fold.sim.cloth_geometry import ClothGrid
 from drake_fold.sim.fabric_contact import separate_layers, table_contact
+from drake_fold.sim.fabric_kernels import spring_energy_change, spring_projection_solve
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 
@@ -36,9 +38,6 @@ MAX_SPEED = 5.0
 #: A particle whose layer push raises its springs' energy by more than this [J] is not pushed
 #: (a push of a layer lying on another changes it by < 1e-5 J; a tangle's by ~1e-2 J).
 PUSH_ENERGY_LIMIT = 1e-4
-
-#: Above this many particles the global system is factorised sparsely.
-_DENSE_LIMIT = 900
 
 
 @dataclasses.dataclass(frozen=True)
@@ -109,10 +108,9 @@ class ClothSolver:
                             grid.shear_weight * params.shear_stiffness])
         keep = w > 0
         edges, self.rest, w = edges[keep], self.rest[keep], w[keep]
-        self.edges, self.w = edges, w
-        self.L = _edge_matrix(edges, n)
-        self.LtW = (self.L.T @ sp.diags(w)).tocsr()
-        K = self.L.T @ sp.diags(w) @ self.L
+        self.edges, self.w = np.ascontiguousarray(edges, np.int64), w
+        Le = _edge_matrix(edges, n)
+        K = Le.T @ sp.diags(w) @ Le
         S = grid.bend_stencils
         nb = len(S)
         D2 = sp.csr_matrix((np.tile([1.0, -2.0, 1.0], nb),
@@ -125,30 +123,26 @@ class ClothSolver:
         self.drag_term = params.air_drag * m / h
         self.A0 = (sp.diags(self.mass_term) + K + Q + self.C / h).tocsc()
         self.k_att = params.grasp_stiffness + params.grasp_damping / h
+        # Reverse Cuthill-McKee order: the factor's band is ~2 x the shorter grid side wide.
+        self.order = reverse_cuthill_mckee(self.A0.tocsr(), symmetric_mode=True).astype(np.int64)
+        rank = np.empty_like(self.order)
+        rank[self.order] = np.arange(n)
+        rows, cols = self.A0.nonzero()
+        self.bandwidth = int(np.max(np.abs(rank[rows] - rank[cols]), initial=0))
         self._factor = lru_cache(maxsize=64)(self._make_factor)
 
-    def _make_factor(self, held: tuple[int, ...]):
+    def _make_factor(self, held: tuple[int, ...]) -> np.ndarray:
+        """Upper band Cholesky factor (LAPACK storage) of A0 + k_att·diag(held), in the order
+        ``self.order``."""
         diag = np.zeros(self.grid.num_particles)
         np.add.at(diag, np.asarray(held, int), self.k_att)
-        A = self.A0 + sp.diags(diag)
-        if self.grid.num_particles <= _DENSE_LIMIT:
-            # Small systems: the explicit inverse of the SPD matrix turns each solve into one
-            # BLAS product (several times faster than two triangular solves from Python).
-            cf = scipy.linalg.cho_factor(A.toarray(), lower=False, check_finite=False)
-            A_inv = scipy.linalg.cho_solve(cf, np.eye(self.grid.num_particles))
-            return A_inv.__matmul__
-        lu = scipy.sparse.linalg.splu(A.tocsc())
-        return lu.solve
-
-    def _push_energy(self, x_before: np.ndarray, x_after: np.ndarray) -> np.ndarray:
-        """(N,) spring energy [J] each particle's share of its springs gained from x_before to
-        x_after (half of every incident spring's change)."""
-        def spring_energy(x):
-            d = self.L @ x
-            return 0.5 * self.w * (np.sqrt(np.einsum("ij,ij->i", d, d)) - self.rest) ** 2
-        de = 0.5 * (spring_energy(x_after) - spring_energy(x_before))
-        n = self.grid.num_particles
-        return np.bincount(self.edges[:, 0], de, n) + np.bincount(self.edges[:, 1], de, n)
+        A = (self.A0 + sp.diags(diag)).tocsr()[self.order][:, self.order].tocoo()
+        bw = self.bandwidth
+        band = np.zeros((bw + 1, A.shape[0]))
+        upper = A.col >= A.row
+        band[bw + A.row[upper] - A.col[upper], A.col[upper]] = A.data[upper]
+        return np.ascontiguousarray(
+            scipy.linalg.cholesky_banded(band, lower=False, check_finite=False))
 
     def step(self, x_n: np.ndarray, v_n: np.ndarray, att: Attachments
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -164,6 +158,7 @@ class ClothSolver:
             the particle).
         """
         p, h = self.params, self.h
+        x_n, v_n = as_f64(x_n), as_f64(v_n)
         y = x_n + h * v_n + h * h * GRAVITY
         b0 = (self.grid.masses / h**2)[:, None] * y + self.drag_term[:, None] * x_n \
             + (self.C @ x_n) / h
@@ -171,13 +166,10 @@ class ClothSolver:
             rhs_att = p.grasp_stiffness * att.target + (p.grasp_damping / h) * (
                 x_n[att.index] + h * att.target_velocity)
             np.add.at(b0, att.index, rhs_att)
-        solve = self._factor(tuple(sorted(int(i) for i in att.index)))
-        x = y.copy()
-        for _ in range(p.iterations):
-            d = self.L @ x
-            length = np.sqrt(np.einsum("ij,ij->i", d, d))
-            scale = self.rest / np.maximum(length, 1e-12)
-            x = solve(b0 + self.LtW @ (d * scale[:, None]))
+        factor = self._factor(tuple(sorted(int(i) for i in att.index)))
+        x = np.empty_like(y)
+        spring_projection_solve(y, b0, self.edges, self.rest, self.w, factor, self.order,
+                                p.iterations, x)
         v_free = (x - x_n) / h
         x, hit_first = table_contact(x, x_n, p.table_height, p.thickness, p.table_lo_xy,
                                      p.table_hi_xy, p.friction)
@@ -189,7 +181,8 @@ class ClothSolver:
                                                 p.self_friction, group, v_support=v_support)
         # Layer pushes that stretch the cloth (a tangle fighting its springs) are undone: they
         # would pump energy into the cloth step after step.
-        keep = self._push_energy(x, x_sep) <= PUSH_ENERGY_LIMIT
+        de = spring_energy_change(x, x_sep, self.edges, self.rest, self.w)
+        keep = de <= PUSH_ENERGY_LIMIT
         x = np.where(keep[:, None], x_sep, x)
         v_layers[~keep, 2] = v_support[~keep, 2]
         load = np.where(keep, load, 0.0)

@@ -22,6 +22,7 @@ from pydrake.multibody.plant import (
     MultibodyPlant,
     MultibodyPlantConfig,
 )
+from pydrake.systems.controllers import InverseDynamics
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import (
     Adder,
@@ -34,7 +35,6 @@ from pydrake.systems.primitives import (
 
 from drake_fold.scenario import Scenario, check_scenario
 from drake_fold.station.ft_reading import WeldWrenchSensor
-from drake_fold.station.gravity import GravityFeedForward
 from drake_fold.station.plant_setup import (
     FT_WELD,
     CellModels,
@@ -134,7 +134,10 @@ def build_sim_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Sim
     builder.Connect(interp.get_output_port(), plant.get_desired_state_input_port(models.arm))
     if scenario.arm.gravity_compensation:
         gplant = _gravity_model(scenario)
-        gcomp = builder.AddNamedSystem("lwr.gravity_compensation", GravityFeedForward(gplant))
+        # tau = -tau_g(q) of the arm + lumped tool, evaluated by Drake at every plant step.
+        gcomp = InverseDynamics(gplant, InverseDynamics.InverseDynamicsMode.kGravityCompensation)
+        gcomp._model = gplant  # InverseDynamics keeps only a C++ pointer to its plant
+        builder.AddNamedSystem("lwr.gravity_compensation", gcomp)
         builder.Connect(plant.get_state_output_port(models.arm), gcomp.get_input_port(0))
         builder.Connect(gcomp.get_output_port(0), plant.get_actuation_input_port(models.arm))
     else:
