@@ -90,3 +90,27 @@ def test_vertex_normals_of_a_tilted_plane_are_its_normal():
     np.testing.assert_allclose(vertex_normals(grid, x), np.tile(expected, (n, 1)), atol=1e-12)
     collapsed = np.zeros((n, 3))
     np.testing.assert_array_equal(vertex_normals(grid, collapsed), np.tile([0.0, 0.0, 1.0], (n, 1)))
+
+
+def test_banded_factor_matches_lapack_and_refuses_an_indefinite_matrix():
+    import scipy.linalg
+
+    from drake_fold.sim.fabric_kernels import banded_cholesky_factor
+
+    rng = np.random.default_rng(4)
+    n, bw = 40, 5
+    B = np.zeros((n, n))
+    for k in range(bw + 1):
+        B += np.diag(rng.uniform(-1.0, 1.0, n - k), k)
+    A = B + B.T + 4.0 * bw * np.eye(n)  # banded, diagonally dominant: positive definite
+    At = np.zeros((n, bw + 1))
+    lapack = np.zeros((bw + 1, n))
+    for j in range(n):
+        for i in range(max(0, j - bw), j + 1):
+            At[j, bw + i - j] = lapack[bw + i - j, j] = A[i, j]
+    U = banded_cholesky_factor(At)
+    np.testing.assert_allclose(U, scipy.linalg.cholesky_banded(lapack, lower=False).T,
+                               rtol=1e-12, atol=1e-14)
+    At[7, bw] = -1.0
+    with pytest.raises(ValueError, match="positive definite"):
+        banded_cholesky_factor(At)

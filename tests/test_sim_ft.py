@@ -129,3 +129,36 @@ def test_parse_skips_bad_lines(tmp_path):
     (tmp_path / "empty.txt").write_text("x\n")
     with pytest.raises(ValueError, match="no valid"):
         parse_ati_ascii(tmp_path / "empty.txt")
+
+
+def test_a_sensor_told_its_reader_gives_that_reader_the_full_rate_values():
+    from pydrake.systems.primitives import Sine, ZeroOrderHold
+
+    from drake_fold.sim.ft_sim import samples_read
+
+    cfg = FtSensorConfig(rate=500.0)
+    builder = DiagramBuilder()
+    wave = builder.AddSystem(Sine(np.full(6, 3.0), np.full(6, 7.0), np.arange(6.0), 6))
+    holds = []
+    sensors = [SimulatedFtSensor(cfg, 3), SimulatedFtSensor(cfg, 3, read_period=0.004)]
+    for ft in sensors:   # each read by a 250 Hz sample-and-hold, as the controller reads
+        builder.AddSystem(ft)
+        builder.Connect(wave.get_output_port(0), ft.GetInputPort("wrench_true"))
+        hold = builder.AddSystem(ZeroOrderHold(0.004, 6))
+        builder.Connect(ft.GetOutputPort("wrench_measured"), hold.get_input_port())
+        holds.append(hold)
+    sim = Simulator(builder.Build())
+    root = sim.get_context()
+    seen = []
+    for t in np.arange(0.001, 0.2, 0.001):
+        sim.AdvanceTo(t)
+        a, b = (h.get_output_port().Eval(h.GetMyContextFromRoot(root)) for h in holds)
+        np.testing.assert_array_equal(a, b)
+        seen.append(a.copy())
+    assert len(np.unique(np.array(seen), axis=0)) >= 45  # a new value every tick
+    taken = [int(s.GetMyContextFromRoot(root).get_discrete_state(0).get_value()[6])
+             for s in sensors]
+    assert taken[0] == pytest.approx(2 * taken[1], abs=2)  # half the samples
+    assert samples_read(0.002, 0.004) == pytest.approx((0.004, 0.002))
+    assert samples_read(0.002, 0.005) == (0.002, 0.0)  # not a whole number: every sample
+    assert samples_read(0.002, 0.002) == (0.002, 0.0)

@@ -21,14 +21,17 @@ import dataclasses
 from functools import lru_cache
 
 import numpy as np
-import scipy.linalg
 import scipy.sparse as sp
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from drake_fold.compiled import as_f64
 from drake_fold.sim.cloth_geometry import ClothGrid
 from drake_fold.sim.fabric_contact import separate_layers, table_contact
-from drake_fold.sim.fabric_kernels import spring_energy_change, spring_projection_solve
+from drake_fold.sim.fabric_kernels import (
+    banded_cholesky_factor,
+    spring_energy_change,
+    spring_projection_solve,
+)
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 
@@ -132,17 +135,16 @@ class ClothSolver:
         self._factor = lru_cache(maxsize=64)(self._make_factor)
 
     def _make_factor(self, held: tuple[int, ...]) -> np.ndarray:
-        """Upper band Cholesky factor (LAPACK storage) of A0 + k_att·diag(held), in the order
-        ``self.order``."""
+        """Upper band Cholesky factor of A0 + k_att·diag(held) in the order ``self.order``,
+        (N, bw + 1): LAPACK's band storage transposed (see ``banded_cholesky_solve_into``)."""
         diag = np.zeros(self.grid.num_particles)
         np.add.at(diag, np.asarray(held, int), self.k_att)
         A = (self.A0 + sp.diags(diag)).tocsr()[self.order][:, self.order].tocoo()
         bw = self.bandwidth
-        band = np.zeros((bw + 1, A.shape[0]))
+        band = np.zeros((A.shape[0], bw + 1))
         upper = A.col >= A.row
-        band[bw + A.row[upper] - A.col[upper], A.col[upper]] = A.data[upper]
-        return np.ascontiguousarray(
-            scipy.linalg.cholesky_banded(band, lower=False, check_finite=False))
+        band[A.col[upper], bw + A.row[upper] - A.col[upper]] = A.data[upper]
+        return banded_cholesky_factor(band)
 
     def step(self, x_n: np.ndarray, v_n: np.ndarray, att: Attachments
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -7,8 +7,8 @@ or contact pairs, with the model of :mod:`drake_fold.sim.fabric_core` and
 :mod:`drake_fold.sim.fabric_contact` unchanged (their docstrings give the equations):
 
 * :func:`spring_projection_solve`: the projective-dynamics local/global iterations, the global
-  system solved by a banded Cholesky factor (reverse Cuthill–McKee order, LAPACK's
-  ``dpbtrf`` from SciPy: bandwidth ≈ 2 × the shorter grid side);
+  system solved with a banded Cholesky factor (:func:`banded_cholesky_factor`, in reverse
+  Cuthill–McKee order: bandwidth ≈ 2 × the shorter grid side);
 * :func:`table_contact_into`, :func:`separate_layers_into`: the position projections;
 * :func:`spring_energy_change`: each particle's share of its springs' energy change.
 
@@ -32,44 +32,81 @@ _I1 = "int64[::1]"
 _B1 = "boolean[::1]"
 
 
+@njit(f"{_F2}({_F2})", **JIT)
+def banded_cholesky_factor(At: np.ndarray) -> np.ndarray:
+    """Upper Cholesky factor U (A = Uᵀ U) of a symmetric positive definite band matrix.
+
+    Args:
+        At: (N, bw + 1) the upper band of A by columns: ``At[j, bw + i − j]`` = A_ij for
+            j − bw ≤ i ≤ j (zero where i < 0).
+
+    Returns:
+        (N, bw + 1) U in the same layout (see :func:`banded_cholesky_solve_into`).
+
+    Raises:
+        ValueError: A is not positive definite (a pivot ≤ 0).
+    """
+    n, w = At.shape
+    bw = w - 1
+    U = np.zeros((n, w))
+    for j in range(n):
+        i0 = max(0, j - bw)
+        for i in range(i0, j + 1):   # U_ij = (A_ij − Σ_k U_ki U_kj) / U_ii, k < i
+            s = At[j, bw + i - j]
+            for k in range(max(i0, i - bw), i):
+                s -= U[i, bw + k - i] * U[j, bw + k - j]
+            if i < j:
+                U[j, bw + i - j] = s / U[i, bw]
+            else:
+                if not s > 0.0:
+                    raise ValueError("matrix is not positive definite")
+                U[j, bw] = math.sqrt(s)
+    return U
+
+
 @njit(f"void({_F2}, int64[::1], {_F2}, {_F2})", **JIT)
-def banded_cholesky_solve_into(U: np.ndarray, perm: np.ndarray, rhs: np.ndarray,
+def banded_cholesky_solve_into(Ut: np.ndarray, perm: np.ndarray, rhs: np.ndarray,
                                out: np.ndarray) -> None:
     """Solve ``A x = rhs`` (3 columns) with ``A[perm][:, perm] = Uᵀ U``, U upper banded.
 
     Args:
-        U: (bw + 1, N) LAPACK upper band storage (``U[bw + i − j, j]`` = U_ij).
+        Ut: (N, bw + 1) column j of U in row j: ``Ut[j, bw + i − j]`` = U_ij for
+            j − bw ≤ i ≤ j (the transpose of LAPACK's upper band storage, so that both
+            triangular sweeps read memory in order).
         perm: (N,) order of the factor (row k of the factor is particle ``perm[k]``).
         rhs: (N, 3) right-hand side in particle order; out: (N, 3) solution.
     """
-    bw = U.shape[0] - 1
-    n = U.shape[1]
+    n, w = Ut.shape
+    bw = w - 1
     z = np.empty((n, 3))
-    for j in range(n):          # forward: Uᵀ z = rhs[perm]
+    for j in range(n):          # forward, by columns of U: Uᵀ z = rhs[perm]
         s0, s1, s2 = rhs[perm[j], 0], rhs[perm[j], 1], rhs[perm[j], 2]
-        for i in range(max(0, j - bw), j):
-            u = U[bw + i - j, j]
+        i0 = max(0, j - bw)
+        col = Ut[j]
+        for i in range(i0, j):
+            u = col[bw + i - j]
             s0 -= u * z[i, 0]
             s1 -= u * z[i, 1]
             s2 -= u * z[i, 2]
-        d = U[bw, j]
+        d = col[bw]
         z[j, 0], z[j, 1], z[j, 2] = s0 / d, s1 / d, s2 / d
-    for i in range(n - 1, -1, -1):   # back: U y = z, out[perm] = y
-        s0, s1, s2 = z[i, 0], z[i, 1], z[i, 2]
-        for j in range(i + 1, min(n, i + bw + 1)):
-            u = U[bw + i - j, j]
-            s0 -= u * z[j, 0]
-            s1 -= u * z[j, 1]
-            s2 -= u * z[j, 2]
-        d = U[bw, i]
-        z[i, 0], z[i, 1], z[i, 2] = s0 / d, s1 / d, s2 / d
+    for j in range(n - 1, -1, -1):   # back, column by column: U y = z, out[perm] = y
+        col = Ut[j]
+        d = col[bw]
+        y0, y1, y2 = z[j, 0] / d, z[j, 1] / d, z[j, 2] / d
+        z[j, 0], z[j, 1], z[j, 2] = y0, y1, y2
+        for i in range(max(0, j - bw), j):
+            u = col[bw + i - j]
+            z[i, 0] -= u * y0
+            z[i, 1] -= u * y1
+            z[i, 2] -= u * y2
     for k in range(n):
         out[perm[k], 0], out[perm[k], 1], out[perm[k], 2] = z[k, 0], z[k, 1], z[k, 2]
 
 
 @njit(f"void({_F2}, {_F2}, {_I2}, {_F1}, {_F1}, {_F2}, int64[::1], int64, {_F2})", **JIT)
 def spring_projection_solve(y: np.ndarray, b0: np.ndarray, edges: np.ndarray, rest: np.ndarray,
-                            w: np.ndarray, U: np.ndarray, perm: np.ndarray, iterations: int,
+                            w: np.ndarray, Ut: np.ndarray, perm: np.ndarray, iterations: int,
                             x: np.ndarray) -> None:
     """Projective-dynamics iterations from ``x = y``: project every spring onto its rest
     length, then solve ``A x = b0 + Σ_e w_e (e_b − e_a) p_e`` (``p_e``: the projected edge).
@@ -97,7 +134,7 @@ def spring_projection_solve(y: np.ndarray, b0: np.ndarray, edges: np.ndarray, re
             rhs[a, 0] -= s * d0
             rhs[a, 1] -= s * d1
             rhs[a, 2] -= s * d2
-        banded_cholesky_solve_into(U, perm, rhs, x)
+        banded_cholesky_solve_into(Ut, perm, rhs, x)
 
 
 @njit(f"{_F1}({_F2}, {_F2}, {_I2}, {_F1}, {_F1})", **JIT)

@@ -1,9 +1,11 @@
 """Simulated ATI Gamma F/T reading: the physical wrench plus fitted noise, bias, quantisation.
 
 Pure core :func:`ft_sample`; LeafSystem :class:`SimulatedFtSensor` samples it at ``rate`` into
-discrete state (zero-order hold). Sample ``k`` draws its noise from
+discrete state (zero-order hold). Sample ``k`` (taken at t = k / rate) draws its noise from
 ``numpy.random.default_rng([seed, k])``; the optional per-run bias from
-``default_rng([seed, 0xB1A5])``.
+``default_rng([seed, 0xB1A5])``. A sensor told its reader's period (``read_period``, a whole
+number of samples) takes only the sample each read sees, the last one before the read: the
+reader gets the same values as from the sensor at its full rate, for less work.
 
 Ports:
     input:  ``wrench_true`` (6: [fx, fy, fz, tx, ty, tz] [N, N·m], sensor frame).
@@ -56,6 +58,18 @@ def ft_sample(wrench_true: np.ndarray, bias: np.ndarray, std: np.ndarray, counts
     return quantise(w + bias + rng.standard_normal(6) * std, counts)
 
 
+def samples_read(sample_period: float, read_period: float | None) -> tuple[float, float]:
+    """(period, offset) [s] of the samples a reader every ``read_period`` sees: every sample
+    (``sample_period``, 0) unless ``read_period`` is a whole number m ≥ 2 of samples, then
+    (m T, (m − 1) T)."""
+    if read_period is None:
+        return sample_period, 0.0
+    m = round(read_period / sample_period)
+    if m < 2 or abs(m * sample_period - read_period) > 1e-9 * read_period:
+        return sample_period, 0.0
+    return m * sample_period, (m - 1) * sample_period
+
+
 class SimulatedFtSensor(LeafSystem):
     """The ATI reading at ``config.rate`` (zero-order hold between samples).
 
@@ -65,19 +79,26 @@ class SimulatedFtSensor(LeafSystem):
     Args:
         config: noise, bias, quantisation and rate.
         seed: random seed.
+        read_period: period [s] of the only reader (e.g. the controller's tick), or None to
+            sample at the full rate. When it is a whole number m ≥ 2 of sample periods T, the
+            sensor samples every m T at offset (m − 1) T: each read at t = j m T sees sample
+            j m − 1, as it would at the full rate.
     """
 
-    def __init__(self, config: FtSensorConfig, seed: int) -> None:
+    def __init__(self, config: FtSensorConfig, seed: int,
+                 read_period: float | None = None) -> None:
         super().__init__()
         self._seed = int(seed)
+        self._rate = float(config.rate)
         self._counts = counts_per_unit(config)
         self._std = noise_std(config)
         self._bias = run_bias(config, seed)
         self._input = self.DeclareVectorInputPort("wrench_true", 6)
-        # state: [reading(6), sample index, rejected count]
+        # state: [reading(6), samples taken, rejected count]
         x0 = np.concatenate([quantise(self._bias, self._counts), [0.0, 0.0]])
         self._state = self.DeclareDiscreteState(x0)
-        self.DeclarePeriodicDiscreteUpdateEvent(1.0 / config.rate, 0.0, self._sample)
+        period, offset = samples_read(1.0 / self._rate, read_period)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, offset, self._sample)
         self.DeclareVectorOutputPort("wrench_measured", 6, self._calc,
                                      prerequisites_of_calc={self.xd_ticket()})
 
@@ -87,14 +108,14 @@ class SimulatedFtSensor(LeafSystem):
 
     def _sample(self, context, discrete_state) -> None:
         x = context.get_discrete_state(self._state).get_value().copy()
-        k = int(x[6])
+        k = int(round(context.get_time() * self._rate))
         rng = np.random.default_rng([self._seed, k])
         try:
             x[:6] = ft_sample(self._input.Eval(context), self._bias, self._std, self._counts,
                               rng)
         except ValueError:
             x[7] += 1.0
-        x[6] = k + 1
+        x[6] += 1.0
         discrete_state.get_mutable_vector(self._state).SetFromVector(x)
 
     def _calc(self, context, output: BasicVector) -> None:

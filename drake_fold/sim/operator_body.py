@@ -18,6 +18,8 @@ model uses).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from drake_fold.body import NUM_JOINTS, JointType
@@ -106,23 +108,31 @@ def synthesize_body(g_W: np.ndarray, u_W: np.ndarray, p_WF: np.ndarray, height: 
     f_t, l_t = R_yaw @ f, R_yaw @ left
     a, b = UPPER_ARM * H, FOREARM * H
 
-    def shoulder_right(lean: float) -> np.ndarray:
-        up = _rot(l_t, lean) @ Z  # pitch the torso forward about the left axis
-        return base + SPINE_SHOULDER * H * up - SHOULDER_HALF_WIDTH * H * l_t - 0.01 * H * Z
+    # Pitching the torso forward by `lean` about the (horizontal, unit) left axis l_t turns
+    # Z into up(lean) = cos(lean) Z + sin(lean) (l_t x Z) (Rodrigues with l_t . Z = 0), so the
+    # right shoulder's distance to the wrist target is a scalar function of the lean.
+    ahead = np.cross(l_t, Z)
+    torso = SPINE_SHOULDER * H
+    D = hj[J.WristRight] - (base - SHOULDER_HALF_WIDTH * H * l_t - 0.01 * H * Z)
+    dd, dz, da = float(D @ D), float(D[2]), float(D @ ahead)
+
+    def shoulder_to_wrist(lean: float) -> float:
+        return math.sqrt(max(dd - 2.0 * torso * (math.cos(lean) * dz + math.sin(lean) * da)
+                             + torso * torso, 0.0))
 
     reach = 0.95 * (a + b)
     lo, hi = 0.0, MAX_LEAN
-    if np.linalg.norm(hj[J.WristRight] - shoulder_right(0.0)) > reach:
+    if shoulder_to_wrist(0.0) > reach:
         for _ in range(18):  # 75° / 2^18: far below a millimetre at the hand
             mid = 0.5 * (lo + hi)
-            if np.linalg.norm(hj[J.WristRight] - shoulder_right(mid)) > reach:
+            if shoulder_to_wrist(mid) > reach:
                 lo = mid
             else:
                 hi = mid
         lean = hi
     else:
         lean = 0.0
-    up = _rot(l_t, lean) @ Z
+    up = math.cos(lean) * Z + math.sin(lean) * ahead
     P[J.SpineBase] = base
     P[J.SpineMid] = base + SPINE_MID * H * up
     P[J.SpineShoulder] = base + SPINE_SHOULDER * H * up

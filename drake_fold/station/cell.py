@@ -85,8 +85,9 @@ def add_cell_simulation(parts, scenario: Scenario, meshcat: Meshcat | None = Non
 
     # ---- F/T sensor model.
     ft_phys = b.GetSubsystemByName("ft.physical")
-    ft = b.AddNamedSystem("ft.sensor_model",
-                          SimulatedFtSensor(scenario.ft_sensor, sub_seed(scenario.seed, "ft")))
+    # Read by the controller at its tick: only the samples a tick sees are taken (same values).
+    ft = b.AddNamedSystem("ft.sensor_model", SimulatedFtSensor(
+        scenario.ft_sensor, sub_seed(scenario.seed, "ft"), read_period=scenario.control_period))
     b.Connect(ft_phys.get_output_port(), ft.get_input_port())
     b.ExportOutput(ft.get_output_port(), "ft.wrench_measured")
 
@@ -97,7 +98,9 @@ def add_cell_simulation(parts, scenario: Scenario, meshcat: Meshcat | None = Non
     b.Connect(b.GetSubsystemByName("gripper.state_map").get_output_port(), closed.get_input_port())
 
     # ---- cloth.
-    fabric = add_fabric(b, plant, parts.scene_graph, scenario, GRIPPER_BODY)
+    # The cloth's render geometry is only for the RGB-D camera (Meshcat draws it itself).
+    fabric = add_fabric(b, plant, parts.scene_graph if scenario.camera.enabled else None,
+                        scenario, GRIPPER_BODY)
     operator = b.AddNamedSystem("operator", Operator(
         scenario.operator, sub_seed(scenario.seed, "operator"), cell.table_top_height))
     points = b.AddNamedSystem("cloth.grasp_points", Multiplexer([3, 3]))

@@ -160,8 +160,9 @@ def build_sim_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Sim
     # ---- gripper.
     gcmd = builder.AddNamedSystem("gripper.command_map", MatrixGain(D))
     builder.Connect(gcmd.get_output_port(), plant.get_desired_state_input_port(models.gripper))
+    # The motors' slew is stepped at the controller tick (the rate the command changes at).
     slew = builder.AddNamedSystem("gripper.motor_speed", RateLimiter(
-        5, scenario.gripper.motor_speed, scenario.time_step, g0))
+        5, scenario.gripper.motor_speed, interp_period, g0))
     builder.Connect(slew.get_output_port(), gcmd.get_input_port())
     builder.ExportInput(slew.get_input_port(), "gripper.command")
     nq_g = plant.num_positions(models.gripper)
