@@ -144,12 +144,13 @@ def spring_energy_change(x_before: np.ndarray, x_after: np.ndarray, edges: np.nd
     out = np.zeros(x_before.shape[0])
     for e in range(edges.shape[0]):
         a, b = edges[e, 0], edges[e, 1]
-        energy = np.empty(2)
-        for k, x in enumerate((x_before, x_after)):
-            d0, d1, d2 = x[b, 0] - x[a, 0], x[b, 1] - x[a, 1], x[b, 2] - x[a, 2]
-            stretch = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - rest[e]
-            energy[k] = 0.5 * w[e] * stretch * stretch
-        half = 0.5 * (energy[1] - energy[0])
+        d0, d1, d2 = (x_before[b, 0] - x_before[a, 0], x_before[b, 1] - x_before[a, 1],
+                      x_before[b, 2] - x_before[a, 2])
+        s0 = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - rest[e]
+        d0, d1, d2 = (x_after[b, 0] - x_after[a, 0], x_after[b, 1] - x_after[a, 1],
+                      x_after[b, 2] - x_after[a, 2])
+        s1 = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - rest[e]
+        half = 0.25 * w[e] * (s1 * s1 - s0 * s0)
         out[a] += half
         out[b] += half
     return out

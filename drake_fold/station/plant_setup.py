@@ -7,6 +7,7 @@ compensation model, analysis). Names used across the project are constants here.
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
@@ -146,11 +147,19 @@ def _actuator_for_joint(plant: MultibodyPlant, joint):
     raise KeyError(f"no actuator on joint {joint.name()}")
 
 
+@functools.cache
+def _arm_and_tool() -> tuple[MultibodyPlant, CellModels]:
+    """The arm, F/T sensor and gripper alone (no scene), finalised: parsed once per process
+    (the models are the package's files; callers use their own contexts)."""
+    plant = MultibodyPlant(0.0)
+    models = add_cell_models(plant, None, gripper=True, scene=False)
+    plant.Finalize()
+    return plant, models
+
+
 def approximate_arm_inertia_diagonal(scenario: Scenario) -> np.ndarray:
     """Diagonal of the arm+tool mass matrix at the initial pose [kg·m²] (for damping gains)."""
-    plant = MultibodyPlant(0.0)
-    add_cell_models(plant, scenario, gripper=True, scene=False)
-    plant.Finalize()
+    plant, _ = _arm_and_tool()
     ctx = plant.CreateDefaultContext()
     arm = plant.GetModelInstanceByName(ARM_MODEL)
     plant.SetPositions(ctx, arm, np.deg2rad(scenario.arm.initial_q_deg))
@@ -196,10 +205,8 @@ def _instance_position_offset(plant: MultibodyPlant, instance: ModelInstanceInde
 
 def tool_mass_properties(scenario: Scenario) -> tuple[float, np.ndarray]:
     """Mass [kg] and COM [m] (in the ``ft_sensor`` frame) of everything beyond the sensor,
-    with the fingers open."""
-    plant = MultibodyPlant(0.0)
-    models = add_cell_models(plant, scenario, gripper=True, scene=False)
-    plant.Finalize()
+    with the fingers open (the package's gripper model: the same for every scenario)."""
+    plant, models = _arm_and_tool()
     ctx = plant.CreateDefaultContext()
     m = plant.CalcTotalMass(ctx, [models.gripper])
     p_WCom = plant.CalcCenterOfMassPositionInWorld(ctx, [models.gripper])
