@@ -54,6 +54,12 @@ def test_preset_summary_counts_and_lists_failed_folds():
     # RMS over the completed folds' RMS: sqrt((9 + 16 + 0) / 3); the failed 99 cm is not in it
     assert s["following_error_cm"]["rms"] == pytest.approx(math.sqrt(25 / 3))
     assert s["robot_to_hand_travel_min"] == pytest.approx(0.95)
+    # mean over the seeds per fold number, completed folds only (28.5 / 30 each)
+    assert s["robot_to_hand_travel_mean_by_fold"] == pytest.approx({"1": 0.95, "2": 0.95})
+    runs[1]["folds"][1]["robot_travel_cm"] = 24.0
+    by_fold = preset_summary(runs)["robot_to_hand_travel_mean_by_fold"]
+    assert by_fold["2"] == pytest.approx(0.8)  # seed 2's fold 2 failed: only seed 1's counts
+    assert by_fold["1"] == pytest.approx(0.95)
 
 
 def test_paired_ratio_only_over_folds_both_completed():

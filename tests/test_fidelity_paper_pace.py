@@ -45,10 +45,8 @@ def test_original_lands_in_the_papers_band(original_run):
     assert fold1["robot_travel_cm"] >= 0.9 * fold1["hand_travel_cm"], fold1
 
 
-@pytest.mark.xfail(strict=True, reason="open (issue 20): on fold 2 the seed's per-tick "
-                   "truncation loses travel; 85 % on seed 1, 88 % over seeds 1-10 "
-                   "(docs/fidelity.md)")
 def test_original_travels_as_far_as_the_hand_on_fold_two(original_run):
+    # Near the edge: the 10-seed mean is 0.91 and single seeds span 0.72-0.99 (docs/fidelity.md)
     f = original_run["folds"][1]
     assert f["robot_travel_cm"] >= 0.9 * f["hand_travel_cm"], f
 

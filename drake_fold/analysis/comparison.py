@@ -55,10 +55,17 @@ def preset_summary(runs: dict[int, dict]) -> dict:
               if f.get("operator_speed_cm_s") is not None
               and math.isfinite(f["operator_speed_cm_s"])]
     out["operator_speed_cm_s_mean"] = float(np.mean(speeds)) if speeds else float("nan")
-    travel = [(f.get("robot_travel_cm"), f.get("hand_travel_cm")) for f in done]
-    ratios = [r / h for r, h in travel if r is not None and h is not None
-              and math.isfinite(r) and math.isfinite(h) and h > 0]
+    by_fold: dict[int, list[float]] = {}
+    for (_, i), f in sorted(folds.items()):
+        r, h = f.get("robot_travel_cm"), f.get("hand_travel_cm")
+        if (f.get("completed") and r is not None and h is not None and math.isfinite(r)
+                and math.isfinite(h) and h > 0):
+            by_fold.setdefault(int(i), []).append(r / h)
+    ratios = [x for v in by_fold.values() for x in v]
     out["robot_to_hand_travel_min"] = float(min(ratios)) if ratios else float("nan")
+    # fold number (1-based) -> mean over the seeds of robot / hand travel along the fold axis
+    out["robot_to_hand_travel_mean_by_fold"] = {str(i + 1): float(np.mean(v))
+                                                for i, v in sorted(by_fold.items())}
     safety = [m.get("safety", {}) for m in runs.values()]
     out["safety_events_total"] = int(sum(len(s.get("events", [])) for s in safety))
     out["max_ee_speed_mps"] = float(max((s.get("max_ee_speed_mps", 0.0) for s in safety),

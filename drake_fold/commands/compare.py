@@ -162,13 +162,15 @@ def _fmt(x: float, spec: str = ".2f") -> str:
 
 def _table(summary: dict, names: list[str]) -> str:
     lines = [f"{'preset':<18} {'runs':>4} {'folds done':>10} {'err rms cm':>10} "
-             f"{'vs est cm':>9} {'robot/hand travel':>17} {'op cm/s':>7} {'safety ev':>9}"]
+             f"{'vs est cm':>9} {'travel min (mean/fold)':>22} {'op cm/s':>7} {'safety ev':>9}"]
     for n in names:
         s = summary[n]
+        means = ", ".join(_fmt(v) for v in s["robot_to_hand_travel_mean_by_fold"].values())
+        travel = f"{_fmt(s['robot_to_hand_travel_min'])} ({means})"
         lines.append(f"{n:<18} {s['runs']:>4} {s['folds_completed']:>4}/{s['folds_total']:<5} "
                      f"{_fmt(s['following_error_cm']['rms']):>10} "
                      f"{_fmt(s['following_error_vs_estimate_cm']['rms']):>9} "
-                     f"{_fmt(s['robot_to_hand_travel_min']):>17} "
+                     f"{travel:>22} "
                      f"{_fmt(s['operator_speed_cm_s_mean'], '.1f'):>7} "
                      f"{s['safety_events_total']:>9}")
     return "\n".join(lines)
