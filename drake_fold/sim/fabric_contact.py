@@ -68,9 +68,10 @@ def separate_layers(grid: ClothGrid, x: np.ndarray, x_n: np.ndarray, v_free: np.
     Candidate pairs are particles from non-adjacent parts of the cloth (at least 2 grid cells
     apart along some grid axis, not held by the same grasp) within half the grid-cell
     diagonal (× 1.05) widened by twice the thickness. For each the separation direction n is
-    the pair's mean surface normal (one flipped when the layers face each other, oriented up). Only pairs lying roughly flat (n_z > FLAT_NZ)
-    are handled: for hanging, near-vertical double layers the which-side test is fragile and
-    tangles them, and such layers separate again once they lie down. The particle that was on
+    the pair's mean surface normal (one flipped when the layers face each other, oriented
+    up). Only pairs lying roughly flat (n_z > FLAT_NZ) are handled: for hanging,
+    near-vertical double layers the which-side test is fragile and tangles them, and such
+    layers separate again once they lie down. The particle that was on
     the +n side at the start of the step is "upper". When the two overlap sideways (distance
     across n below half the cell diagonal, so a layer lying on another always has a partner
     under each particle) and their gap along n is below ``thickness``, the upper one is pushed

@@ -271,6 +271,11 @@ def separate_layers_into(x: np.ndarray, x_n: np.ndarray, v_free: np.ndarray, pai
     positions, an upper particle moves by the mean of its pushes, and where several pairs
     share an upper particle the last pair's friction and velocity assignment holds.
     """
+    # Pairs that were properly apart at the start of the step (a stack) must end it a
+    # thickness apart, following their lower particle if that is pushed up itself. Pairs that
+    # already overlapped (a tangle) only stop approaching and open by a small fraction per
+    # step, within a budget: a tangle has no consistent "above", and pushing it apart every
+    # step would pump energy into it.
     m = pairs.shape[0]
     n = x.shape[0]
     up = np.empty(m, np.int64)
