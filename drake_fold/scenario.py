@@ -27,7 +27,9 @@ class Scenario:
 
     name: str = spec("two_folds", doc="scenario name (for reports)")
     station: str = spec("sim", choices=("sim", "hardware"), doc="which station to build")
-    time_step: float = spec(0.002, lo=1e-5, hi=0.01, doc="MultibodyPlant discrete step [s]")
+    time_step: float = spec(0.004, lo=1e-5, hi=0.01,
+                            doc="MultibodyPlant discrete step [s]; a command the controller "
+                                "computes at a tick is first applied one step later")
     control_period: float = spec(0.004, lo=0.0005, hi=1.0,
                                 doc="controller tick [s] (the station differences commands over it; "
                                     "the simulation sets it from the controller preset)")

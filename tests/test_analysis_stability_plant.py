@@ -74,10 +74,12 @@ def test_parameters_follow_the_scenario_not_constants():
     sc = load_scenario("two_folds")
     pr = load_preset("default")
     base = parameters_from_scenario(sc, pr)
-    assert base.loop_delay == pytest.approx(0.5 / sc.ft_sensor.rate + sc.arm.command_latency)
+    # half an F/T sample, the plant step that first applies a command, the latency line
+    assert base.loop_delay == pytest.approx(0.5 / sc.ft_sensor.rate + sc.time_step
+                                            + sc.arm.command_latency)
     sc2 = dataclasses.replace(sc, arm=dataclasses.replace(sc.arm, command_latency=0.0151))
     later = parameters_from_scenario(sc2, pr)
-    # the station's delay line rounds to the plant step (2 ms): 15.1 ms -> 16 ms
+    # the station's delay line rounds to the plant step (4 ms): 15.1 ms -> 16 ms
     assert later.loop_delay - base.loop_delay == pytest.approx(
         round(0.0151 / sc.time_step) * sc.time_step - sc.arm.command_latency)
     assert later.period == pr.period and later.filter_cutoff == pr.admittance.filter_cutoff

@@ -19,9 +19,9 @@ from drake_fold.simulation import run_simulation
 
 pytestmark = pytest.mark.slow
 
-#: More than the FRI path's documented figure (2 ms, ArmConfig.command_latency), so the test
-#: holds whatever the default becomes.
-LATENCY = 0.006
+#: Two plant steps beyond the one that first applies a command (ArmConfig.command_latency's
+#: default is 0: the plant step alone covers the FRI path's documented figure).
+LATENCY = 0.008
 
 
 def test_two_folds_complete_with_arm_latency():
@@ -32,8 +32,8 @@ def test_two_folds_complete_with_arm_latency():
     result = run_simulation(scenario, preset, record=False, progress=False)
     m = compute_metrics(result)
     assert all(f["completed"] for f in m["folds"]) and len(m["folds"]) == 2
-    # safety reactions may happen (a 6 ms late arm overshot the 0.25 m/s grasp-speed check once
-    # at seed 0 and resumed 0.3 s later) but none that aborts the task
+    # safety reactions may happen (a late arm can overshoot the grasp-speed check and resume
+    # a moment later) but none that aborts the task
     causes = {e["cause"] for e in result.safety_events}
     assert not causes & set(preset.safety.abort_causes), causes
     assert m["safety"]["max_joint_velocity_fraction"] <= 1.0

@@ -4,8 +4,9 @@ What the loop model of :mod:`stability_models` needs, each from where the runnin
 
 * command period: the preset's tick (the original: ``1 / original.command_rate``);
 * transport delay: the F/T sample-and-hold (half a sample period on average, ``ft_sensor.rate``)
-  plus the arm's command latency (``arm.command_latency``, rounded to the plant step as the
-  station's delay line does) plus any ``added_latency``;
+  plus one plant step (``time_step``: the plant first applies a command at the step after the
+  tick that computed it) plus the arm's command latency (``arm.command_latency``, rounded to
+  the plant step as the station's delay line does) plus any ``added_latency``;
 * force smoothing: the wrench filter's Kalman smoother (the preset's wrench configuration,
   run at the controller tick ``T_w``). With ``F = H = I`` and constant ``Q = σ_q² T_w``,
   ``R = r`` its gain converges to ``K = P⁻ / (P⁻ + r)`` with ``P⁻ = (Q + √(Q² + 4 Q r)) / 2``
@@ -199,7 +200,7 @@ def parameters_from_scenario(scenario, preset, edge: FoldEdge | None = None,
     adm = preset.admittance
     T = loop_period(preset) if period is None else float(period)
     ts = float(scenario.time_step)
-    latency = round((scenario.arm.command_latency + added_latency) / ts) * ts
+    latency = ts + round((scenario.arm.command_latency + added_latency) / ts) * ts
     ft_T = 1.0 / float(scenario.ft_sensor.rate)
     if delay is None:
         delay = 0.5 * ft_T + latency

@@ -50,12 +50,15 @@ class ArmConfig:
     # The real cell's fast path is FRI 1.x: the KRC sends a measurement every FRI cycle (1 ms
     # in hw/cell_fri.yaml; friOpen allows 1-100 ms) and the PC answers each at once with the
     # latest command (hardware-protocols.md section 2), so a command waits at most one cycle
-    # plus the controller -> driver LCM hop; the station's delay line works in plant steps.
+    # plus the controller -> driver LCM hop. The simulated cell already applies a command one
+    # plant step (Scenario.time_step, 4 ms) after the tick that computed it, which covers that
+    # path; command_latency is any delay beyond it, in whole plant steps.
     # The KRC's own servo is not documented in the references: the simulated one is the joint
     # PD above (position_gain, damping_ratio), which `analyze stability` reads from the plant.
-    command_latency: float = spec(0.002, lo=0.0, hi=0.5,
-                                  doc="delay of lwr.position before the KRC's servo, rounded to "
-                                      "the plant step [s]")
+    command_latency: float = spec(0.0, lo=0.0, hi=0.5,
+                                  doc="delay of lwr.position before the KRC's servo beyond the "
+                                      "plant step that first applies it, rounded to the plant "
+                                      "step [s]")
 
     def check(self) -> None:
         if len(self.initial_q_deg) != 7:

@@ -10,7 +10,7 @@
 # they wait (at most adapt_patience). Every key is documented in drake_fold/config/*.py.
 name: paper_pace
 station: sim
-time_step: 0.002
+time_step: 0.004
 control_period: 0.004
 seed: 0
 controller: default

@@ -3,7 +3,7 @@
 # drake_fold/config/*.py (units in each field's doc).
 name: two_folds
 station: sim
-time_step: 0.002
+time_step: 0.004
 control_period: 0.004
 seed: 0
 controller: default
