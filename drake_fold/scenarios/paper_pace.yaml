@@ -10,8 +10,15 @@
 # they wait (at most adapt_patience). Every key is documented in drake_fold/config/*.py.
 name: paper_pace
 station: sim
-time_step: 0.004
+# The fidelity figures (docs/fidelity.md) are measured on this 2 ms plant step with the 2 ms
+# command latency line (a command first acts 4 ms after its tick, as on the 4 ms step of
+# two_folds). On the 4 ms step seed 10's `original` dragged the lower layer 9 cm toward the
+# robot in fold 1, the refold corners kept the fold geometry's, and fold 2's grab was never
+# detected (19 of 20 folds; the refold corner prediction's fragility is open).
+time_step: 0.002
 control_period: 0.004
+arm:
+  command_latency: 0.002
 seed: 0
 controller: default
 duration_limit: 300.0

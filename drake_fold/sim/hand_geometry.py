@@ -153,7 +153,7 @@ class OperatorArmPoses(LeafSystem):
     """``geometry_pose`` (FramePoseVector of the forearm and hand frames) from ``body_W``
     (AbstractValue of :class:`drake_fold.body.Body`, joints in W).
 
-    SceneGraph pulls its pose inputs at every geometry query (each plant step, 2 ms), and
+    SceneGraph pulls its pose inputs at every geometry query (each plant step, 4 ms), and
     synthesising the body costs ≈ 0.25 ms; so the poses are taken from the body every
     ``update_period`` into discrete state (24 numbers, :func:`poses_to_vector`), and the
     output only reads that state (no direct feedthrough). The rendered arm is then up to one
