@@ -112,6 +112,32 @@ def test_bad_wrench_holds_the_reading():
     assert ft.num_rejected(ctx) >= 49
 
 
+def test_bad_wrench_holds_the_reading_of_a_sensor_told_its_reader():
+    """A wrench that turns NaN at 50 ms: the reading stays the last finite one (read at 48 ms),
+    and each read of the NaN wrench (every 4 ms) is counted."""
+    from pydrake.systems.primitives import ZeroOrderHold
+
+    cfg = FtSensorConfig(rate=500.0)
+    builder = DiagramBuilder()
+    ft = builder.AddSystem(SimulatedFtSensor(cfg, 1, read_period=0.004))
+    src = builder.AddSystem(ConstantVectorSource(WRENCH))
+    builder.Connect(src.get_output_port(), ft.GetInputPort("wrench_true"))
+    hold = builder.AddSystem(ZeroOrderHold(0.004, 6))
+    builder.Connect(ft.GetOutputPort("wrench_measured"), hold.get_input_port())
+    sim = Simulator(builder.Build())
+    root = sim.get_context()
+    sim.AdvanceTo(0.049)
+    before = hold.get_output_port().Eval(hold.GetMyContextFromRoot(root)).copy()
+    src.get_mutable_source_value(src.GetMyContextFromRoot(root)).set_value(np.full(6, np.nan))
+    sim.AdvanceTo(0.1)
+    after = ft.GetOutputPort("wrench_measured").Eval(ft.GetMyContextFromRoot(root))
+    np.testing.assert_array_equal(after, before)
+    ctx = ft.GetMyContextFromRoot(root)
+    # the update at 100 ms comes with the next AdvanceTo (Drake's simulator stops before it)
+    assert ft.num_rejected(ctx) == 12  # reads at 52, 56, ..., 96 ms
+    assert int(ctx.get_discrete_state(0).get_value()[6]) == 25  # reads at 0, 4, ..., 96 ms
+
+
 def test_parse_and_fit_on_the_full_capture():
     fit = fit_ati_noise(shared_data("seed_cell/ati_serial_ascii_capture.txt"))
     assert fit.records == 4427 and fit.static_windows >= 40
@@ -139,11 +165,15 @@ def test_a_sensor_told_its_reader_gives_that_reader_the_full_rate_values():
     cfg = FtSensorConfig(rate=500.0)
     builder = DiagramBuilder()
     wave = builder.AddSystem(Sine(np.full(6, 3.0), np.full(6, 7.0), np.arange(6.0), 6))
+    # The wrench changes only at the 4 ms plant step, as in the station (a discrete plant
+    # whose step is the controller's tick).
+    plant_step = builder.AddSystem(ZeroOrderHold(0.004, 6))
+    builder.Connect(wave.get_output_port(0), plant_step.get_input_port())
     holds = []
     sensors = [SimulatedFtSensor(cfg, 3), SimulatedFtSensor(cfg, 3, read_period=0.004)]
     for ft in sensors:   # each read by a 250 Hz sample-and-hold, as the controller reads
         builder.AddSystem(ft)
-        builder.Connect(wave.get_output_port(0), ft.GetInputPort("wrench_true"))
+        builder.Connect(plant_step.get_output_port(), ft.GetInputPort("wrench_true"))
         hold = builder.AddSystem(ZeroOrderHold(0.004, 6))
         builder.Connect(ft.GetOutputPort("wrench_measured"), hold.get_input_port())
         holds.append(hold)

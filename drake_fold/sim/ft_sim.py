@@ -4,8 +4,11 @@ Pure core :func:`ft_sample`; LeafSystem :class:`SimulatedFtSensor` samples it at
 discrete state (zero-order hold). Sample ``k`` (taken at t = k / rate) draws its noise from
 ``numpy.random.default_rng([seed, k])``; the optional per-run bias from
 ``default_rng([seed, 0xB1A5])``. A sensor told its reader's period (``read_period``, a whole
-number of samples) takes only the sample each read sees, the last one before the read: the
-reader gets the same values as from the sensor at its full rate, for less work.
+number m ≥ 2 of samples) computes a reading only when it is read: at t it gives sample
+``ceil(t·rate) − 1``, the last one a full-rate sensor would have taken before t, from the
+wrench at t. Where the wrench changes only at the reader's instants (the plant's step equals
+the controller's tick), that is the full-rate sensor's value, for no simulator stop between
+reads.
 
 Ports:
     input:  ``wrench_true`` (6: [fx, fy, fz, tx, ty, tz] [N, N·m], sensor frame).
@@ -14,6 +17,8 @@ Ports:
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
@@ -81,8 +86,9 @@ class SimulatedFtSensor(LeafSystem):
         seed: random seed.
         read_period: period [s] of the only reader (e.g. the controller's tick), or None to
             sample at the full rate. When it is a whole number m ≥ 2 of sample periods T, the
-            sensor samples every m T at offset (m − 1) T: each read at t = j m T sees sample
-            j m − 1, as it would at the full rate.
+            reading is computed when read (direct feedthrough, see the module docstring) and
+            the state, updated at every read instant j m T, keeps the last finite reading and
+            the counts.
     """
 
     def __init__(self, config: FtSensorConfig, seed: int,
@@ -98,25 +104,47 @@ class SimulatedFtSensor(LeafSystem):
         x0 = np.concatenate([quantise(self._bias, self._counts), [0.0, 0.0]])
         self._state = self.DeclareDiscreteState(x0)
         period, offset = samples_read(1.0 / self._rate, read_period)
-        self.DeclarePeriodicDiscreteUpdateEvent(period, offset, self._sample)
-        self.DeclareVectorOutputPort("wrench_measured", 6, self._calc,
-                                     prerequisites_of_calc={self.xd_ticket()})
+        if offset > 0.0:  # read every m samples: compute each reading when it is read
+            self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._note_read)
+            self._output = self.DeclareVectorOutputPort("wrench_measured", 6,
+                                                        self._calc_when_read)
+        else:
+            self.DeclarePeriodicDiscreteUpdateEvent(period, offset, self._sample)
+            self._output = self.DeclareVectorOutputPort(
+                "wrench_measured", 6, self._calc, prerequisites_of_calc={self.xd_ticket()})
 
     def num_rejected(self, context) -> int:
         """Samples whose true wrench was not finite (the reading was held)."""
         return int(context.get_discrete_state(self._state).get_value()[7])
 
+    def _reading(self, context, k: int, held: np.ndarray) -> tuple[np.ndarray, bool]:
+        """Sample ``k`` of the wrench at the context's time, or ``held`` if it is not finite."""
+        rng = np.random.default_rng([self._seed, k])
+        try:
+            return ft_sample(self._input.Eval(context), self._bias, self._std, self._counts,
+                             rng), True
+        except ValueError:
+            return held, False
+
     def _sample(self, context, discrete_state) -> None:
         x = context.get_discrete_state(self._state).get_value().copy()
         k = int(round(context.get_time() * self._rate))
-        rng = np.random.default_rng([self._seed, k])
-        try:
-            x[:6] = ft_sample(self._input.Eval(context), self._bias, self._std, self._counts,
-                              rng)
-        except ValueError:
-            x[7] += 1.0
+        x[:6], ok = self._reading(context, k, x[:6])
         x[6] += 1.0
+        x[7] += 0.0 if ok else 1.0
         discrete_state.get_mutable_vector(self._state).SetFromVector(x)
 
     def _calc(self, context, output: BasicVector) -> None:
         output.SetFromVector(context.get_discrete_state(self._state).get_value()[:6])
+
+    def _calc_when_read(self, context, output: BasicVector) -> None:
+        x = context.get_discrete_state(self._state).get_value()
+        k = math.ceil(context.get_time() * self._rate - 1e-6) - 1
+        output.SetFromVector(x[:6] if k < 0 else self._reading(context, k, x[:6])[0])
+
+    def _note_read(self, context, discrete_state) -> None:
+        x = context.get_discrete_state(self._state).get_value().copy()
+        x[:6] = self._output.Eval(context)  # the reading the reader gets now (cached)
+        x[6] += 1.0
+        x[7] += 0.0 if np.all(np.isfinite(self._input.Eval(context))) else 1.0
+        discrete_state.get_mutable_vector(self._state).SetFromVector(x)

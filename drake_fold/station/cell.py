@@ -85,9 +85,15 @@ def add_cell_simulation(parts, scenario: Scenario, meshcat: Meshcat | None = Non
 
     # ---- F/T sensor model.
     ft_phys = b.GetSubsystemByName("ft.physical")
-    # Read by the controller at its tick: only the samples a tick sees are taken (same values).
+    # Read by the controller at its tick. When the plant steps with the tick, the physical
+    # wrench changes only at the reads (and at the cloth's steps), so the reading is computed
+    # when read: the 500 Hz sensor's value without a simulator stop between ticks. With a
+    # shorter plant step the sensor samples at its full rate.
+    steps = scenario.time_step / scenario.control_period
     ft = b.AddNamedSystem("ft.sensor_model", SimulatedFtSensor(
-        scenario.ft_sensor, sub_seed(scenario.seed, "ft"), read_period=scenario.control_period))
+        scenario.ft_sensor, sub_seed(scenario.seed, "ft"),
+        read_period=scenario.control_period if abs(steps - round(steps)) < 1e-9 and
+        round(steps) >= 1 else None))
     b.Connect(ft_phys.get_output_port(), ft.get_input_port())
     b.ExportOutput(ft.get_output_port(), "ft.wrench_measured")
 
