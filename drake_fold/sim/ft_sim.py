@@ -6,9 +6,9 @@ discrete state (zero-order hold). Sample ``k`` (taken at t = k / rate) draws its
 ``default_rng([seed, 0xB1A5])``. A sensor told its reader's period (``read_period``, a whole
 number m ≥ 2 of samples) computes a reading only when it is read: at t it gives sample
 ``ceil(t·rate) − 1``, the last one a full-rate sensor would have taken before t, from the
-wrench at t. Where the wrench changes only at the reader's instants (the plant's step equals
-the controller's tick), that is the full-rate sensor's value, for no simulator stop between
-reads.
+wrench at t. Where the wrench changes only at the reader's instants (the plant's reaction
+output, sampled at its step, with the step equal to the reader's period), that is the
+full-rate sensor's value, for no simulator stop between reads.
 
 Ports:
     input:  ``wrench_true`` (6: [fx, fy, fz, tx, ty, tz] [N, N·m], sensor frame).

@@ -85,10 +85,10 @@ def add_cell_simulation(parts, scenario: Scenario, meshcat: Meshcat | None = Non
 
     # ---- F/T sensor model.
     ft_phys = b.GetSubsystemByName("ft.physical")
-    # Read by the controller at its tick. When the plant steps with the tick, the physical
-    # wrench changes only at the reads (and at the cloth's steps), so the reading is computed
-    # when read: the 500 Hz sensor's value without a simulator stop between ticks. With a
-    # shorter plant step the sensor samples at its full rate.
+    # Read by the controller at its tick. The physical wrench is the plant's reaction output,
+    # sampled at each plant step; when the plant steps with the tick it changes only at the
+    # reads, so the reading is computed when read: the 500 Hz sensor's value without a
+    # simulator stop between ticks. With a shorter plant step the sensor samples at full rate.
     steps = scenario.time_step / scenario.control_period
     ft = b.AddNamedSystem("ft.sensor_model", SimulatedFtSensor(
         scenario.ft_sensor, sub_seed(scenario.seed, "ft"),
