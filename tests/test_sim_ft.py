@@ -112,14 +112,14 @@ def test_bad_wrench_holds_the_reading():
     assert ft.num_rejected(ctx) >= 49
 
 
-def test_bad_wrench_holds_the_reading_of_a_sensor_told_its_reader():
+def test_bad_wrench_holds_the_reading_of_a_sensor_computing_on_read():
     """A wrench that turns NaN at 50 ms: the reading stays the last finite one (read at 48 ms),
     and each read of the NaN wrench (every 4 ms) is counted."""
     from pydrake.systems.primitives import ZeroOrderHold
 
     cfg = FtSensorConfig(rate=500.0)
     builder = DiagramBuilder()
-    ft = builder.AddSystem(SimulatedFtSensor(cfg, 1, read_period=0.004))
+    ft = builder.AddSystem(SimulatedFtSensor(cfg, 1, read_period=0.004, compute_on_read=True))
     src = builder.AddSystem(ConstantVectorSource(WRENCH))
     builder.Connect(src.get_output_port(), ft.GetInputPort("wrench_true"))
     hold = builder.AddSystem(ZeroOrderHold(0.004, 6))
@@ -157,38 +157,62 @@ def test_parse_skips_bad_lines(tmp_path):
         parse_ati_ascii(tmp_path / "empty.txt")
 
 
-def test_a_sensor_told_its_reader_gives_that_reader_the_full_rate_values():
+def _read_by_a_tick(sensors, plant_step: float | None):
+    """Each sensor's output read by a 250 Hz sample-and-hold (as the controller reads it),
+    every 1 ms over 0.2 s of a 6-channel sine wrench, held by a ``plant_step`` hold if given.
+    Returns the reads (one array per sensor) and each sensor's sample count."""
     from pydrake.systems.primitives import Sine, ZeroOrderHold
 
-    from drake_fold.sim.ft_sim import samples_read
-
-    cfg = FtSensorConfig(rate=500.0)
     builder = DiagramBuilder()
     wave = builder.AddSystem(Sine(np.full(6, 3.0), np.full(6, 7.0), np.arange(6.0), 6))
-    # The wrench changes only at the 4 ms plant step, as in the station (a discrete plant
-    # whose step is the controller's tick).
-    plant_step = builder.AddSystem(ZeroOrderHold(0.004, 6))
-    builder.Connect(wave.get_output_port(0), plant_step.get_input_port())
+    wrench = wave.get_output_port(0)
+    if plant_step is not None:
+        step = builder.AddSystem(ZeroOrderHold(plant_step, 6))
+        builder.Connect(wrench, step.get_input_port())
+        wrench = step.get_output_port()
     holds = []
-    sensors = [SimulatedFtSensor(cfg, 3), SimulatedFtSensor(cfg, 3, read_period=0.004)]
-    for ft in sensors:   # each read by a 250 Hz sample-and-hold, as the controller reads
+    for ft in sensors:
         builder.AddSystem(ft)
-        builder.Connect(plant_step.get_output_port(), ft.GetInputPort("wrench_true"))
+        builder.Connect(wrench, ft.GetInputPort("wrench_true"))
         hold = builder.AddSystem(ZeroOrderHold(0.004, 6))
         builder.Connect(ft.GetOutputPort("wrench_measured"), hold.get_input_port())
         holds.append(hold)
     sim = Simulator(builder.Build())
     root = sim.get_context()
-    seen = []
+    reads = [[] for _ in sensors]
     for t in np.arange(0.001, 0.2, 0.001):
         sim.AdvanceTo(t)
-        a, b = (h.get_output_port().Eval(h.GetMyContextFromRoot(root)) for h in holds)
-        np.testing.assert_array_equal(a, b)
-        seen.append(a.copy())
-    assert len(np.unique(np.array(seen), axis=0)) >= 45  # a new value every tick
+        for r, h in zip(reads, holds, strict=True):
+            r.append(h.get_output_port().Eval(h.GetMyContextFromRoot(root)).copy())
     taken = [int(s.GetMyContextFromRoot(root).get_discrete_state(0).get_value()[6])
              for s in sensors]
+    return [np.array(r) for r in reads], taken
+
+
+def test_a_sensor_told_its_reader_gives_that_reader_the_full_rate_values():
+    from drake_fold.sim.ft_sim import samples_read
+
+    cfg = FtSensorConfig(rate=500.0)
+    full, told = SimulatedFtSensor(cfg, 3), SimulatedFtSensor(cfg, 3, read_period=0.004)
+    (a, b), taken = _read_by_a_tick([full, told], plant_step=None)
+    np.testing.assert_array_equal(a, b)
+    assert len(np.unique(a, axis=0)) >= 45  # a new value every tick
     assert taken[0] == pytest.approx(2 * taken[1], abs=2)  # half the samples
     assert samples_read(0.002, 0.004) == pytest.approx((0.004, 0.002))
     assert samples_read(0.002, 0.005) == (0.002, 0.0)  # not a whole number: every sample
     assert samples_read(0.002, 0.002) == (0.002, 0.0)
+
+
+def test_a_sensor_computing_on_read_gives_the_full_rate_values_of_a_stepped_wrench():
+    """The wrench held by a 4 ms plant step, as in the station: computing each reading when
+    the tick reads it gives the 500 Hz sensor's values; on a continuous wrench it would not."""
+    cfg = FtSensorConfig(rate=500.0)
+    sensors = [SimulatedFtSensor(cfg, 3),
+               SimulatedFtSensor(cfg, 3, read_period=0.004, compute_on_read=True)]
+    (a, b), taken = _read_by_a_tick(sensors, plant_step=0.004)
+    np.testing.assert_array_equal(a, b)
+    assert len(np.unique(a, axis=0)) >= 45
+    assert taken[0] == pytest.approx(2 * taken[1], abs=2)
+    (a, b), _ = _read_by_a_tick([SimulatedFtSensor(cfg, 3), SimulatedFtSensor(
+        cfg, 3, read_period=0.004, compute_on_read=True)], plant_step=None)
+    assert not np.array_equal(a, b)

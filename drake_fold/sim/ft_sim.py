@@ -4,11 +4,13 @@ Pure core :func:`ft_sample`; LeafSystem :class:`SimulatedFtSensor` samples it at
 discrete state (zero-order hold). Sample ``k`` (taken at t = k / rate) draws its noise from
 ``numpy.random.default_rng([seed, k])``; the optional per-run bias from
 ``default_rng([seed, 0xB1A5])``. A sensor told its reader's period (``read_period``, a whole
-number m ≥ 2 of samples) computes a reading only when it is read: at t it gives sample
-``ceil(t·rate) − 1``, the last one a full-rate sensor would have taken before t, from the
-wrench at t. Where the wrench changes only at the reader's instants (the plant's reaction
-output, sampled at its step, with the step equal to the reader's period), that is the
-full-rate sensor's value, for no simulator stop between reads.
+number m ≥ 2 of samples) takes only the samples the reader sees, the last one before each read
+(period m T, offset (m − 1) T): the same values as at the full rate, for less work. With
+``compute_on_read`` it instead computes a reading only when it is read: at t, sample
+``ceil(t·rate) − 1`` from the wrench at t. Where the wrench changes only at the reader's
+instants (the plant's reaction output, sampled at its step, with the step a whole number of
+read periods), that too is the full-rate sensor's value, and the simulator has no stop between
+reads.
 
 Ports:
     input:  ``wrench_true`` (6: [fx, fy, fz, tx, ty, tz] [N, N·m], sensor frame).
@@ -86,13 +88,16 @@ class SimulatedFtSensor(LeafSystem):
         seed: random seed.
         read_period: period [s] of the only reader (e.g. the controller's tick), or None to
             sample at the full rate. When it is a whole number m ≥ 2 of sample periods T, the
-            reading is computed when read (direct feedthrough, see the module docstring) and
-            the state, updated at every read instant j m T, keeps the last finite reading and
-            the counts.
+            sensor samples every m T at offset (m − 1) T: each read at t = j m T sees sample
+            j m − 1, as it would at the full rate.
+        compute_on_read: with such a ``read_period``, compute each reading when it is read
+            (direct feedthrough, see the module docstring); the state, updated at every read
+            instant j m T, keeps the last finite reading and the counts. Exact only when the
+            wrench changes at read instants alone.
     """
 
     def __init__(self, config: FtSensorConfig, seed: int,
-                 read_period: float | None = None) -> None:
+                 read_period: float | None = None, compute_on_read: bool = False) -> None:
         super().__init__()
         self._seed = int(seed)
         self._rate = float(config.rate)
@@ -104,7 +109,7 @@ class SimulatedFtSensor(LeafSystem):
         x0 = np.concatenate([quantise(self._bias, self._counts), [0.0, 0.0]])
         self._state = self.DeclareDiscreteState(x0)
         period, offset = samples_read(1.0 / self._rate, read_period)
-        if offset > 0.0:  # read every m samples: compute each reading when it is read
+        if offset > 0.0 and compute_on_read:  # compute each reading when it is read
             self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._note_read)
             self._output = self.DeclareVectorOutputPort("wrench_measured", 6,
                                                         self._calc_when_read)

@@ -85,15 +85,14 @@ def add_cell_simulation(parts, scenario: Scenario, meshcat: Meshcat | None = Non
 
     # ---- F/T sensor model.
     ft_phys = b.GetSubsystemByName("ft.physical")
-    # Read by the controller at its tick. The physical wrench is the plant's reaction output,
-    # sampled at each plant step; when the plant steps with the tick it changes only at the
-    # reads, so the reading is computed when read: the 500 Hz sensor's value without a
-    # simulator stop between ticks. With a shorter plant step the sensor samples at full rate.
+    # Read by the controller at its tick: only the samples a tick sees are taken (the 500 Hz
+    # sensor's values). The physical wrench is the plant's reaction output, sampled at each
+    # plant step; when the plant steps with the tick it changes only at the reads, so the
+    # reading is computed when read, without a simulator stop between ticks.
     steps = scenario.time_step / scenario.control_period
     ft = b.AddNamedSystem("ft.sensor_model", SimulatedFtSensor(
-        scenario.ft_sensor, sub_seed(scenario.seed, "ft"),
-        read_period=scenario.control_period if abs(steps - round(steps)) < 1e-9 and
-        round(steps) >= 1 else None))
+        scenario.ft_sensor, sub_seed(scenario.seed, "ft"), read_period=scenario.control_period,
+        compute_on_read=abs(steps - round(steps)) < 1e-9 and round(steps) >= 1))
     b.Connect(ft_phys.get_output_port(), ft.get_input_port())
     b.ExportOutput(ft.get_output_port(), "ft.wrench_measured")
 
