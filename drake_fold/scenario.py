@@ -77,11 +77,20 @@ class Scenario:
                 raise ConfigError(f"cell.kinect_position: the cloth corner ({p[0]:.3f}, "
                                   f"{p[1]:.3f}) m is outside the Kinect's view (field of view "
                                   f"{self.kinect.field_of_view_deg}°, depth {near}..{far} m)")
+        park = self.task.park_position
+        if park and park[2] < c.table_top_height + PARK_CLEARANCE:
+            raise ConfigError(f"task.park_position: z = {park[2]:.3f} m is less than "
+                              f"{PARK_CLEARANCE} m above the table top "
+                              f"({c.table_top_height:.3f} m)")
 
 
 #: The cloth must stay this far from the robot base's axis in the table plane [m] (the LWR's
 #: base and first links).
 BASE_CLEARANCE = 0.15
+
+#: The park position's grasp point must be this far above the table top [m] (the fingers hang
+#: below it; the cloth and the person's hands lie on it).
+PARK_CLEARANCE = 0.15
 
 
 def cloth_corners_xy(scenario: Scenario) -> np.ndarray:

@@ -56,13 +56,16 @@ def test_two_folds_full_sequence(yaw_deg):
     assert abs(signed_area(final.corners_W[:, :2])) == pytest.approx(0.075, rel=1e-6)
 
 
-@pytest.mark.parametrize("park", [True, False])
-def test_release_parks_the_gripper_where_the_task_started(park):
+@pytest.mark.parametrize("park,park_position", [(True, []), (True, [0.30, 0.05, 0.65]),
+                                                 (False, [0.30, 0.05, 0.65])])
+def test_release_parks_the_gripper_at_the_park_position(park, park_position):
     cell = KinematicCell(rectangle(), seed=4)
-    home = cell.ee.copy()
-    task = PureTask(TaskConfig(park_after_release=park))
+    start = cell.ee.copy()
+    task = PureTask(TaskConfig(park_after_release=park, park_position=list(park_position)))
     final = cell.run(task, t_end=200.0, dt=DT)
     assert Phase(final.phase) == Phase.Done
+    # Empty park_position: where the gripper was when the task started.
+    home = np.asarray(park_position) if park_position else start
     np.testing.assert_allclose(final.home_W, home, atol=1e-9)
     # Where the gripper was when fold 1 handed over to fold 2's Setup.
     t_next = next(e.t for e in final.events if e.phase_from == Phase.Release)
@@ -71,6 +74,13 @@ def test_release_parks_the_gripper_where_the_task_started(park):
         assert np.linalg.norm(target - home) < 0.02
     else:
         assert np.linalg.norm(target - home) > 0.1  # it stays above the placed corner
+
+
+@pytest.mark.parametrize("bad", [[0.3], [0.3, 0.0, 0.6, 1.0], [0.3, float("nan"), 0.6]])
+def test_park_position_that_is_not_a_point_is_a_config_error(bad):
+    from drake_fold.config.validation import ConfigError, validate
+    with pytest.raises(ConfigError, match="park_position"):
+        validate(TaskConfig(park_position=bad), "task")
 
 
 def test_operator_holding_the_next_corner_before_the_wait_still_starts_fold_two():

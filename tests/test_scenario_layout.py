@@ -28,6 +28,9 @@ def test_every_shipped_layout_is_valid(name):
     # Kinect 3 m out at 1.3 m over the table: the cloth at 0.52 m is 2.5 m off its axis
     ("cell: {kinect_position: [3.0, 0.0, 1.5]}", "cell.kinect_position", "outside the Kinect"),
     ("cell: {kinect_position: [0.52, 0.0, 0.25]}", "cell.kinect_position", "outside the Kinect"),
+    # table top at 0.20 m: a park point 0.10 m above it puts the fingers in the cloth
+    ("task: {park_position: [0.3, 0.0, 0.30]}", "task.park_position", "above the table top"),
+    ("task: {park_position: [0.3, 0.0]}", "task.park_position", "3 numbers"),
 ])
 def test_an_unusable_layout_names_the_key(text, key, words):
     with pytest.raises(ConfigError, match=key) as e:

@@ -177,8 +177,18 @@ class TaskConfig:
                                             "[m]")
     release_settle_time: float = spec(1.5, lo=0.0, hi=30.0,
                                       doc="... after this long with the goal commanded [s]")
-    park_after_release: bool = spec(True, doc="after the rise, take the gripper back to where it "
-                                              "was when the task started (clear of the cloth, the "
-                                              "Kinect's view and the operator's next reach)")
+    park_after_release: bool = spec(True, doc="after the rise, take the gripper to "
+                                              "park_position")
+    park_position: list[float] = spec(factory=lambda: [0.30, 0.0, 0.65], lo=-3.0, hi=3.0,
+                                      doc="where the gripper parks after a release, grasp point "
+                                          "[x, y, z] in W [m]; empty: where it was when the task "
+                                          "started. Choose it clear of the cloth, of the "
+                                          "Kinect's view of the table and of the operator's "
+                                          "next reach")
     grab: GrabConfig = spec(factory=GrabConfig)
     grasp: GraspConfig = spec(factory=GraspConfig)
+
+    def check(self) -> None:
+        if len(self.park_position) not in (0, 3):
+            raise ConfigError(f"park_position: expected [] or 3 numbers [m], got "
+                              f"{self.park_position}")

@@ -309,7 +309,8 @@ def task_step(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig, X_WC: obj
     if not all_finite(s.target_W) and all_finite(u.ee_position_W):
         s = replace(s, target_W=float_tuple(u.ee_position_W))
     if not all_finite(s.home_W) and all_finite(u.ee_position_W):
-        s = replace(s, home_W=float_tuple(u.ee_position_W))
+        park = cfg.park_position or u.ee_position_W
+        s = replace(s, home_W=float_tuple(park))
     if u.safety_status == SafetyStatus.ABORT:
         return abort(s, u, "safety supervisor: abort")
     if phase == Phase.Hold:

@@ -128,8 +128,8 @@ def collaborate_step(s: TaskState, u: TaskInputs, cfg: TaskConfig,
 def release_step(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig) -> TaskState:
     """Place the corner at its end point, open the gripper, rise, park; then the next fold or Done.
 
-    Steps: 0 place, 1 open, 2 rise by ``retreat_height``, 3 back to ``home_W`` (where the gripper
-    was when the task started; only with ``park_after_release``). ``waypoints[0]`` holds the
+    Steps: 0 place, 1 open, 2 rise by ``retreat_height``, 3 to ``home_W`` (``park_position``, or
+    where the gripper was when the task started; only with ``park_after_release``). ``waypoints[0]`` holds the
     current move's goal; ``end_since`` times the opening.
     """
     t = u.t
