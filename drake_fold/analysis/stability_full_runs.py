@@ -59,6 +59,20 @@ def scaled_preset(preset, gain_scale: float):
     return dataclasses.replace(preset, admittance=adm)
 
 
+#: Factor on the force law's speed and offset caps in a *linear* probe (dead zone 0).
+LINEAR_CAP_FACTOR = 10.0
+
+
+def linearised_preset(preset):
+    """The preset with its force law's dead zone removed and its speed and offset caps raised
+    by :data:`LINEAR_CAP_FACTOR`: the loop the linear analysis describes (the follower's,
+    the diff-IK's and the safety supervisor's limits stay)."""
+    adm = preset.admittance
+    adm = dataclasses.replace(adm, dead_zone=0.0, max_speed=adm.max_speed * LINEAR_CAP_FACTOR,
+                              max_offset=adm.max_offset * LINEAR_CAP_FACTOR)
+    return dataclasses.replace(preset, admittance=adm)
+
+
 def check_gain_scale(gain_scale: float) -> None:
     """Raise a one-line ConfigError unless ``gain_scale`` is finite and > 0."""
     if not (isinstance(gain_scale, int | float) and math.isfinite(gain_scale)

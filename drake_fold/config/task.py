@@ -120,11 +120,12 @@ class GraspConfig:
             "folds, 97 windows) [-]")
     slip_min_height: float = spec(0.05, lo=0.0, hi=1.0, doc="slip only tested this high above the cloth [m]")
     max_attempts: int = spec(2, lo=1, hi=5, doc="grasp attempts before Abort (2 = one retry) [-]")
-    retry_extra_inset: float = spec(0.02, lo=0.0, hi=0.1,
+    retry_extra_inset: float = spec(0.05, lo=0.0, hi=0.1,
                                     doc="each retry pinches this much deeper inside the corner "
                                         "(a corner that is not where it was planned — a "
-                                        "rounded or shifted crease — lies inside the outline) "
-                                        "[m]")
+                                        "rounded or shifted crease — lies inside the outline; "
+                                        "a sheet that slid 5 cm in fold 1 puts fold 2's crease "
+                                        "corner 4-5 cm from the fold geometry's) [m]")
     retarget_radius: float = spec(0.10, lo=0.0, hi=0.5,
                                   doc="a retry re-aims at a detected corner this near the planned one [m]")
 

@@ -1,0 +1,151 @@
+"""Describing-function (DF) boundary of the force loop with the force law's nonlinearities.
+
+The linear analysis (:mod:`stability`) ignores what bounds the real loop: the force-error dead
+zone, the admittance's speed and offset caps (the original's per-tick step clamp). A
+first-harmonic balance puts them back. For an oscillation of the edge force with amplitude
+``E`` [N] at the loop's phase crossover ``θ = ωT`` (where ``L(e^{jθ})`` is real and negative)
+the nonlinearities act as real gains:
+
+* dead zone of width ``δ`` on the filtered force error ``E' = |F(θ)| E`` (``F``: the wrench
+  smoother and force low-pass), with ``r = δ / E'`` (``E' > δ``, else 0):
+
+  - *subtracting* (the mass–damper: the error shortened by ``δ``)
+    ``N = 1 − (2/π) (asin r + r √(1 − r²))``;
+  - *gating* (the original's per-axis test: the error passes whole beyond ``δ``)
+    ``N = 1 − (2/π) (asin r − r √(1 − r²))``;
+* a saturation at ``c`` of a signal whose linear amplitude is ``X`` (``ρ = c / X`` < 1)
+  ``N = (2/π) (asin ρ + ρ √(1 − ρ²))``, for the law's offset ``X = |A(θ)| N_dz E'`` (``A``: the
+  law's offset per force error). Its caps — ``max_offset``, the speed cap ``max_speed`` (the
+  offset's speed is ``|1 − e^{−jθ}| X / T``) and the original's step per tick
+  ``clamp_horizontal`` (``|1 − e^{−jθ}| X``) — scale the same sine, so they act as one
+  saturation at the tightest (:func:`offset_cap`).
+
+The loop sustains an oscillation (a limit cycle) iff ``G(E) = |L(e^{jθ})| N_dz N_off N_speed
+N_step = 1`` for some ``E``. With a dead zone ``G`` is 0 for small ``E`` and falls again where
+the caps bind, so the loop is *DF-unstable* iff ``max_E G(E) ≥ 1``; the first crossing is the
+amplitude an excitation must reach to start it, the last the limit cycle's amplitude. Without
+dead zone and caps ``G = |L|`` and the test is the linear gain margin. ``G`` grows with the
+gain scale (``s · N_sat(s x)`` is non-decreasing), so the DF boundary is found by bisection.
+The follower's and the arm's own speed limits are left out: they bound the cycle's amplitude,
+not whether it starts.
+
+This is the standard first-harmonic approximation (each nonlinearity's gain taken at the
+amplitude the linear path hands it); it is checked against the full closed loop by
+``--validate-full`` (:mod:`stability_full`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from drake_fold.analysis.stability import loop_response, margins
+from drake_fold.analysis.stability_models import (
+    LoopParameters,
+    force_filter_block,
+    force_law_block,
+)
+
+#: Edge-force amplitudes searched [N] (log grid).
+AMPLITUDES = np.geomspace(1e-3, 1e3, 1200)
+
+
+def dead_zone_gain(amplitude: np.ndarray, width: float, gating: bool = False) -> np.ndarray:
+    """DF of a dead zone of ``width`` for a sine of ``amplitude`` (same unit) [-].
+
+    ``gating``: the signal passes whole beyond the width (else it is shortened by it).
+    """
+    a = np.asarray(amplitude, dtype=float)
+    if width <= 0.0:
+        return np.ones_like(a)
+    r = np.clip(width / np.maximum(a, 1e-300), 0.0, 1.0)
+    root = r * np.sqrt(1.0 - r * r)
+    n = 1.0 - (2.0 / math.pi) * (np.arcsin(r) + (-root if gating else root))
+    return np.where(a > width, n, 0.0)
+
+
+def saturation_gain(amplitude: np.ndarray, limit: float) -> np.ndarray:
+    """DF of a saturation at ``±limit`` for a sine of ``amplitude`` (same unit); ``limit`` ≤ 0
+    means no saturation [-]."""
+    a = np.asarray(amplitude, dtype=float)
+    if limit <= 0.0:
+        return np.ones_like(a)
+    rho = np.clip(limit / np.maximum(a, 1e-300), 0.0, 1.0)
+    n = (2.0 / math.pi) * (np.arcsin(rho) + rho * np.sqrt(1.0 - rho * rho))
+    return np.where(a > limit, n, 1.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class DfResult:
+    """The first-harmonic balance of one loop.
+
+    Attributes:
+        unstable: a limit cycle exists (``max G ≥ 1``).
+        max_gain: ``max_E G(E)`` [-].
+        frequency_hz: the phase crossover used [Hz] (nan: none, the loop cannot oscillate).
+        start_amplitude_n: smallest edge-force amplitude with ``G ≥ 1`` [N] (None: stable).
+        cycle_amplitude_n: largest such amplitude, the limit cycle's [N] (None: stable).
+    """
+
+    unstable: bool
+    max_gain: float
+    frequency_hz: float
+    start_amplitude_n: float | None
+    cycle_amplitude_n: float | None
+
+
+def loop_gain_curve(p: LoopParameters) -> tuple[np.ndarray, float]:
+    """``G(E)`` over :data:`AMPLITUDES` and the phase-crossover frequency [Hz] of ``p``."""
+    m = margins(p)
+    if not math.isfinite(m.phase_crossover_hz):
+        return np.zeros_like(AMPLITUDES), math.nan
+    theta = 2.0 * math.pi * m.phase_crossover_hz * p.period
+    z = np.exp(1j * theta)
+    loop = abs(loop_response(p, np.array([theta]))[0])
+    filt = abs(force_filter_block(p).response(z)[0])
+    law = abs(force_law_block(p).response(z)[0])  # offset per force error [m/N]
+    diff = abs(1.0 - 1.0 / z)  # one tick's change per unit amplitude [-]
+    e_in = filt * AMPLITUDES
+    gating = p.law == "proportional"
+    n_dz = dead_zone_gain(e_in, p.dead_zone, gating=gating)
+    offset = law * n_dz * e_in  # the law's linear offset amplitude [m]
+    return loop * n_dz * saturation_gain(offset, offset_cap(p, diff)), float(m.phase_crossover_hz)
+
+
+def offset_cap(p: LoopParameters, diff: float) -> float:
+    """The caps on the law's offset, its speed and its step per tick as one cap on the offset's
+    amplitude at the frequency where one tick changes a unit sine by ``diff`` [m] (0: none).
+
+    At one frequency the three are the same sine scaled, so they act as one saturation at the
+    tightest of them (a product of their DFs would count the same clipping more than once).
+    """
+    caps = [c for c in (p.max_offset, p.max_speed * p.period / diff if p.max_speed > 0 else 0.0,
+                        p.step_clamp / diff if p.step_clamp > 0 else 0.0) if c > 0.0]
+    return min(caps) if caps else 0.0
+
+
+def describing_function(p: LoopParameters) -> DfResult:
+    """The first-harmonic balance of the loop ``p`` (module docstring)."""
+    g, f_hz = loop_gain_curve(p)
+    hit = np.nonzero(g >= 1.0)[0]
+    return DfResult(bool(hit.size), float(np.max(g)), f_hz,
+                    float(AMPLITUDES[hit[0]]) if hit.size else None,
+                    float(AMPLITUDES[hit[-1]]) if hit.size else None)
+
+
+def df_critical_gain_scale(p: LoopParameters, hi: float = 1e4, rel_tol: float = 1e-3) -> float:
+    """Smallest gain scale (relative to ``p``'s) with a limit cycle; ``inf`` if none up to
+    ``hi``."""
+
+    def unstable(s: float) -> bool:
+        return describing_function(p.with_(gain_scale=p.gain_scale * s)).unstable
+
+    if not unstable(hi):
+        return math.inf
+    lo_s, hi_s = 1e-6, hi
+    while hi_s / lo_s > 1.0 + rel_tol:
+        mid = math.sqrt(lo_s * hi_s)
+        lo_s, hi_s = (lo_s, mid) if unstable(mid) else (mid, hi_s)
+    return math.sqrt(lo_s * hi_s)
