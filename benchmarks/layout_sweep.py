@@ -2,15 +2,20 @@
 
 Cloth centres on a grid over the table (x 0.45 / 0.60 / 0.75 m, y −0.15 / 0 / 0.15 m), sizes
 0.3 × 0.5, 0.4 × 0.4 and 0.5 × 0.7 m, yaw 0° and 30°: 54 layouts of the ``two_folds`` cell
-(operator, seed and everything else as shipped). Per layout:
+(operator, seed and everything else as shipped). On that table every cloth that fits has a
+reachable plan for the person's corner, so three *far* layouts (54–56) move the table, the
+Kinect and the person 0.33 m further out and put a 0.3 × 0.5 m cloth at x = 1.05 m, beyond the
+arm's reach: they exercise the refusal (each run stops 20 s in). Per layout:
 
 * ``valid``: the Scenario loads (a cloth off the table, on the base or out of the Kinect's view
   is a configuration error and is not run);
 * ``map_feasible``: :func:`drake_fold.analysis.reach_map.layout_verdict` — every corner and
   edge mid-point a fold may hand the robot is reachable (grasp, travel, pre-grasp, lift, place);
 * the closed-loop run (``run_simulation``, default preset): folds completed, RMS following
-  error per fold, whether a plan was refused and how long after its Decide, and whether any
-  approach timed out (the failure the reach check exists to prevent).
+  error per fold, Decide's reach verdict per fold (``reachable``: the person's plan;
+  ``re-planned``: the other fold direction; ``refused``) and how long after its Decide a
+  refusal came, and whether any approach timed out (the failure the reach check exists to
+  prevent).
 
 Writes ``layout_sweep.json`` and prints a table. Run from the repository root:
 ``python benchmarks/layout_sweep.py [--jobs 2] [--out DIR] [--seed 0] [--only K,K,...]``.
@@ -30,12 +35,19 @@ CENTRES_X = (0.45, 0.60, 0.75)
 CENTRES_Y = (-0.15, 0.0, 0.15)
 SIZES = ((0.3, 0.5), (0.4, 0.4), (0.5, 0.7))
 YAWS = (0.0, 30.0)
+#: The far layouts: table, Kinect and person moved out by FAR_SHIFT [m], cloth centres [m].
+FAR_SHIFT = 0.33
+FAR_CENTRES = ((1.05, -0.2), (1.05, 0.0), (1.05, 0.2))
+FAR_DURATION = 20.0
 
 
 def layouts() -> list[dict]:
     """The swept layouts, in a fixed order."""
-    return [{"centre": [x, y], "size": list(size), "yaw_deg": yaw}
+    grid = [{"centre": [x, y], "size": list(size), "yaw_deg": yaw}
             for size, yaw, x, y in itertools.product(SIZES, YAWS, CENTRES_X, CENTRES_Y)]
+    far = [{"centre": list(c), "size": [0.3, 0.5], "yaw_deg": 0.0, "far": True}
+           for c in FAR_CENTRES]
+    return grid + far
 
 
 def scenario_for(layout: dict, seed: int):
@@ -48,6 +60,13 @@ def scenario_for(layout: dict, seed: int):
     s.cell.fabric_center_xy = list(layout["centre"])
     s.cell.fabric_yaw_deg = float(layout["yaw_deg"])
     s.fabric.size = list(layout["size"])
+    if layout.get("far"):
+        c = s.cell
+        c.table_center_xy = [c.table_center_xy[0] + FAR_SHIFT, c.table_center_xy[1]]
+        c.kinect_position = [c.kinect_position[0] + FAR_SHIFT, *c.kinect_position[1:]]
+        op = s.operator
+        op.standing_position = [op.standing_position[0] + FAR_SHIFT, *op.standing_position[1:]]
+        s.duration_limit = FAR_DURATION
     s.name = "layout_sweep"
     validate(s)
     return s
@@ -81,7 +100,16 @@ def run_layout(index: int, layout: dict, seed: int) -> dict:
     for e in refusals:
         before = [t for t in decide_t if t <= e["t"] + 1e-9]
         refusal_delay.append(e["t"] - before[-1] if before else float("nan"))
+    decide = []
+    for e in events:
+        if e["from"] != Phase.Decide.name:
+            continue
+        if "refused" in e["reason"]:
+            decide.append("refused")
+        elif e["to"] == Phase.RobotApproach.name:
+            decide.append("re-planned" if "re-planned" in e["reason"] else "reachable")
     out.update(
+        decide=decide,
         folds_completed=sum(1 for f in m["folds"] if f["completed"]),
         completed=bool(m["completed"]),
         following_error_cm=[f["following_error_cm"]["rms"] for f in m["folds"]],
@@ -93,13 +121,22 @@ def run_layout(index: int, layout: dict, seed: int) -> dict:
 
 
 def summary(rows: list[dict]) -> dict:
-    """The shares the reach issue asks for."""
+    """The shares the reach issue asks for, by the map's verdict and by Decide's."""
     valid = [r for r in rows if r["valid"]]
     feas = [r for r in valid if r["map_feasible"]]
     infeas = [r for r in valid if not r["map_feasible"]]
     done = [r for r in feas if r["completed"]]
     refused_in_time = [r for r in infeas if r["refused"] and max(r["refusal_delay_s"]) <= 1.0]
-    return {"layouts": len(rows), "valid": len(valid), "map_feasible": len(feas),
+    accepted = [r for r in valid if r["decide"] and not r["refused"]]
+    refused = [r for r in valid if r["refused"]]
+    return {"decide_accepted": len(accepted),
+            "decide_accepted_completed": sum(1 for r in accepted if r["completed"]),
+            "decide_accepted_completed_share":
+                sum(1 for r in accepted if r["completed"]) / len(accepted) if accepted else None,
+            "decide_refused": len(refused),
+            "decide_refused_within_1s": sum(1 for r in refused
+                                            if max(r["refusal_delay_s"]) <= 1.0),
+            "layouts": len(rows), "valid": len(valid), "map_feasible": len(feas),
             "feasible_completed": len(done),
             "feasible_completed_share": len(done) / len(feas) if feas else None,
             "map_infeasible": len(infeas),
@@ -112,20 +149,21 @@ def summary(rows: list[dict]) -> dict:
 
 def table(rows: list[dict]) -> str:
     """A markdown table of the rows."""
-    lines = ["| # | centre [m] | size [m] | yaw | map | folds | RMS per fold [cm] | refused "
-             "(after Decide) | note |", "|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| # | centre [m] | size [m] | yaw | map | Decide | folds | RMS per fold [cm] | "
+             "refused (after Decide) | note |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in sorted(rows, key=lambda r: r["index"]):
         c, s = r["centre"], r["size"]
-        head = f"| {r['index']} | ({c[0]:.2f}, {c[1]:+.2f}) | {s[0]:.1f} × {s[1]:.1f} | " \
+        far = " (far)" if r.get("far") else ""
+        head = f"| {r['index']} | ({c[0]:.2f}, {c[1]:+.2f}){far} | {s[0]:.1f} × {s[1]:.1f} | " \
                f"{r['yaw_deg']:.0f}° |"
         if not r["valid"]:
-            lines.append(f"{head} invalid | – | – | – | {r['why'][:70]} |")
+            lines.append(f"{head} invalid | – | – | – | – | {r['why'][:70]} |")
             continue
         rms = ", ".join(f"{e:.2f}" for e in r["following_error_cm"] if e == e)
         ref = ", ".join(f"{d:.2f} s" for d in r["refusal_delay_s"]) or "–"
         note = "" if r["completed"] else r["last_event"][:70]
         lines.append(f"{head} {'feasible' if r['map_feasible'] else 'infeasible'} | "
-                     f"{r['folds_completed']}/2 | {rms or '–'} | {ref} | {note} |")
+                     f"{', '.join(r['decide']) or '–'} | {r['folds_completed']}/2 | {rms or '–'} | {ref} | {note} |")
     return "\n".join(lines)
 
 
