@@ -29,6 +29,15 @@ gain scale (``s · N_sat(s x)`` is non-decreasing), so the DF boundary is found 
 The follower's and the arm's own speed limits are left out: they bound the cycle's amplitude,
 not whether it starts.
 
+*Operating point.* A follower with hand feed-forward (the MPC, the original) moves with the
+hand by itself, so the force error oscillates about zero, inside the dead zone, and the
+closed forms above apply. The admittance-only follower is dragged by the tension: while the
+person carries at ``v`` its law runs at ``v`` on an error ``δ + D v / s`` beyond the dead zone
+(:func:`operating_bias`). About that bias a small oscillation sees the dead zone's full slope
+and the speed cap's headroom ``max_speed − v``; their gains are then the first harmonics of
+the biased maps, computed by quadrature (:func:`first_harmonic_gain`), and small cycles obey
+the linear boundary.
+
 This is the standard first-harmonic approximation (each nonlinearity's gain taken at the
 amplitude the linear path hands it); it is checked against the full closed loop by
 ``--validate-full`` (:mod:`stability_full`).
@@ -96,8 +105,40 @@ class DfResult:
     cycle_amplitude_n: float | None
 
 
-def loop_gain_curve(p: LoopParameters) -> tuple[np.ndarray, float]:
-    """``G(E)`` over :data:`AMPLITUDES` and the phase-crossover frequency [Hz] of ``p``."""
+def first_harmonic_gain(fun, bias: float, amplitude: np.ndarray, samples: int = 512
+                        ) -> np.ndarray:
+    """``(1/(πA)) ∫ f(b + A sin θ) sin θ dθ`` over one period: the DF of the static map ``fun``
+    for a sine of ``amplitude`` about ``bias`` (midpoint rule; exact for trigonometric
+    polynomials of degree < ``samples``) [-]."""
+    a = np.asarray(amplitude, dtype=float)
+    th = (np.arange(samples) + 0.5) * (2.0 * math.pi / samples)
+    s = np.sin(th)
+    y = fun(bias + a[:, None] * s[None, :])
+    return (y * s[None, :]).mean(axis=1) * 2.0 / np.maximum(a, 1e-300)
+
+
+def _dead_zone(width: float):
+    return lambda x: np.sign(x) * np.maximum(np.abs(x) - width, 0.0)
+
+
+def _clip(limit: float):
+    return lambda x: np.clip(x, -limit, limit)
+
+
+def operating_bias(p: LoopParameters, carry_speed: float) -> tuple[float, float]:
+    """(force error [N], law speed [m/s]) about which the loop oscillates while the person
+    carries at ``carry_speed`` [m/s]. A follower with hand feed-forward moves with the hand
+    by itself (both 0); the admittance-only follower is dragged by the tension, so its law
+    runs at the carry speed on an error ``dead_zone + D v / s`` (mass–damper steady state)."""
+    if p.hand_feedforward or carry_speed <= 0.0 or p.law != "mass_damper":
+        return 0.0, 0.0
+    v = float(carry_speed)
+    return p.dead_zone + p.damping / p.gain_scale * v, v
+
+
+def loop_gain_curve(p: LoopParameters, carry_speed: float = 0.0) -> tuple[np.ndarray, float]:
+    """``G(E)`` over :data:`AMPLITUDES` and the phase-crossover frequency [Hz] of ``p``, the
+    person carrying at ``carry_speed`` [m/s] (:func:`operating_bias`)."""
     m = margins(p)
     if not math.isfinite(m.phase_crossover_hz):
         return np.zeros_like(AMPLITUDES), math.nan
@@ -108,10 +149,20 @@ def loop_gain_curve(p: LoopParameters) -> tuple[np.ndarray, float]:
     law = abs(force_law_block(p).response(z)[0])  # offset per force error [m/N]
     diff = abs(1.0 - 1.0 / z)  # one tick's change per unit amplitude [-]
     e_in = filt * AMPLITUDES
-    gating = p.law == "proportional"
-    n_dz = dead_zone_gain(e_in, p.dead_zone, gating=gating)
-    offset = law * n_dz * e_in  # the law's linear offset amplitude [m]
-    return loop * n_dz * saturation_gain(offset, offset_cap(p, diff)), float(m.phase_crossover_hz)
+    b_e, b_v = operating_bias(p, carry_speed)
+    if b_e == 0.0:
+        n_dz = dead_zone_gain(e_in, p.dead_zone, gating=p.law == "proportional")
+        offset = law * n_dz * e_in  # the law's linear offset amplitude [m]
+        return loop * n_dz * saturation_gain(offset, offset_cap(p, diff)), float(
+            m.phase_crossover_hz)
+    # About a bias (the admittance-only follower): the offset is the motion itself (its cap
+    # ends the fold, it does not clip the cycle); the speed cap clips speed b_v + V sin.
+    n_dz = first_harmonic_gain(_dead_zone(p.dead_zone), b_e, e_in) if p.dead_zone > 0 \
+        else np.ones_like(e_in)
+    speed = law * n_dz * e_in * diff / p.period
+    n_v = first_harmonic_gain(_clip(p.max_speed), b_v, speed) if p.max_speed > 0 \
+        else np.ones_like(e_in)
+    return loop * n_dz * n_v, float(m.phase_crossover_hz)
 
 
 def offset_cap(p: LoopParameters, diff: float) -> float:
@@ -126,21 +177,23 @@ def offset_cap(p: LoopParameters, diff: float) -> float:
     return min(caps) if caps else 0.0
 
 
-def describing_function(p: LoopParameters) -> DfResult:
-    """The first-harmonic balance of the loop ``p`` (module docstring)."""
-    g, f_hz = loop_gain_curve(p)
+def describing_function(p: LoopParameters, carry_speed: float = 0.0) -> DfResult:
+    """The first-harmonic balance of the loop ``p``, the person carrying at ``carry_speed``
+    [m/s] (module docstring)."""
+    g, f_hz = loop_gain_curve(p, carry_speed)
     hit = np.nonzero(g >= 1.0)[0]
     return DfResult(bool(hit.size), float(np.max(g)), f_hz,
                     float(AMPLITUDES[hit[0]]) if hit.size else None,
                     float(AMPLITUDES[hit[-1]]) if hit.size else None)
 
 
-def df_critical_gain_scale(p: LoopParameters, hi: float = 1e4, rel_tol: float = 1e-3) -> float:
-    """Smallest gain scale (relative to ``p``'s) with a limit cycle; ``inf`` if none up to
-    ``hi``."""
+def df_critical_gain_scale(p: LoopParameters, carry_speed: float = 0.0, hi: float = 1e4,
+                           rel_tol: float = 1e-3) -> float:
+    """Smallest gain scale (relative to ``p``'s) with a limit cycle, the person carrying at
+    ``carry_speed`` [m/s]; ``inf`` if none up to ``hi``."""
 
     def unstable(s: float) -> bool:
-        return describing_function(p.with_(gain_scale=p.gain_scale * s)).unstable
+        return describing_function(p.with_(gain_scale=p.gain_scale * s), carry_speed).unstable
 
     if not unstable(hi):
         return math.inf

@@ -15,6 +15,7 @@ import numpy as np
 from drake_fold.analysis.stability import analyze, margins
 from drake_fold.analysis.stability_cloth import cloth_stiffness_range
 from drake_fold.analysis.stability_crosscheck import cross_check
+from drake_fold.analysis.stability_describing import df_critical_gain_scale
 from drake_fold.analysis.stability_models import LoopParameters
 from drake_fold.analysis.stability_mpc import unconstrained_mpc_gains
 from drake_fold.analysis.stability_presets import loop_period, parameters_from_preset
@@ -94,6 +95,18 @@ def validation_axes(p: LoopParameters, points_per_axis: int = 10
     return gains, np.linspace(0.0, 0.4, points_per_axis), 16.0
 
 
+def gain_boundaries(p: LoopParameters, carry_speed: float) -> dict:
+    """The linear and the describing-function critical gain scales of ``p`` [-] (None:
+    none up to 1000× the linear one, or no force law), the person carrying at
+    ``carry_speed`` [m/s]."""
+    s_lin = critical_scale(p)
+    if not math.isfinite(s_lin):
+        return {"critical_gain_scale": None, "df_critical_gain_scale": None}
+    s_df = df_critical_gain_scale(p, carry_speed, hi=1e3 * s_lin)
+    return {"critical_gain_scale": s_lin, "df_critical_gain_scale": _num(s_df),
+            "df_carry_speed_mps": carry_speed}
+
+
 def stability_report(presets: list, cloth_stiffness: float | None = None,
                      delay_ms: float | None = None, validation_points_per_axis: int = 10,
                      maps: bool = True, scenario=None) -> dict:
@@ -141,6 +154,8 @@ def stability_report(presets: list, cloth_stiffness: float | None = None,
         else:
             over = [analyze(parameters_from_preset(pr, k, delay_ms)) for k in over_k]
         entry["stable_over_cloth_range"] = bool(all(r.stable for r in over))
+        entry.update(gain_boundaries(p, 0.0 if scenario is None
+                                     else float(scenario.operator.fold_speed)))
         entries.append(entry)
         checks.append(cross_check(pr, p).summary())
         gains, delays, duration = validation_axes(p, validation_points_per_axis)
@@ -180,13 +195,16 @@ def format_table(report: dict) -> str:
         return "inf" if x is None else format(x, fmt)
 
     lines = [f"{'preset':<12} {'stable':<6} {'GM [dB]':>8} {'PM [deg]':>9} "
-             f"{'DM [ms]':>9} {'rho':>9} {'rate [Hz]':>9} {'passive<[Hz]':>12}"]
+             f"{'DM [ms]':>9} {'rho':>9} {'rate [Hz]':>9} {'passive<[Hz]':>12} "
+             f"{'s* lin':>8} {'s* DF':>8}"]
     for e in report["presets"]:
         lines.append(
             f"{e['name']:<12} {'yes' if e['stable'] else 'NO':<6} "
             f"{f(e['gain_margin_db'], '8.2f'):>8} {f(e['phase_margin_deg'], '9.1f'):>9} "
             f"{f(e['delay_margin_ms'], '9.1f'):>9} {e['spectral_radius']:>9.6f} "
-            f"{e['command_rate_hz']:>9.3f} {e['passive_up_to_hz']:>12.3f}")
+            f"{e['command_rate_hz']:>9.3f} {e['passive_up_to_hz']:>12.3f} "
+            f"{f(e.get('critical_gain_scale'), '8.2f'):>8} "
+            f"{f(e.get('df_critical_gain_scale'), '8.2f'):>8}")
     v = report["validation"]
     c = report["cloth"]
     if "held_edges" in c:
