@@ -75,7 +75,7 @@ def test_biased_first_harmonic_matches_the_fft(bias):
     expected = [fft_gain(dz, a, bias) for a in AMPS]
     np.testing.assert_allclose(got, expected, atol=2e-3)
     if bias > 1.0:  # a sine that stays beyond the dead zone sees its full slope
-        small = AMPS < bias - 1.0
+        small = bias - 1.0 > AMPS
         np.testing.assert_allclose(got[small], 1.0, atol=1e-9)
 
 
