@@ -180,12 +180,14 @@ class TaskConfig:
                                       doc="... after this long with the goal commanded [s]")
     park_after_release: bool = spec(True, doc="after the rise, take the gripper to "
                                               "park_position")
-    park_position: list[float] = spec(factory=lambda: [0.30, 0.0, 0.65], lo=-3.0, hi=3.0,
+    park_position: list[float] = spec(factory=lambda: [0.35, 0.0, 0.50], lo=-3.0, hi=3.0,
                                       doc="where the gripper parks after a release, grasp point "
                                           "[x, y, z] in W [m]; empty: where it was when the task "
                                           "started. Choose it clear of the cloth, of the "
                                           "Kinect's view of the table and of the operator's "
-                                          "next reach")
+                                          "next reach, with the tool straight down inside the "
+                                          "joint limits at any yaw (the default: A6 about "
+                                          "-104°, 16° inside its limit)")
     grab: GrabConfig = spec(factory=GrabConfig)
     grasp: GraspConfig = spec(factory=GraspConfig)
 

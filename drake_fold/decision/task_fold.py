@@ -11,6 +11,7 @@ from drake_fold.body import HandState
 from drake_fold.config.task import TaskConfig
 from drake_fold.control.grasp_core import (
     GRIPPER_OPEN,
+    down_quaternion_wxyz,
     pinch_command,
     ramp_toward,
     update_slip,
@@ -128,9 +129,10 @@ def collaborate_step(s: TaskState, u: TaskInputs, cfg: TaskConfig,
 def release_step(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig) -> TaskState:
     """Place the corner at its end point, open the gripper, rise, park; then the next fold or Done.
 
-    Steps: 0 place, 1 open, 2 rise by ``retreat_height``, 3 to ``home_W`` (``park_position``, or
-    where the gripper was when the task started; only with ``park_after_release``). ``waypoints[0]`` holds the
-    current move's goal; ``end_since`` times the opening.
+    Steps: 0 place, 1 open, 2 rise by ``retreat_height``, 3 to ``home_W`` (``park_position``,
+    or where the gripper was when the task started; only with ``park_after_release``), tool
+    straight down, with ``release_timeout`` of its own. ``waypoints[0]`` holds the current
+    move's goal; ``end_since`` times the opening.
     """
     t = u.t
     if t - s.since > cfg.release_timeout:
@@ -158,8 +160,12 @@ def release_step(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig) -> Tas
     if s.release_step == 0:
         return replace(s, release_step=1, end_since=t, gripper=tuple(GRIPPER_OPEN))
     if s.release_step == 2 and cfg.park_after_release and all_finite(s.home_W):
-        return replace(s, release_step=3, waypoints=(tuple(s.home_W),),
-                       end_since=math.nan)
+        # The park is a move of its own (its length depends on the layout: own timeout) and
+        # the tool goes there straight down at its yaw (the fold's tilt is the fold's).
+        park = {"quat_wxyz": tuple(float(v) for v in down_quaternion_wxyz(u.ee_yaw_W))} \
+            if math.isfinite(u.ee_yaw_W) else {}
+        return replace(s, release_step=3, waypoints=(tuple(s.home_W),), end_since=math.nan,
+                       since=t, **park)
     if s.fold_index + 1 < cfg.folds:
         return transition(s, t, Phase.Setup, f"fold {s.fold_index + 1} done",
                           fold_index=s.fold_index + 1, mode=int(ControlMode.HOLD))
