@@ -7,9 +7,14 @@ naming the key, before anything is built.
 
 
 import dataclasses
+import math
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
+from pydrake.multibody.plant import MultibodyPlantConfig
+from pydrake.systems.analysis import SimulatorConfig
+from pydrake.visualization import VisualizationConfig
 
 from drake_fold.config.cell import ArmConfig, CellConfig, GripperConfig
 from drake_fold.config.fabric import FabricConfig
@@ -20,6 +25,11 @@ from drake_fold.config.task import TaskConfig
 from drake_fold.config.validation import ConfigError, load_typed, spec, validate
 from drake_fold.paths import scenarios_dir
 
+#: Allowed MultibodyPlant step of the cell [s] (the 4 ms control period is the usual one).
+TIME_STEP_RANGE = (1e-5, 0.01)
+CONTACT_MODELS = ("point", "hydroelastic", "hydroelastic_with_fallback")
+DISCRETE_APPROXIMATIONS = ("lagged", "sap", "similar", "tamsi")
+
 
 @dataclasses.dataclass
 class Scenario:
@@ -27,9 +37,23 @@ class Scenario:
 
     name: str = spec("two_folds", doc="scenario name (for reports)")
     station: str = spec("sim", choices=("sim", "hardware"), doc="which station to build")
-    time_step: float = spec(0.004, lo=1e-5, hi=0.01,
-                            doc="MultibodyPlant discrete step [s]; a command the controller "
-                                "computes at a tick is first applied one step later")
+    plant_config: MultibodyPlantConfig = spec(
+        factory=lambda: MultibodyPlantConfig(time_step=0.004, contact_model="point",
+                                             discrete_contact_approximation="lagged"),
+        doc="Drake's MultibodyPlantConfig of the simulated cell: time_step [s] (a command the "
+            "controller computes at a tick is first applied one step later; "
+            f"{TIME_STEP_RANGE[0]:g}..{TIME_STEP_RANGE[1]:g} s), contact_model "
+            "(point; hydroelastic*), discrete_contact_approximation (lagged; sap, similar, "
+            "tamsi)")
+    simulator_config: SimulatorConfig = spec(
+        factory=SimulatorConfig,
+        doc="Drake's SimulatorConfig (target_realtime_rate 0 = as fast as possible; "
+            "simulate --realtime sets it to 1)")
+    visualization: VisualizationConfig = spec(
+        factory=lambda: VisualizationConfig(publish_period=1.0 / 30.0, publish_proximity=False,
+                                            publish_contacts=False, publish_inertia=False),
+        doc="Drake's VisualizationConfig of the live Meshcat view (simulate --meshcat): "
+            "publish_period [s] and which layers to show")
     control_period: float = spec(0.004, lo=0.0005, hi=1.0,
                                 doc="controller tick [s] (the station differences commands over it; "
                                     "the simulation sets it from the controller preset)")
@@ -49,8 +73,14 @@ class Scenario:
     faults: list[FaultConfig] = spec(factory=list,
                                      doc="injected faults (drake_fold.config.faults; empty: none)")
 
+    #: Keys of older scenario files and where they went (a ConfigError says so).
+    MOVED_KEYS: ClassVar[dict[str, str]] = {
+        "time_step": "plant_config.time_step (Drake's MultibodyPlantConfig)"}
+
     def check(self) -> None:
-        """The cloth lies on the table, clear of the robot base and in the Kinect's view."""
+        """Drake's config structs hold usable values; the cloth lies on the table, clear of
+        the robot base and in the Kinect's view."""
+        check_drake_configs(self)
         xy = cloth_corners_xy(self)
         c = self.cell
         lo = np.asarray(c.table_center_xy) - 0.5 * np.asarray(c.table_size)
@@ -82,6 +112,29 @@ class Scenario:
             raise ConfigError(f"task.park_position: z = {park[2]:.3f} m is less than "
                               f"{PARK_CLEARANCE} m above the table top "
                               f"({c.table_top_height:.3f} m)")
+
+
+def check_drake_configs(s: Scenario) -> None:
+    """The Scenario's Drake config structs hold values the cell can run with (ConfigError
+    naming the key)."""
+    pc = s.plant_config
+    lo, hi = TIME_STEP_RANGE
+    if not (isinstance(pc.time_step, float) and lo <= pc.time_step <= hi):
+        raise ConfigError(f"plant_config.time_step: must be {lo:g}..{hi:g} s (the cell is a "
+                          f"discrete plant), got {pc.time_step!r}")
+    if pc.contact_model not in CONTACT_MODELS:
+        raise ConfigError(f"plant_config.contact_model: must be one of {list(CONTACT_MODELS)}, "
+                          f"got {pc.contact_model!r}")
+    if pc.discrete_contact_approximation not in DISCRETE_APPROXIMATIONS:
+        raise ConfigError(f"plant_config.discrete_contact_approximation: must be one of "
+                          f"{list(DISCRETE_APPROXIMATIONS)}, got "
+                          f"{pc.discrete_contact_approximation!r}")
+    rate = s.simulator_config.target_realtime_rate
+    if not (math.isfinite(rate) and rate >= 0.0):
+        raise ConfigError(f"simulator_config.target_realtime_rate: must be >= 0, got {rate!r}")
+    period = s.visualization.publish_period
+    if not (math.isfinite(period) and period > 0.0):
+        raise ConfigError(f"visualization.publish_period: must be > 0 s, got {period!r}")
 
 
 #: The cloth must stay this far from the robot base's axis in the table plane [m] (the LWR's

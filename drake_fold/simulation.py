@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.geometry import Meshcat
-from pydrake.systems.analysis import InitializeParams, Simulator
+from pydrake.systems.analysis import ApplySimulatorConfig, InitializeParams, Simulator
 from pydrake.systems.framework import (
     BasicVector,
     Context,
@@ -284,7 +284,9 @@ def run_simulation(scenario: Scenario, preset: ControllerPreset | None = None, *
     diagram.set_name("drake_fold_cell")
 
     sim = Simulator(diagram)
-    sim.set_target_realtime_rate(1.0 if realtime else 0.0)
+    ApplySimulatorConfig(scenario.simulator_config, sim)
+    if realtime:
+        sim.set_target_realtime_rate(1.0)
     if stop is not None:
         def monitor(context):
             if stop():

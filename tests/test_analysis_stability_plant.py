@@ -75,13 +75,13 @@ def test_parameters_follow_the_scenario_not_constants():
     pr = load_preset("default")
     base = parameters_from_scenario(sc, pr)
     # half an F/T sample, the plant step that first applies a command, the latency line
-    assert base.loop_delay == pytest.approx(0.5 / sc.ft_sensor.rate + sc.time_step
+    assert base.loop_delay == pytest.approx(0.5 / sc.ft_sensor.rate + sc.plant_config.time_step
                                             + sc.arm.command_latency)
     sc2 = dataclasses.replace(sc, arm=dataclasses.replace(sc.arm, command_latency=0.0151))
     later = parameters_from_scenario(sc2, pr)
     # the station's delay line rounds to the plant step (4 ms): 15.1 ms -> 16 ms
     assert later.loop_delay - base.loop_delay == pytest.approx(
-        round(0.0151 / sc.time_step) * sc.time_step - sc.arm.command_latency)
+        round(0.0151 / sc.plant_config.time_step) * sc.plant_config.time_step - sc.arm.command_latency)
     assert later.period == pr.period and later.filter_cutoff == pr.admittance.filter_cutoff
     assert spectral_radius(later) > spectral_radius(base) - 1e-12
     orig = parameters_from_scenario(sc, load_preset("original_intended"))

@@ -39,7 +39,8 @@ SCENARIO_CASES = [
     # absurd rates and steps
     ("kinect: {rate: 100000.0}", "kinect.rate"),
     ("ft_sensor: {rate: 0.5}", "ft_sensor.rate"),
-    ("time_step: 1.0e-9", "time_step"),
+    ("plant_config: {time_step: 1.0e-9}", "plant_config.time_step"),
+    ("time_step: 0.004", "time_step: moved to plant_config.time_step"),
     ("control_period: 100.0", "control_period"),
     ("camera: {rate: 1.0e6}", "camera.rate"),
     # bad choices and fault combinations

@@ -28,7 +28,7 @@ def test_shipped_two_folds_loads_with_defaults():
         ("cell: {table_hieght: 0.3}", "cell.table_hieght"),
         ("fabric: {areal_density: -1.0}", "fabric.areal_density"),
         ("fabric: {areal_density: .nan}", "fabric.areal_density"),
-        ("time_step: fast", "time_step"),
+        ("plant_config: {time_step: fast}", "plant_config"),
         ("station: robot", "station"),
         ("arm: {initial_q_deg: [0, 0, 0]}", "arm.initial_q_deg"),
         ("kinect: {rate: 1000.0}", "kinect.rate"),
@@ -69,3 +69,21 @@ def test_overrides_from_file(tmp_path):
     sc = load_scenario(p)
     assert sc.seed == 7 and sc.fabric.size == [0.4, 0.4]
     assert sc.fabric.areal_density == Scenario().fabric.areal_density
+
+
+def test_the_scenario_s_drake_plant_config_builds_the_plant():
+    from pydrake.multibody.plant import DiscreteContactApproximation
+
+    from drake_fold.station.sim_station import build_sim_station
+
+    sc = scenario_from_text("plant_config: {time_step: 0.002, discrete_contact_approximation: sap}")
+    assert sc.plant_config.contact_model == "point"  # the rest keeps the cell's default
+    parts = build_sim_station(sc)
+    assert parts.plant.time_step() == 0.002
+    assert (parts.plant.get_discrete_contact_approximation()
+            == DiscreteContactApproximation.kSap)
+
+
+def test_an_old_top_level_time_step_says_where_it_went():
+    with pytest.raises(ConfigError, match=r"time_step: moved to plant_config\.time_step"):
+        scenario_from_text("time_step: 0.004")

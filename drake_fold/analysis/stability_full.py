@@ -63,7 +63,7 @@ def probe_loop(scenario, preset, gain_scale: float = 1.0, added_latency: float =
 def critical_added_latency(scenario, preset, gain_scale: float, hi: float) -> float:
     """Smallest extra arm latency [s] ≤ ``hi`` that makes the probe's loop unstable (bisection
     on the spectral radius, plant-step resolution); ``inf`` if stable up to ``hi``."""
-    ts = float(scenario.time_step)
+    ts = float(scenario.plant_config.time_step)
 
     def unstable(d: float) -> bool:
         return spectral_radius(probe_loop(scenario, preset, gain_scale, d)) >= 1.0

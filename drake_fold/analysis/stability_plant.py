@@ -4,7 +4,7 @@ What the loop model of :mod:`stability_models` needs, each from where the runnin
 
 * command period: the preset's tick (the original: ``1 / original.command_rate``);
 * transport delay: the F/T sample-and-hold (half a sample period on average, ``ft_sensor.rate``)
-  plus one plant step (``time_step``: the plant first applies a command at the step after the
+  plus one plant step (``plant_config.time_step``: the plant first applies a command at the step after the
   tick that computed it) plus the arm's command latency (``arm.command_latency``, rounded to
   the plant step as the station's delay line does) plus any ``added_latency``;
 * force smoothing: the wrench filter's Kalman smoother (the preset's wrench configuration,
@@ -114,7 +114,7 @@ def servo_block(scenario, axis_W: np.ndarray, period: float) -> Lti:
     big[:2 * n, 2 * n:] = Bc * period
     E = expm(big)
     Ad, Bd = E[:2 * n, :2 * n], E[:2 * n, 2 * n:]
-    interp = max(float(scenario.time_step), period)
+    interp = max(float(scenario.plant_config.time_step), period)
     # state [q, v, u_prev]; inputs over the tick: q_d = u, v_d = (u − u_prev)/interp
     A = np.zeros((2 * n + 1, 2 * n + 1))
     A[:2 * n, :2 * n] = Ad
@@ -199,7 +199,7 @@ def parameters_from_scenario(scenario, preset, edge: FoldEdge | None = None,
     k_c = edge.stiffness if cloth_stiffness is None else float(cloth_stiffness)
     adm = preset.admittance
     T = loop_period(preset) if period is None else float(period)
-    ts = float(scenario.time_step)
+    ts = float(scenario.plant_config.time_step)
     latency = ts + round((scenario.arm.command_latency + added_latency) / ts) * ts
     ft_T = 1.0 / float(scenario.ft_sensor.rate)
     if delay is None:

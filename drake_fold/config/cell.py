@@ -51,7 +51,7 @@ class ArmConfig:
     # in hw/cell_fri.yaml; friOpen allows 1-100 ms) and the PC answers each at once with the
     # latest command (hardware-protocols.md section 2), so a command waits at most one cycle
     # plus the controller -> driver LCM hop. The simulated cell already applies a command one
-    # plant step (Scenario.time_step, 4 ms) after the tick that computed it, which covers that
+    # plant step (Scenario.plant_config.time_step, 4 ms) after the tick that computed it, which covers that
     # path; command_latency is any delay beyond it, in whole plant steps.
     # The KRC's own servo is not documented in the references: the simulated one is the joint
     # PD above (position_gain, damping_ratio), which `analyze stability` reads from the plant.

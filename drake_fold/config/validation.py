@@ -57,16 +57,24 @@ def _origin_args(tp: Any) -> tuple[Any, tuple]:
 
 
 def _check_raw(schema: Any, raw: Any, key: str) -> None:
-    """Check unknown keys and primitive types in raw YAML data against a dataclass schema."""
-    if dataclasses.is_dataclass(schema):
+    """Check unknown keys and primitive types in raw YAML data against a dataclass schema (or
+    a Drake config struct: a class with ``__fields__``)."""
+    if dataclasses.is_dataclass(schema) or hasattr(schema, "__fields__"):
         if raw is None:
             return
         if not isinstance(raw, dict):
             raise ConfigError(f"{key or '<top>'}: expected a mapping, got {type(raw).__name__}")
-        hints = typing.get_type_hints(schema)
-        names = {f.name for f in dataclasses.fields(schema)}
+        if dataclasses.is_dataclass(schema):
+            hints = typing.get_type_hints(schema)
+            names = {f.name for f in dataclasses.fields(schema)}
+        else:
+            hints = {f.name: f.type for f in schema.__fields__}
+            names = set(hints)
+        moved = getattr(schema, "MOVED_KEYS", {})
         for k, v in raw.items():
             sub = f"{key}.{k}" if key else str(k)
+            if k in moved and k not in names:
+                raise ConfigError(f"{sub}: moved to {moved[k]}")
             if k not in names:
                 raise ConfigError(f"{sub}: unknown key (allowed: {', '.join(sorted(names))})")
             _check_raw(hints[k], v, sub)

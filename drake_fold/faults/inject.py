@@ -173,7 +173,7 @@ class FaultWiring:
                         sys = builder.AddNamedSystem(name, BodyFrameTransform(f, X_WC, feet))
                 elif port == "lwr.position":
                     sys = builder.AddNamedSystem(name, CommandLinkFault(
-                        f, self.scenario.time_step))
+                        f, self.scenario.plant_config.time_step))
                 elif port == "lwr.status_stale":  # the frozen status, as the hw station flags it
                     sys = builder.AddNamedSystem(name, ArmStatusStale(f, ARM_STATUS_EXPIRY))
                     builder.Connect(t0, sys.GetInputPort("t0"))
@@ -181,7 +181,7 @@ class FaultWiring:
                     continue
                 else:
                     sys = builder.AddNamedSystem(name, VectorFault(f, _VECTOR_SIZES[port],
-                                                                   self.scenario.time_step))
+                                                                   self.scenario.plant_config.time_step))
                 builder.Connect(t0, sys.GetInputPort("t0"))
                 if port == "lwr.position":  # a station input: controller → fault → station
                     builder.Connect(sys.GetOutputPort("value"), station.GetInputPort(port))

@@ -15,7 +15,8 @@ station: sim
 # two_folds). On the 4 ms step seed 10's `original` dragged the lower layer 9 cm toward the
 # robot in fold 1, the refold corners kept the fold geometry's, and fold 2's grab was never
 # detected (19 of 20 folds; the refold corner prediction's fragility is open).
-time_step: 0.002
+plant_config:
+  time_step: 0.002
 control_period: 0.004
 arm:
   command_latency: 0.002

@@ -5,7 +5,8 @@
 # reach.tool_cone_deg (controllers/README.md). Every key is documented in drake_fold/config/*.py.
 name: seed_layout
 station: sim
-time_step: 0.004
+plant_config:
+  time_step: 0.004
 control_period: 0.004
 seed: 0
 controller: default

@@ -4,7 +4,8 @@
 # documented in drake_fold/config/*.py (units in each field's doc).
 name: two_folds_camera
 station: sim
-time_step: 0.004
+plant_config:
+  time_step: 0.004
 control_period: 0.004
 seed: 0
 controller: default

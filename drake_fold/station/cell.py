@@ -93,7 +93,7 @@ def add_cell_simulation(parts, scenario: Scenario, meshcat: Meshcat | None = Non
     # sensor's values). The physical wrench is the plant's reaction output, sampled at each
     # plant step; when the plant steps with the tick it changes only at the reads, so the
     # reading is computed when read, without a simulator stop between ticks.
-    steps = scenario.time_step / scenario.control_period
+    steps = scenario.plant_config.time_step / scenario.control_period
     ft = b.AddNamedSystem("ft.sensor_model", SimulatedFtSensor(
         scenario.ft_sensor, sub_seed(scenario.seed, "ft"), read_period=scenario.control_period,
         compute_on_read=abs(steps - round(steps)) < 1e-9 and round(steps) >= 1))
@@ -174,7 +174,8 @@ def add_cell_simulation(parts, scenario: Scenario, meshcat: Meshcat | None = Non
         from drake_fold.sim.cloth_meshcat import add_cloth_meshcat
         from drake_fold.viz import HandStateMarker
 
-        add_cloth_meshcat(b, fabric, meshcat, for_recording=meshcat_recording)
+        add_cloth_meshcat(b, fabric, meshcat, for_recording=meshcat_recording,
+                          publish_period=scenario.visualization.publish_period)
         marker = b.AddNamedSystem("viz.operator_hand", HandStateMarker(meshcat))
         b.Connect(operator.GetOutputPort("hand_grasp_point_W"), marker.GetInputPort("hand_W"))
         b.Connect(kinect.GetOutputPort("body_frames"), marker.GetInputPort("body_frames"))

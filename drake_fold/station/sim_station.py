@@ -14,13 +14,14 @@ commands. F/T: the reaction force of the weld between the sensor's tool face and
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
-from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Role
+from pydrake.geometry import Meshcat
+from pydrake.lcm import DrakeLcm
 from pydrake.multibody.plant import (
     AddMultibodyPlant,
     MultibodyPlant,
-    MultibodyPlantConfig,
 )
 from pydrake.systems.controllers import InverseDynamics
 from pydrake.systems.framework import Diagram, DiagramBuilder
@@ -32,6 +33,7 @@ from pydrake.systems.primitives import (
     PassThrough,
     StateInterpolatorWithDiscreteDerivative,
 )
+from pydrake.visualization import ApplyVisualizationConfig
 
 from drake_fold.scenario import Scenario, check_scenario
 from drake_fold.station.ft_reading import WeldWrenchSensor
@@ -81,8 +83,11 @@ def _gravity_model(scenario: Scenario) -> MultibodyPlant:
     return plant
 
 
-#: Period of the Meshcat views [s]: the arm and hand, and the cloth (the Kinect's 30 Hz).
-MESHCAT_PUBLISH_PERIOD = 1.0 / 30.0
+@functools.cache
+def _viz_lcm() -> DrakeLcm:
+    """The in-process LCM bus of the visualizers' LCM copy (one per process: the publishers
+    keep a pointer to it, so it must outlive every Diagram that uses it)."""
+    return DrakeLcm("memq://")
 
 
 def build_sim_station(scenario: Scenario, meshcat: Meshcat | None = None) -> SimStationParts:
@@ -92,9 +97,7 @@ def build_sim_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Sim
     """
     check_scenario(scenario)
     builder = DiagramBuilder()
-    plant, scene_graph = AddMultibodyPlant(
-        MultibodyPlantConfig(time_step=scenario.time_step, contact_model="point",
-                             discrete_contact_approximation="lagged"), builder)
+    plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
     plant.set_name("plant")
     models = add_cell_models(plant, scenario)
     set_pd_gains(plant, scenario, models)
@@ -110,7 +113,7 @@ def build_sim_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Sim
     # ---- arm command path: lwr.position → [latency] → desired state, plus gravity ff.
     cmd_in = builder.AddNamedSystem("lwr.position_input", PassThrough(7))
     cmd = cmd_in.get_output_port()
-    steps = int(round(scenario.arm.command_latency / scenario.time_step))
+    steps = int(round(scenario.arm.command_latency / scenario.plant_config.time_step))
     if steps > 0:
         # The delay line carries the command relative to the initial pose, so its zero
         # initial state means "hold q0" (not "go to q = 0") for the first latency's worth.
@@ -119,7 +122,7 @@ def build_sim_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Sim
         builder.Connect(cmd, rel.get_input_port(0))
         builder.Connect(minus_q0.get_output_port(), rel.get_input_port(1))
         delay = builder.AddNamedSystem(
-            "lwr.command_latency", DiscreteTimeDelay(scenario.time_step, steps, 7))
+            "lwr.command_latency", DiscreteTimeDelay(scenario.plant_config.time_step, steps, 7))
         builder.Connect(rel.get_output_port(), delay.get_input_port())
         back = builder.AddNamedSystem("lwr.command_plus_q0", Adder(2, 7))
         plus_q0 = builder.AddNamedSystem("lwr.plus_q0", ConstantVectorSource(q0))
@@ -129,7 +132,7 @@ def build_sim_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Sim
     # The desired velocity is the command's difference over the controller tick (the KRC's
     # interpolation period): differencing a staircase at the plant step would make the servo
     # chatter at 1/time_step.
-    interp_period = max(scenario.time_step, scenario.control_period)
+    interp_period = max(scenario.plant_config.time_step, scenario.control_period)
     interp = builder.AddNamedSystem(
         "lwr.desired_state", StateInterpolatorWithDiscreteDerivative(
             7, interp_period, suppress_initial_transient=True))
@@ -182,10 +185,10 @@ def build_sim_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Sim
     builder.ExportOutput(ft.get_output_port(), "truth.ft_wrench")
 
     if meshcat is not None:
-        MeshcatVisualizer.AddToBuilder(
-            builder, scene_graph, meshcat,
-            MeshcatVisualizerParams(role=Role.kIllustration, prefix="illustration",
-                                    publish_period=MESHCAT_PUBLISH_PERIOD))
+        # Drake's visualizers as the Scenario's VisualizationConfig says; their LCM copy goes
+        # to an in-process bus (no network traffic).
+        ApplyVisualizationConfig(scenario.visualization, builder, plant=plant,
+                                 scene_graph=scene_graph, meshcat=meshcat, lcm=_viz_lcm())
     return SimStationParts(builder=builder, plant=plant, scene_graph=scene_graph, models=models)
 
 
