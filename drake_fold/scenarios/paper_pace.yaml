@@ -34,3 +34,7 @@ operator:
   lift_per_flap: 1.0              # the hand rises the flap's length (see above)
   adapt_to_robot: true
   adapt_distance: 0.05            # [m]
+task:
+  # The seed ran each fold as a separate run from the robot's start pose (it had no second-fold
+  # logic, seed-system-facts.md §4.4): between the folds the arm goes back to its start pose.
+  park_position: []
