@@ -31,6 +31,12 @@ CONTACT_MODELS = ("point", "hydroelastic", "hydroelastic_with_fallback")
 DISCRETE_APPROXIMATIONS = ("lagged", "sap", "similar", "tamsi")
 
 
+#: The Scenario's fields that are Drake config structs, and their types.
+DRAKE_CONFIG_FIELDS = {"plant_config": MultibodyPlantConfig,
+                       "simulator_config": SimulatorConfig,
+                       "visualization": VisualizationConfig}
+
+
 @dataclasses.dataclass
 class Scenario:
     """Top-level configuration of a drake_fold run."""
@@ -72,6 +78,24 @@ class Scenario:
     task: TaskConfig = spec(factory=TaskConfig)
     faults: list[FaultConfig] = spec(factory=list,
                                      doc="injected faults (drake_fold.config.faults; empty: none)")
+
+    def __getstate__(self) -> dict:
+        """Picklable state (worker processes get Scenarios): Drake's config structs, which
+        do not pickle, travel as their YAML."""
+        from pydrake.common.yaml import yaml_dump_typed
+
+        state = dict(self.__dict__)
+        for name in DRAKE_CONFIG_FIELDS:
+            state[name] = yaml_dump_typed(state[name])
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        from pydrake.common.yaml import yaml_load_typed
+
+        state = dict(state)
+        for name, schema in DRAKE_CONFIG_FIELDS.items():
+            state[name] = yaml_load_typed(schema=schema, data=state[name])
+        self.__dict__.update(state)
 
     #: Keys of older scenario files and where they went (a ConfigError says so).
     MOVED_KEYS: ClassVar[dict[str, str]] = {

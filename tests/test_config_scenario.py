@@ -87,3 +87,15 @@ def test_the_scenario_s_drake_plant_config_builds_the_plant():
 def test_an_old_top_level_time_step_says_where_it_went():
     with pytest.raises(ConfigError, match=r"time_step: moved to plant_config\.time_step"):
         scenario_from_text("time_step: 0.004")
+
+
+def test_a_scenario_pickles_for_worker_processes_with_its_drake_configs():
+    import pickle
+
+    sc = scenario_from_text("plant_config: {time_step: 0.002}\n"
+                            "visualization: {publish_period: 0.05}\nseed: 7")
+    back = pickle.loads(pickle.dumps(sc))
+    assert back.plant_config.time_step == 0.002
+    assert back.plant_config.discrete_contact_approximation == "lagged"
+    assert back.visualization.publish_period == 0.05
+    assert back.seed == 7 and back.fabric == sc.fabric
