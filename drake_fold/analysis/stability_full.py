@@ -1,19 +1,27 @@
 """Validation of the stability analysis against the full closed loop (``--validate-full``).
 
-Per preset, a grid of probes (:mod:`stability_full_runs`) is placed around the boundary the
+Per preset, a grid of probes (:mod:`stability_full_runs`) is placed around the boundaries the
 analysis predicts for the probe's plant (the scenario with fold 1's held edge along W y):
 
 * gain line, no added latency: ``gain_scale = f · s*`` for ``f`` in :data:`GAIN_FACTORS`
-  (``s*``: the predicted critical gain scale);
+  (``s*``: the linear analysis' critical gain scale), and ``f · s_DF`` for ``f`` in
+  :data:`DF_FACTORS` where the describing function (:mod:`stability_describing`: the law's
+  dead zone and caps) puts a finite boundary ``s_DF`` within :data:`DF_LINE_MAX` · s*;
 * delay line, at ``gain_scale = DELAY_LINE_GAIN · s*``: ``added latency = f · d*`` for ``f``
-  in :data:`DELAY_FACTORS` (``d*``: the predicted critical extra latency), where ``d*`` fits
-  the control horizon; otherwise (the original's 0.89 s tick) more gain points instead.
+  in :data:`DELAY_FACTORS` (``d*``: the linear critical extra latency), where ``d*`` fits
+  the control horizon; otherwise (the original's 0.89 s tick) more gain points instead;
+* *linear* probes (presets with a dead zone, not the original's follower): the law's dead
+  zone removed and its caps raised (:func:`stability_full_runs.linearised_preset`), gain
+  ``f · s*_lin`` for ``f`` in :data:`LINEAR_FACTORS` — the loop the linear model describes.
 
 Each probe is measured by :func:`stability_oscillation.measure`; a probe whose fold 1 never
 reached Collaborate (the task held or aborted before) is listed under ``no_collaborate`` and
-left out of the counts. *Agreement* is the fraction of the other probes whose verdict (unstable or not) equals the prediction (spectral radius ≥ 1). The
-observed boundary on a line is the geometric mean of the largest stable and the smallest
-unstable probe when the line brackets one; the boundary error is ``predicted / observed − 1``.
+left out of the counts. The *prediction* of a probe is the describing function's (a limit
+cycle exists); without dead zone and caps it is the linear one (spectral radius ≥ 1), which
+is also reported (``predicted_unstable_linear``, ``agreement_linear_model``). *Agreement* is
+the fraction of probes whose observed verdict equals the prediction. The observed boundary on
+a line is the geometric mean of the largest stable and the smallest unstable probe when the
+line brackets one; a boundary error is ``predicted / observed − 1``.
 """
 
 from __future__ import annotations
@@ -26,9 +34,11 @@ import time
 import numpy as np
 
 from drake_fold.analysis.stability import critical_gain_scale, spectral_radius
+from drake_fold.analysis.stability_describing import describing_function, df_critical_gain_scale
 from drake_fold.analysis.stability_full_runs import (
     check_gain_scale,
     check_latency,
+    linearised_preset,
     probe_scenario,
     run_probe,
 )
@@ -39,6 +49,11 @@ GAIN_FACTORS = (0.4, 0.7, 1.4, 2.0)
 DELAY_FACTORS = (0.4, 0.7, 1.4, 2.0)
 EXTRA_GAIN_FACTORS = (0.55, 0.85, 1.2, 3.0)
 DELAY_LINE_GAIN = 0.7
+#: Gain points around the DF boundary ``s_DF`` of the shipped law (where it is finite and
+#: within :data:`DF_LINE_MAX` · s*), and of the linear probes around ``s*``.
+DF_FACTORS = (0.7, 1.4)
+DF_LINE_MAX = 20.0
+LINEAR_FACTORS = (0.7, 1.4, 2.0)
 #: Carry speed of the probe's operator per follower [m/s] (Collaborate ≈ 6 s, original ≈ 10 s).
 PROBE_SPEED = {"mpc": 0.05, "admittance": 0.05, "original": 0.03}
 
@@ -51,6 +66,7 @@ class Probe:
     line: str
     gain_scale: float
     added_latency: float
+    family: str = "shipped"
 
 
 def probe_loop(scenario, preset, gain_scale: float = 1.0, added_latency: float = 0.0):
@@ -60,13 +76,18 @@ def probe_loop(scenario, preset, gain_scale: float = 1.0, added_latency: float =
     return parameters_from_scenario(sc, preset, edge, gain_scale=gain_scale)
 
 
-def critical_added_latency(scenario, preset, gain_scale: float, hi: float) -> float:
-    """Smallest extra arm latency [s] ≤ ``hi`` that makes the probe's loop unstable (bisection
-    on the spectral radius, plant-step resolution); ``inf`` if stable up to ``hi``."""
+def critical_added_latency(scenario, preset, gain_scale: float, hi: float,
+                           describing: bool = False) -> float:
+    """Smallest extra arm latency [s] ≤ ``hi`` that makes the probe's loop unstable (bisection,
+    plant-step resolution): by the spectral radius, or with ``describing`` by the
+    describing function; ``inf`` if stable up to ``hi``."""
     ts = float(scenario.plant_config.time_step)
 
     def unstable(d: float) -> bool:
-        return spectral_radius(probe_loop(scenario, preset, gain_scale, d)) >= 1.0
+        p = probe_loop(scenario, preset, gain_scale, d)
+        if describing:
+            return describing_function(p, PROBE_SPEED[preset.follower]).unstable
+        return spectral_radius(p) >= 1.0
 
     if not unstable(hi):
         return math.inf
@@ -78,36 +99,53 @@ def critical_added_latency(scenario, preset, gain_scale: float, hi: float) -> fl
 
 
 def design_grid(scenario, preset) -> tuple[list[Probe], dict]:
-    """The probes of one preset and the predicted boundary (module docstring)."""
-    s_star = critical_gain_scale(probe_loop(scenario, preset))
+    """The probes of one preset and the predicted boundaries (module docstring)."""
+    base = probe_loop(scenario, preset)
+    s_star = critical_gain_scale(base)
     if not math.isfinite(s_star):
         raise ValueError(f"{preset.name}: the analysis predicts no gain limit (law off?)")
+    s_df = df_critical_gain_scale(base, PROBE_SPEED[preset.follower], hi=DF_LINE_MAX * s_star)
     probes = [Probe(preset.name, "gain", f * s_star, 0.0) for f in GAIN_FACTORS]
+    if math.isfinite(s_df):
+        probes += [Probe(preset.name, "gain", f * s_df, 0.0) for f in DF_FACTORS]
     horizon = preset.mpc.horizon * preset.mpc.step
-    hi = 0.95 * horizon - scenario.arm.command_latency
+    hi = (0.95 * horizon - scenario.arm.command_latency) / max(DELAY_FACTORS)
     g_d = DELAY_LINE_GAIN * s_star
-    d_star = critical_added_latency(scenario, preset, g_d, hi / max(DELAY_FACTORS))
+    d_star = critical_added_latency(scenario, preset, g_d, hi)
+    d_df = critical_added_latency(scenario, preset, g_d, max(DELAY_FACTORS) * hi,
+                                  describing=True)
     if math.isfinite(d_star):
         probes += [Probe(preset.name, "delay", g_d, f * d_star) for f in DELAY_FACTORS]
     else:
         probes += [Probe(preset.name, "gain", f * s_star, 0.0) for f in EXTRA_GAIN_FACTORS]
-    return probes, {"critical_gain_scale": s_star, "delay_line_gain_scale": g_d,
-                    "critical_added_latency_s": d_star}
+    lin = linearised_preset(preset)
+    s_lin = critical_gain_scale(probe_loop(scenario, lin))
+    has_nonlinearity = preset.admittance.dead_zone > 0.0
+    if preset.follower != "original" and has_nonlinearity and math.isfinite(s_lin):
+        probes += [Probe(preset.name, "gain", f * s_lin, 0.0, "linear") for f in LINEAR_FACTORS]
+    return probes, {"critical_gain_scale": s_star, "df_critical_gain_scale": s_df,
+                    "delay_line_gain_scale": g_d, "critical_added_latency_s": d_star,
+                    "df_critical_added_latency_s": d_df, "linear_critical_gain_scale": s_lin}
 
 
 def _run_one(args) -> dict:
     scenario, preset, probe = args
+    if probe.family == "linear":
+        preset = linearised_preset(preset)
     p = probe_loop(scenario, preset, probe.gain_scale, probe.added_latency)
     rho = spectral_radius(p)
+    df = describing_function(p, PROBE_SPEED[preset.follower])
     speed = PROBE_SPEED[preset.follower]
     w0 = time.perf_counter()
     run = run_probe(scenario, preset, probe.gain_scale, probe.added_latency, speed)
     stopped = bool(run.safety_causes)
     osc = measure(run.t, run.force_W, np.array([0.0, 1.0, 0.0]), run.collaborate, p.period,
                   stopped)
-    return {"preset": probe.preset, "line": probe.line, "gain_scale": probe.gain_scale,
-            "added_latency_ms": probe.added_latency * 1e3,
-            "predicted_spectral_radius": rho, "predicted_unstable": bool(rho >= 1.0),
+    return {"preset": probe.preset, "family": probe.family, "line": probe.line,
+            "gain_scale": probe.gain_scale, "added_latency_ms": probe.added_latency * 1e3,
+            "predicted_spectral_radius": rho, "predicted_unstable_linear": bool(rho >= 1.0),
+            "predicted_unstable": df.unstable, "df_max_gain": df.max_gain,
+            "df_cycle_amplitude_n": df.cycle_amplitude_n,
             "predicted_growth_rate_per_s": math.log(max(rho, 1e-300)) / p.period,
             "collaborate_s": None if run.collaborate is None else
             [run.collaborate[0], run.collaborate[1]],
@@ -128,6 +166,60 @@ def _observed_boundary(points: list[dict], key: str) -> dict:
             "monotone": monotone}
 
 
+def _boundary_error(predicted: float, observed: dict) -> float | None:
+    """``predicted / observed − 1`` where both are finite (None otherwise)."""
+    est = observed["estimate"]
+    if est is None or not math.isfinite(predicted):
+        return None
+    return predicted / est - 1.0
+
+
+def _agreement(rows: list[dict], key: str) -> float:
+    return float(np.mean([r[key] == r["unstable"] for r in rows])) if rows else math.nan
+
+
+def _preset_entry(pr, every: list[dict], d: dict) -> dict:
+    """One preset's ``per_preset`` entry (module docstring)."""
+    rs = [r for r in every if r["valid"]]
+    shipped = [r for r in rs if r["family"] == "shipped"]
+    linear = [r for r in rs if r["family"] == "linear"]
+    obs_g = _observed_boundary([r for r in shipped if r["line"] == "gain"], "gain_scale")
+    entry = {"name": pr.name, "points": len(rs), "agreement": _agreement(rs, "predicted_unstable"),
+             "agreement_linear_model": _agreement(rs, "predicted_unstable_linear"),
+             "no_collaborate": [{"gain_scale": r["gain_scale"], "added_latency_ms":
+                                 r["added_latency_ms"], "final_phase": r["final_phase"]}
+                                for r in every if not r["valid"]],
+             "predicted_critical_gain_scale": d["critical_gain_scale"],
+             "df_critical_gain_scale": _finite(d["df_critical_gain_scale"]),
+             "observed_gain_boundary": obs_g,
+             "gain_boundary_error": _boundary_error(d["df_critical_gain_scale"], obs_g),
+             "linear_gain_boundary_error": _boundary_error(d["critical_gain_scale"], obs_g),
+             "probes": sorted(every, key=lambda r: (r["family"], r["line"], r["gain_scale"],
+                                                 r["added_latency_ms"]))}
+    if linear:
+        obs_l = _observed_boundary(linear, "gain_scale")
+        entry.update({"linear_probe_critical_gain_scale": d["linear_critical_gain_scale"],
+                      "observed_linear_probe_gain_boundary": obs_l,
+                      "linear_probe_gain_boundary_error":
+                          _boundary_error(d["linear_critical_gain_scale"], obs_l)})
+    delay_line = [r for r in shipped if r["line"] == "delay"]
+    if delay_line:
+        obs_d = _observed_boundary(delay_line, "added_latency_ms")
+        pred = d["critical_added_latency_s"] * 1e3
+        pred_df = d["df_critical_added_latency_s"] * 1e3
+        entry.update({"delay_line_gain_scale": d["delay_line_gain_scale"],
+                      "predicted_critical_added_latency_ms": pred,
+                      "df_critical_added_latency_ms": _finite(pred_df),
+                      "observed_delay_boundary_ms": obs_d,
+                      "delay_boundary_error": _boundary_error(pred_df, obs_d),
+                      "linear_delay_boundary_error": _boundary_error(pred, obs_d)})
+    return entry
+
+
+def _finite(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
 def validate_full(scenario, presets: list, workers: int = 2, log=print) -> dict:
     """Run every probe of every preset; the ``validation_full`` entry of stability.json."""
     jobs, designs = [], {}
@@ -142,49 +234,24 @@ def validate_full(scenario, presets: list, workers: int = 2, log=print) -> dict:
     ctx = mp.get_context("spawn")
     results = []
     with ctx.Pool(max(1, int(workers))) as pool:
-        for r in pool.imap_unordered(_run_one, jobs):
-            log(f"  {r['preset']:<18} {r['line']:<5} gain x{r['gain_scale']:<8.3f} "
-                f"+{r['added_latency_ms']:6.1f} ms  predicted "
-                f"{'unstable' if r['predicted_unstable'] else 'stable':<8} observed "
+        for n, r in enumerate(pool.imap_unordered(_run_one, jobs), 1):
+            sigma = r["growth_rate_per_s"]
+            amp = r["amplitude_max_n"]
+            log(f"  [{n}/{len(jobs)}] {r['preset']:<18} {r['family']:<7} {r['line']:<5} "
+                f"gain x{r['gain_scale']:<8.3f} +{r['added_latency_ms']:6.1f} ms  predicted "
+                f"{'unstable' if r['predicted_unstable'] else 'stable':<8} (linear "
+                f"{'unstable' if r['predicted_unstable_linear'] else 'stable':<8}) observed "
                 f"{'unstable' if r['unstable'] else 'stable':<8} sigma "
-                f"{r['growth_rate_per_s'] if r['growth_rate_per_s'] is not None else float('nan'):6.2f}/s "
-                f"amp {r['amplitude_max_n'] if r['amplitude_max_n'] is not None else float('nan'):5.2f} N "
+                f"{sigma if sigma is not None else float('nan'):6.2f}/s "
+                f"amp {amp if amp is not None else float('nan'):5.2f} N "
                 f"({r['wall_time_s']:.0f} s)")
             results.append(r)
     for r in results:  # a probe whose fold never reached Collaborate says nothing of the loop
         r["valid"] = r["collaborate_s"] is not None
-    per = []
-    for pr in presets:
-        every = [r for r in results if r["preset"] == pr.name]
-        rs = [r for r in every if r["valid"]]
-        agree = float(np.mean([r["predicted_unstable"] == r["unstable"] for r in rs])) \
-            if rs else math.nan
-        d = designs[pr.name]
-        gain_line = [r for r in rs if r["line"] == "gain"]
-        delay_line = [r for r in rs if r["line"] == "delay"]
-        obs_g = _observed_boundary(gain_line, "gain_scale")
-        err_g = (d["critical_gain_scale"] / obs_g["estimate"] - 1.0) if obs_g["estimate"] else None
-        entry = {"name": pr.name, "points": len(rs), "agreement": agree,
-                 "no_collaborate": [{"gain_scale": r["gain_scale"], "added_latency_ms":
-                                     r["added_latency_ms"], "final_phase": r["final_phase"]}
-                                    for r in every if not r["valid"]],
-                 "predicted_critical_gain_scale": d["critical_gain_scale"],
-                 "observed_gain_boundary": obs_g, "gain_boundary_error": err_g,
-                 "probes": sorted(every, key=lambda r: (r["line"], r["gain_scale"],
-                                                     r["added_latency_ms"]))}
-        if delay_line:
-            obs_d = _observed_boundary(delay_line, "added_latency_ms")
-            pred = d["critical_added_latency_s"] * 1e3
-            entry.update({"delay_line_gain_scale": d["delay_line_gain_scale"],
-                          "predicted_critical_added_latency_ms": pred,
-                          "observed_delay_boundary_ms": obs_d,
-                          "delay_boundary_error": (pred / obs_d["estimate"] - 1.0)
-                          if obs_d["estimate"] else None})
-        per.append(entry)
+    per = [_preset_entry(pr, [r for r in results if r["preset"] == pr.name], designs[pr.name])
+           for pr in presets]
     valid = [r for r in results if r["valid"]]
-    n = len(valid)
-    agreement = float(np.mean([r["predicted_unstable"] == r["unstable"] for r in valid])) \
-        if valid else math.nan
-    return {"points": n, "agreement": agreement, "per_preset": per,
-            "scenario": scenario.name, "arm_command_latency_ms":
-            scenario.arm.command_latency * 1e3}
+    return {"points": len(valid), "agreement": _agreement(valid, "predicted_unstable"),
+            "agreement_linear_model": _agreement(valid, "predicted_unstable_linear"),
+            "per_preset": per, "scenario": scenario.name,
+            "arm_command_latency_ms": scenario.arm.command_latency * 1e3}

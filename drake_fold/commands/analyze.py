@@ -59,15 +59,24 @@ def format_full(full: dict) -> str:
     def pct(x):
         return "n/a (not bracketed)" if x is None else f"{100.0 * x:+.0f} %"
 
+    def scale(x):
+        return "none" if x is None else f"x{x:.2f}"
+
     lines = [f"validation_full: {full['points']} full-loop probes, agreement "
-             f"{full['agreement']:.3f}"]
+             f"{full['agreement']:.3f} (describing function; linear model "
+             f"{full['agreement_linear_model']:.3f})"]
     for e in full["per_preset"]:
         line = (f"  {e['name']:<18} agreement {e['agreement']:.3f} ({e['points']} points); "
-                f"gain boundary predicted x{e['predicted_critical_gain_scale']:.2f}, error "
-                f"{pct(e['gain_boundary_error'])}")
+                f"gain boundary: linear x{e['predicted_critical_gain_scale']:.2f}, DF "
+                f"{scale(e['df_critical_gain_scale'])}, error {pct(e['gain_boundary_error'])}")
+        if "linear_probe_gain_boundary_error" in e:
+            line += (f"; linearised law: predicted x{e['linear_probe_critical_gain_scale']:.2f}"
+                     f", error {pct(e['linear_probe_gain_boundary_error'])}")
         if "delay_boundary_error" in e:
-            line += (f"; delay boundary at x{e['delay_line_gain_scale']:.2f} predicted "
-                     f"+{e['predicted_critical_added_latency_ms']:.0f} ms, error "
+            df = e["df_critical_added_latency_ms"]
+            line += (f"; delay boundary at x{e['delay_line_gain_scale']:.2f}: linear "
+                     f"+{e['predicted_critical_added_latency_ms']:.0f} ms, DF "
+                     f"{'none' if df is None else f'+{df:.0f} ms'}, error "
                      f"{pct(e['delay_boundary_error'])}")
         lines.append(line)
     return "\n".join(lines)
