@@ -34,7 +34,9 @@ def register(subparsers) -> None:
     s.add_argument("--validate-full", action="store_true",
                    help="also run the full closed loop (drake-fold simulate, cut to fold 1) "
                         "on a grid of gain scales and added latencies around the predicted "
-                        "boundary of each preset with a force law; adds validation_full")
+                        "boundaries of each preset with a force law (and with its dead zone "
+                        "removed), scored against the describing-function prediction; adds "
+                        "validation_full (about 9 min on 2 cores)")
     s.add_argument("--workers", type=number(1, 64, integer=True), default=2, metavar="N",
                    help="parallel simulations for --validate-full (default 2)")
     s.add_argument("--force", action="store_true", help="replace a non-empty --out")
