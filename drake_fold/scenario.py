@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import ClassVar
 
 import numpy as np
+from pydrake.multibody.parsing import ModelDirective, ModelDirectives
 from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.analysis import SimulatorConfig
 from pydrake.visualization import VisualizationConfig
@@ -29,6 +30,12 @@ from drake_fold.paths import scenarios_dir
 TIME_STEP_RANGE = (1e-5, 0.01)
 CONTACT_MODELS = ("point", "hydroelastic", "hydroelastic_with_fallback")
 DISCRETE_APPROXIMATIONS = ("lagged", "sap", "similar", "tamsi")
+
+
+def _default_directives() -> list:
+    from drake_fold.station.directives import default_directives
+
+    return default_directives()
 
 
 #: The Scenario's fields that are Drake config structs, and their types.
@@ -55,6 +62,11 @@ class Scenario:
         factory=SimulatorConfig,
         doc="Drake's SimulatorConfig (target_realtime_rate 0 = as fast as possible; "
             "simulate --realtime sets it to 1)")
+    directives: list[ModelDirective] = spec(
+        factory=lambda: _default_directives(),
+        doc="Drake model directives that place the robot: the arm (model 'lwr') welded to the "
+            "world, the F/T sensor ('ati_gamma') to its flange, the gripper ('reflex') to the "
+            "sensor's ft_sensor frame; the table and the Kinect are cell: keys")
     visualization: VisualizationConfig = spec(
         factory=lambda: VisualizationConfig(publish_period=1.0 / 30.0, publish_proximity=False,
                                             publish_contacts=False, publish_inertia=False),
@@ -87,6 +99,7 @@ class Scenario:
         state = dict(self.__dict__)
         for name in DRAKE_CONFIG_FIELDS:
             state[name] = yaml_dump_typed(state[name])
+        state["directives"] = yaml_dump_typed(ModelDirectives(directives=state["directives"]))
         return state
 
     def __setstate__(self, state: dict) -> None:
@@ -95,6 +108,8 @@ class Scenario:
         state = dict(state)
         for name, schema in DRAKE_CONFIG_FIELDS.items():
             state[name] = yaml_load_typed(schema=schema, data=state[name])
+        state["directives"] = list(yaml_load_typed(schema=ModelDirectives,
+                                                   data=state["directives"]).directives)
         self.__dict__.update(state)
 
     #: Keys of older scenario files and where they went (a ConfigError says so).
@@ -105,6 +120,11 @@ class Scenario:
         """Drake's config structs hold usable values; the cloth lies on the table, clear of
         the robot base and in the Kinect's view."""
         check_drake_configs(self)
+        # Built into a scratch plant, so that a missing model, file or frame fails at load
+        # (the station's builder is the one place that knows how; a few ms per load).
+        from drake_fold.station.directives import check_directives
+
+        check_directives(self.directives)
         xy = cloth_corners_xy(self)
         c = self.cell
         lo = np.asarray(c.table_center_xy) - 0.5 * np.asarray(c.table_size)

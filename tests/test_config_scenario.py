@@ -99,3 +99,37 @@ def test_a_scenario_pickles_for_worker_processes_with_its_drake_configs():
     assert back.plant_config.discrete_contact_approximation == "lagged"
     assert back.visualization.publish_period == 0.05
     assert back.seed == 7 and back.fabric == sc.fabric
+
+
+def test_the_robot_is_placed_by_model_directives():
+    from drake_fold.station.directives import DEFAULT_DIRECTIVES_YAML
+
+    sc = load_scenario("two_folds")
+    kinds = [("add_model" if d.add_model else "add_weld") for d in sc.directives]
+    assert kinds == ["add_model", "add_weld"] * 3
+    # The same directives written out in a scenario file load to the same list.
+    text = "directives:" + DEFAULT_DIRECTIVES_YAML.split("directives:", 1)[1]
+    assert [d.add_model.name for d in scenario_from_text(text).directives
+            if d.add_model] == ["lwr", "ati_gamma", "reflex"]
+
+
+@pytest.mark.parametrize("text, words", [
+    ("directives: [{add_model: {name: lwr, file: 'package://drake_fold_models/lwr/no.sdf'}}]",
+     "directives[0]: no such model file"),
+    ("directives:\n- add_model: {name: lwr, file: 'package://drake_fold_models/lwr/lwr.sdf'}\n"
+     "- add_weld: {parent: world, child: 'lwr::no_such_frame'}", "directives[1]:"),
+    ("directives: [{add_modl: {name: x}}]", "directives[0].add_modl: unknown key"),
+    ("directives:\n- add_model: {name: lwr, file: 'package://drake_fold_models/lwr/lwr.sdf'}\n"
+     "- add_weld: {parent: world, child: 'lwr::lwr_link_0'}",
+     "no model instance named 'ati_gamma'"),
+    ("directives:\n- add_model: {name: lwr, file: 'package://drake_fold_models/lwr/lwr.sdf'}\n"
+     "- add_weld: {parent: world, child: 'lwr::lwr_link_0', X_PC: {translation: [0.1, 0, 0]}}\n"
+     "- add_model: {name: ati_gamma, file: "
+     "'package://drake_fold_models/ati_gamma/ati_gamma.sdf'}\n"
+     "- add_weld: {parent: 'lwr::lwr_flange', child: 'ati_gamma::ft_sensor_body'}",
+     "must be welded at the world origin"),
+])
+def test_a_bad_directive_is_a_config_error_naming_it(text, words):
+    with pytest.raises(ConfigError) as e:
+        scenario_from_text(text)
+    assert words in str(e.value), str(e.value)

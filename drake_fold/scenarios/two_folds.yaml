@@ -6,6 +6,16 @@ name: two_folds
 station: sim
 plant_config:
   time_step: 0.004
+# The robot, as Drake model directives (drake_fold/station/directives.py): the arm's base at
+# the world origin, the F/T sensor on the flange, the gripper on the sensor. The table, the
+# cloth and the Kinect are placed by the cell: keys.
+directives:
+- add_model: {name: lwr, file: "package://drake_fold_models/lwr/lwr.sdf"}
+- add_weld: {parent: world, child: "lwr::lwr_link_0"}
+- add_model: {name: ati_gamma, file: "package://drake_fold_models/ati_gamma/ati_gamma.sdf"}
+- add_weld: {parent: "lwr::lwr_flange", child: "ati_gamma::ft_sensor_body"}
+- add_model: {name: reflex, file: "package://drake_fold_models/reflex/reflex.sdf"}
+- add_weld: {parent: "ati_gamma::ft_sensor", child: "reflex::reflex_palm"}
 control_period: 0.004
 seed: 0
 controller: default

@@ -14,7 +14,7 @@ from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import ModelInstanceIndex, PdControllerGains, WeldJoint
+from pydrake.multibody.tree import ModelInstanceIndex, PdControllerGains
 
 from drake_fold.paths import MODELS_PACKAGE, models_dir
 from drake_fold.scenario import Scenario
@@ -23,7 +23,6 @@ from drake_fold.station.model_gen import K_DIST, K_PROX, table_sdf
 ARM_MODEL = "lwr"
 FT_MODEL = "ati_gamma"
 GRIPPER_MODEL = "reflex"
-FT_WELD = "ft_sensor_weld"  # weld between the sensor's tool face and the palm
 GRIPPER_BODY = "reflex_palm"
 GRASP_FRAME = "gripper_grasp_point"
 ARM_JOINTS = [f"lwr_joint_{i}" for i in range(1, 8)]
@@ -93,27 +92,32 @@ def table_pose(scenario: Scenario) -> RigidTransform:
     return RigidTransform([c.table_center_xy[0], c.table_center_xy[1], c.table_top_height])
 
 
-def add_cell_models(plant: MultibodyPlant, scenario: Scenario, *, gripper: bool = True,
+def add_cell_models(plant: MultibodyPlant, scenario: Scenario | None, *, gripper: bool = True,
                     scene: bool = True) -> CellModels:
-    """Add the arm (welded at the world origin), F/T sensor, gripper, table and Kinect.
+    """Add the robot by the Scenario's ``directives`` (the arm welded to the world, the F/T
+    sensor to its flange, the gripper to the sensor; the shipped ones without a scenario) and
+    the table and the Kinect from ``cell``.
 
     Args:
         plant: an un-finalised plant.
-        scenario: cell geometry.
-        gripper: add the Reflex gripper (else only the sensor).
+        scenario: the directives and the cell geometry (None: the shipped robot, no scene).
+        gripper: add the gripper (else only up to the sensor).
         scene: add the table and the Kinect body.
     """
+    from drake_fold.station.directives import (
+        apply_directives,
+        default_directives,
+        without_gripper,
+    )
+
     parser = make_parser(plant)
-    arm = add_model(parser, "lwr/lwr.sdf")
-    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("lwr_link_0", arm))
-    ft = add_model(parser, "ati_gamma/ati_gamma.sdf")
-    plant.WeldFrames(plant.GetFrameByName("lwr_flange", arm),
-                     plant.GetFrameByName("ft_sensor_body", ft))
-    grip = None
-    if gripper:
-        grip = add_model(parser, "reflex/reflex.sdf")
-        plant.AddJoint(WeldJoint(FT_WELD, plant.GetFrameByName("ft_sensor", ft),
-                                 plant.GetFrameByName(GRIPPER_BODY, grip), RigidTransform()))
+    directives = default_directives() if scenario is None else list(scenario.directives)
+    if not gripper:
+        directives = without_gripper(directives)
+    apply_directives(plant, parser, directives)
+    arm = plant.GetModelInstanceByName(ARM_MODEL)
+    ft = plant.GetModelInstanceByName(FT_MODEL)
+    grip = plant.GetModelInstanceByName(GRIPPER_MODEL) if gripper else None
     table = kinect = None
     if scene:
         c = scenario.cell
@@ -125,6 +129,22 @@ def add_cell_models(plant: MultibodyPlant, scenario: Scenario, *, gripper: bool 
         plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("kinect_body", kinect),
                          kinect_pose(scenario))
     return CellModels(arm=arm, ft_sensor=ft, gripper=grip, table=table, kinect=kinect)
+
+
+def ft_weld_joint_name(plant: MultibodyPlant, models: CellModels) -> str:
+    """Name of the weld from the F/T sensor's ``ft_sensor`` frame to what it carries (its
+    reaction is the sensor's reading)."""
+    for j in plant.GetJointIndices(models.ft_sensor) + (
+            plant.GetJointIndices(models.gripper) if models.gripper is not None else []):
+        joint = plant.get_joint(j)
+        if joint.type_name() == "weld" and joint.frame_on_parent().name() == "ft_sensor":
+            return joint.name()
+    for j in plant.GetJointIndices():
+        joint = plant.get_joint(j)
+        if (joint.type_name() == "weld" and joint.frame_on_parent().name() == "ft_sensor"
+                and joint.frame_on_parent().model_instance() == models.ft_sensor):
+            return joint.name()
+    raise KeyError("no weld on the F/T sensor's ft_sensor frame (is a gripper welded to it?)")
 
 
 def filter_robot_self_collisions(plant: MultibodyPlant, scene_graph, models: CellModels) -> None:
@@ -166,19 +186,37 @@ def _actuator_for_joint(plant: MultibodyPlant, joint):
     raise KeyError(f"no actuator on joint {joint.name()}")
 
 
+def _directives_key(scenario: Scenario | None) -> str:
+    """The robot's directives as YAML text (a hashable cache key; '' = the shipped robot)."""
+    if scenario is None:
+        return ""
+    from pydrake.common.yaml import yaml_dump_typed
+    from pydrake.multibody.parsing import ModelDirectives
+
+    return yaml_dump_typed(ModelDirectives(directives=list(scenario.directives)))
+
+
 @functools.cache
-def _arm_and_tool() -> tuple[MultibodyPlant, CellModels]:
-    """The arm, F/T sensor and gripper alone (no scene), finalised: parsed once per process
-    (the models are the package's files; callers use their own contexts)."""
+def _arm_and_tool(directives_yaml: str = "") -> tuple[MultibodyPlant, CellModels]:
+    """The robot alone (no scene) by these directives (YAML; '' = the shipped ones),
+    finalised: built once per process and directive set (callers use their own contexts)."""
+    from pydrake.common.yaml import yaml_load_typed
+    from pydrake.multibody.parsing import ModelDirectives
+
     plant = MultibodyPlant(0.0)
-    models = add_cell_models(plant, None, gripper=True, scene=False)
+    scenario = None
+    if directives_yaml:
+        scenario = Scenario()
+        scenario.directives = list(yaml_load_typed(schema=ModelDirectives,
+                                                   data=directives_yaml).directives)
+    models = add_cell_models(plant, scenario, gripper=True, scene=False)
     plant.Finalize()
     return plant, models
 
 
 def approximate_arm_inertia_diagonal(scenario: Scenario) -> np.ndarray:
     """Diagonal of the arm+tool mass matrix at the initial pose [kg·m²] (for damping gains)."""
-    plant, _ = _arm_and_tool()
+    plant, _ = _arm_and_tool(_directives_key(scenario))
     ctx = plant.CreateDefaultContext()
     arm = plant.GetModelInstanceByName(ARM_MODEL)
     plant.SetPositions(ctx, arm, np.deg2rad(scenario.arm.initial_q_deg))
@@ -224,8 +262,8 @@ def _instance_position_offset(plant: MultibodyPlant, instance: ModelInstanceInde
 
 def tool_mass_properties(scenario: Scenario) -> tuple[float, np.ndarray]:
     """Mass [kg] and COM [m] (in the ``ft_sensor`` frame) of everything beyond the sensor,
-    with the fingers open (the package's gripper model: the same for every scenario)."""
-    plant, models = _arm_and_tool()
+    with the fingers open (the gripper of the scenario's directives)."""
+    plant, models = _arm_and_tool(_directives_key(scenario))
     ctx = plant.CreateDefaultContext()
     m = plant.CalcTotalMass(ctx, [models.gripper])
     p_WCom = plant.CalcCenterOfMassPositionInWorld(ctx, [models.gripper])

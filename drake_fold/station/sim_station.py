@@ -38,10 +38,10 @@ from pydrake.visualization import ApplyVisualizationConfig
 from drake_fold.scenario import Scenario, check_scenario
 from drake_fold.station.ft_reading import WeldWrenchSensor
 from drake_fold.station.plant_setup import (
-    FT_WELD,
     CellModels,
     add_cell_models,
     filter_robot_self_collisions,
+    ft_weld_joint_name,
     gripper_command_matrix,
     gripper_state_matrix,
     set_pd_gains,
@@ -180,7 +180,7 @@ def build_sim_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Sim
     builder.ExportOutput(gstate.get_output_port(), "gripper.state")
 
     # ---- F/T sensor (physical reading; the sensor noise model is applied by the cell sim).
-    ft = builder.AddNamedSystem("ft.physical", WeldWrenchSensor(plant, FT_WELD))
+    ft = builder.AddNamedSystem("ft.physical", WeldWrenchSensor(plant, ft_weld_joint_name(plant, models)))
     builder.Connect(plant.get_reaction_forces_output_port(), ft.get_input_port())
     builder.ExportOutput(ft.get_output_port(), "truth.ft_wrench")
 
