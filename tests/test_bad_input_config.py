@@ -60,6 +60,8 @@ def test_hostile_scenario_yaml_names_the_key(text, key):
 
 
 HARDWARE_CASES = [
+    ("channels: {ft: LWR_STATUS}", "channels.ft"),  # a clash with the arm's status channel
+    ("channels: {kinect: ''}", "channels.kinect"),
     ("kuka: {hots: 10.0.0.1}", "kuka.hots"),
     ("kuka: {link: ethercat}", "kuka.link"),
     ("kuka: {kvp_port: 70000}", "kuka.kvp_port"),

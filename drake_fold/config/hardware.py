@@ -23,6 +23,18 @@ class ChannelsConfig:
     kinect: str = spec("KINECT_BODIES", doc="lcmt_df_kinect_bodies")
     driver_status: str = spec("DRIVER_STATUS", doc="lcmt_df_driver_status of every driver")
 
+    def check(self) -> None:
+        """Every channel is a non-empty name of its own (a clash would cross two message
+        types on one channel)."""
+        seen: dict[str, str] = {}
+        for f in dataclasses.fields(self):
+            name = getattr(self, f.name)
+            if not name.strip():
+                raise ConfigError(f"{f.name}: empty channel name")
+            if name in seen:
+                raise ConfigError(f"{f.name}: channel {name!r} is already {seen[name]}'s")
+            seen[name] = f.name
+
 
 @dataclasses.dataclass
 class KukaConfig:
