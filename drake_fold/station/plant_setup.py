@@ -134,15 +134,11 @@ def add_cell_models(plant: MultibodyPlant, scenario: Scenario | None, *, gripper
 def ft_weld_joint_name(plant: MultibodyPlant, models: CellModels) -> str:
     """Name of the weld from the F/T sensor's ``ft_sensor`` frame to what it carries (its
     reaction is the sensor's reading)."""
-    for j in plant.GetJointIndices(models.ft_sensor) + (
-            plant.GetJointIndices(models.gripper) if models.gripper is not None else []):
-        joint = plant.get_joint(j)
-        if joint.type_name() == "weld" and joint.frame_on_parent().name() == "ft_sensor":
-            return joint.name()
     for j in plant.GetJointIndices():
         joint = plant.get_joint(j)
-        if (joint.type_name() == "weld" and joint.frame_on_parent().name() == "ft_sensor"
-                and joint.frame_on_parent().model_instance() == models.ft_sensor):
+        parent = joint.frame_on_parent()
+        if (joint.type_name() == "weld" and parent.name() == "ft_sensor"
+                and parent.model_instance() == models.ft_sensor):
             return joint.name()
     raise KeyError("no weld on the F/T sensor's ft_sensor frame (is a gripper welded to it?)")
 

@@ -65,15 +65,8 @@ def _gravity_model(scenario: Scenario) -> MultibodyPlant:
     from pydrake.math import RigidTransform
     from pydrake.multibody.tree import SpatialInertia
 
-    from drake_fold.station.plant_setup import add_model, make_parser
-
     plant = MultibodyPlant(0.0)
-    parser = make_parser(plant)
-    arm = add_model(parser, "lwr/lwr.sdf")
-    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("lwr_link_0", arm))
-    ft = add_model(parser, "ati_gamma/ati_gamma.sdf")
-    plant.WeldFrames(plant.GetFrameByName("lwr_flange", arm),
-                     plant.GetFrameByName("ft_sensor_body", ft))
+    ft = add_cell_models(plant, scenario, gripper=False, scene=False).ft_sensor
     m, p_SCom = tool_mass_properties(scenario)
     # Inertia of a 5 cm sphere at the tool's COM, shifted to the body origin (the tool face).
     M_Tcm = SpatialInertia.SolidSphereWithMass(m, 0.05)
