@@ -6,7 +6,8 @@ analysis predicts for the probe's plant (the scenario with fold 1's held edge al
 * gain line, no added latency: ``gain_scale = f · s*`` for ``f`` in :data:`GAIN_FACTORS`
   (``s*``: the linear analysis' critical gain scale), and ``f · s_DF`` for ``f`` in
   :data:`DF_FACTORS` where the describing function (:mod:`stability_describing`: the law's
-  dead zone and caps) puts a finite boundary ``s_DF`` within :data:`DF_LINE_MAX` · s*;
+  dead zone and caps) puts a finite boundary ``s_DF`` within :data:`DF_LINE_MAX` · s* that
+  is not s* itself (more than :data:`DF_DISTINCT` from it);
 * delay line, at ``gain_scale = DELAY_LINE_GAIN · s*``: ``added latency = f · d*`` for ``f``
   in :data:`DELAY_FACTORS` (``d*``: the linear critical extra latency), where ``d*`` fits
   the control horizon; otherwise (the original's 0.89 s tick) more gain points instead;
@@ -54,6 +55,8 @@ DELAY_LINE_GAIN = 0.7
 DF_FACTORS = (0.7, 1.4)
 DF_LINE_MAX = 20.0
 LINEAR_FACTORS = (0.7, 1.4, 2.0)
+#: A DF boundary within this fraction of s* gets no line of its own (the gain line has it).
+DF_DISTINCT = 0.05
 #: Carry speed of the probe's operator per follower [m/s] (Collaborate ≈ 6 s, original ≈ 10 s).
 PROBE_SPEED = {"mpc": 0.05, "admittance": 0.05, "original": 0.03}
 
@@ -106,7 +109,7 @@ def design_grid(scenario, preset) -> tuple[list[Probe], dict]:
         raise ValueError(f"{preset.name}: the analysis predicts no gain limit (law off?)")
     s_df = df_critical_gain_scale(base, PROBE_SPEED[preset.follower], hi=DF_LINE_MAX * s_star)
     probes = [Probe(preset.name, "gain", f * s_star, 0.0) for f in GAIN_FACTORS]
-    if math.isfinite(s_df):
+    if math.isfinite(s_df) and abs(s_df / s_star - 1.0) > DF_DISTINCT:
         probes += [Probe(preset.name, "gain", f * s_df, 0.0) for f in DF_FACTORS]
     horizon = preset.mpc.horizon * preset.mpc.step
     hi = (0.95 * horizon - scenario.arm.command_latency) / max(DELAY_FACTORS)
