@@ -13,7 +13,7 @@ Every kernel has an explicit signature, so it is compiled (or loaded from numba'
 
 Kernels:
 
-* :func:`chain_arrays`: the LWR's DH chain (flange pose, joint axes and origins);
+* :func:`chain_arrays`: an arm's DH chain (flange pose, joint axes and origins);
 * :func:`grasp_kinematics_arrays`: the grasp point's pose and 6×7 Jacobian;
 * the differential IK's per-tick QP data, in :mod:`drake_fold.control.diff_ik_kernels`.
 """
@@ -52,16 +52,13 @@ def fmax(a, b):
     return a if (a > b or a != a) else b
 
 
-_D = np.array(kin.DH_D, dtype=float)
-# (alpha_i is a multiple of π/2: exact cosines and sines, as kinematics.scalar_chain uses)
-_CA = np.array([float(round(math.cos(a))) for a in kin.DH_ALPHA])
-_SA = np.array([float(round(math.sin(a))) for a in kin.DH_ALPHA])
 _GRASP = np.array(kin.P_F_GRASP, dtype=float)
 
 
-@njit("Tuple((f8[:, ::1], f8[::1], f8[:, ::1]))(f8[::1])", **JIT)
-def _chain(q):
-    d, ca, sa = _D, _CA, _SA  # (module constants: frozen into the compiled code)
+@njit("Tuple((f8[:, ::1], f8[::1], f8[:, ::1]))(f8[::1], f8[:, ::1])", **JIT)
+def _chain(q, dh):
+    # dh (3×7): DH offsets d [m]; exact cos and sin of the DH twists (multiples of π/2)
+    d, ca, sa = dh[0], dh[1], dh[2]
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
     px = py = pz = 0.0
     axes = np.empty((7, 6))
@@ -89,22 +86,24 @@ def _chain(q):
     return R, p, axes
 
 
-def chain_arrays(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def chain_arrays(q: np.ndarray, arm: kin.ArmSpec = kin.LWR4
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The DH chain of :func:`drake_fold.kinematics.scalar_chain`, as arrays.
 
     Args:
         q: joint angles (7) [rad], float.
+        arm: the arm (its DH table).
 
     Returns:
         ``(R (3×3) flange rotation, p (3) flange origin [m], axes (7×6))``; row i of ``axes``
         is DH frame i's base-frame z axis and origin [m] (what the Jacobian's column i needs).
     """
-    return _chain(np.ascontiguousarray(q, dtype=float))
+    return _chain(np.ascontiguousarray(q, dtype=float), arm.dh_rows)
 
 
-@njit("Tuple((f8[:, ::1], f8[::1], f8[:, ::1]))(f8[::1])", **JIT)
-def _grasp(q):
-    R, pf, axes = _chain(q)
+@njit("Tuple((f8[:, ::1], f8[::1], f8[:, ::1]))(f8[::1], f8[:, ::1])", **JIT)
+def _grasp(q, dh):
+    R, pf, axes = _chain(q, dh)
     gx_f, gy_f, gz_f = _GRASP[0], _GRASP[1], _GRASP[2]
     p = np.empty(3)
     p[0] = pf[0] + R[0, 0] * gx_f + R[0, 1] * gy_f + R[0, 2] * gz_f
@@ -121,7 +120,8 @@ def _grasp(q):
     return R, p, J
 
 
-def grasp_kinematics_arrays(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def grasp_kinematics_arrays(q: np.ndarray, arm: kin.ArmSpec = kin.LWR4
+                            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Grasp-point rotation R_WG (3×3), origin p_WG (3) [m] and Jacobian J (6×7, rows
-    [ω; v] in W) for joints ``q`` (7) [rad]; new arrays each call."""
-    return _grasp(np.ascontiguousarray(q, dtype=float))
+    [ω; v] in W) for joints ``q`` (7) [rad] of ``arm``; new arrays each call."""
+    return _grasp(np.ascontiguousarray(q, dtype=float), arm.dh_rows)

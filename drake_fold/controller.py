@@ -191,6 +191,7 @@ def _wire(builder: DiagramBuilder, station: _StationPorts, scenario: Scenario,
     period = preset.period
     X_WC = kinect_pose(scenario)
     q0 = np.deg2rad(scenario.arm.initial_q_deg)
+    arm = scenario.arm.spec
     add = builder.AddNamedSystem
 
     # Kinect frames come at 30 Hz: the tracker polls at 100 Hz, offset from the task manager's
@@ -212,20 +213,20 @@ def _wire(builder: DiagramBuilder, station: _StationPorts, scenario: Scenario,
 
     wconf.tool_mass, com = tool_mass_properties(scenario)
     wconf.tool_com_S = [float(v) for v in com]
-    wrench = add("wrench_filter", WrenchFilter(wconf, period))
+    wrench = add("wrench_filter", WrenchFilter(wconf, period, arm))
     station.connect_output("ft.wrench_measured", wrench.GetInputPort("wrench_measured"))
     station.connect_output("lwr.position_measured", wrench.GetInputPort("lwr_position"))
     zero1 = add("constant_zero", ConstantVectorSource(np.zeros(1)))
     builder.Connect(zero1.get_output_port(), wrench.GetInputPort("held_mass"))
     builder.Connect(zero1.get_output_port(), wrench.GetInputPort("tare_request"))
 
-    ee = add("ee_pose", EePose())
+    ee = add("ee_pose", EePose(arm))
     station.connect_output("lwr.position_measured", ee.get_input_port())
 
     corners, detector = _add_corner_source(builder, station, scenario, X_WC)
     from drake_fold.controller_signals import ee_pose_from_q
 
-    p0, yaw0 = ee_pose_from_q(q0)
+    p0, yaw0 = ee_pose_from_q(q0, arm)
     reach = None
     if preset.reach.check:
         from drake_fold.control.reach import ReachModel
@@ -267,13 +268,13 @@ def _wire(builder: DiagramBuilder, station: _StationPorts, scenario: Scenario,
     builder.Connect(follower.GetOutputPort("ee_target_W"), sin("follower_target_W"))
     builder.Connect(follower.GetOutputPort("ee_velocity_W"), sin("follower_velocity_W"))
 
-    diff_ik = add("diff_ik", DifferentialIK(preset, period))
+    diff_ik = add("diff_ik", DifferentialIK(preset, period, arm))
     builder.Connect(selector.GetOutputPort("ee_target_W"), diff_ik.GetInputPort("ee_target_W"))
     builder.Connect(selector.GetOutputPort("ee_velocity_W"), diff_ik.GetInputPort("ee_velocity_W"))
     station.connect_output("lwr.position_measured", diff_ik.GetInputPort("q_measured"))
 
     safety = add("safety", SafetySupervisor(preset, period, q_initial=q0,
-                                            arm_lag=scenario.arm.command_latency))
+                                            arm_lag=scenario.arm.command_latency, arm=arm))
     kin_t = add("kinect_clock", FrameTimestamp())
     station.connect_output("kinect.body_frames", kin_t.get_input_port())
     ft_t = add("ft_clock", SampleClock(6, period))

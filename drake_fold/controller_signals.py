@@ -23,6 +23,7 @@ from pydrake.systems.primitives import ConstantVectorSource, PortSwitch
 from drake_fold import vec
 from drake_fold.body import empty_body_frame
 from drake_fold.control.diff_ik_core import grasp_kinematics_view
+from drake_fold.kinematics import LWR4, ArmSpec
 from drake_fold.scenario import Scenario
 
 #: ``control_mode`` codes of the TaskManager.
@@ -47,17 +48,19 @@ def layout_corners_W(scenario: Scenario) -> np.ndarray:
     return p[np.asarray(order)].ravel()
 
 
-def ee_pose_from_q(q: np.ndarray) -> tuple[np.ndarray, float]:
-    """Grasp-point position [m] and yaw [rad] (of the grasp x axis about W z) for joints q."""
-    R, p, _ = grasp_kinematics_view(np.asarray(q, dtype=float))
+def ee_pose_from_q(q: np.ndarray, arm: ArmSpec = LWR4) -> tuple[np.ndarray, float]:
+    """Grasp-point position [m] and yaw [rad] (of the grasp x axis about W z) for joints q
+    of ``arm``."""
+    R, p, _ = grasp_kinematics_view(np.asarray(q, dtype=float), arm)
     return p, float(np.arctan2(R.item(1, 0), R.item(0, 0)))
 
 
-def ee_pose_vector(q: np.ndarray) -> np.ndarray:
-    """[grasp-point position (3) [m], yaw [rad]] for joints q; NaN when q is not finite."""
+def ee_pose_vector(q: np.ndarray, arm: ArmSpec = LWR4) -> np.ndarray:
+    """[grasp-point position (3) [m], yaw [rad]] for joints q of ``arm``; NaN when q is not
+    finite."""
     if not vec.all_finite(q):
         return np.full(4, np.nan)
-    p, yaw = ee_pose_from_q(q)
+    p, yaw = ee_pose_from_q(q, arm)
     return np.array(p.tolist() + [yaw])
 
 
@@ -65,10 +68,14 @@ class EePose(LeafSystem):
     """``ee_position_W`` (3 [m]) and ``ee_yaw_W`` (1 [rad]) of the grasp point from ``q`` (7).
 
     The kinematics run once per new ``q`` (a cache entry both outputs read).
+
+    Args:
+        arm: the arm (default the LWR IV+).
     """
 
-    def __init__(self):
+    def __init__(self, arm: ArmSpec = LWR4):
         super().__init__()
+        self._arm = arm
         self._q = self.DeclareVectorInputPort("q", 7)
         self._pose = self.DeclareCacheEntry(
             "ee_pose", ValueProducer(allocate=lambda: AbstractValue.Make(np.full(4, np.nan)),
@@ -79,7 +86,7 @@ class EePose(LeafSystem):
         self.DeclareVectorOutputPort("ee_yaw_W", BasicVector(1), self._calc_yaw, deps)
 
     def _calc_pose(self, context, value) -> None:
-        value.set_value(ee_pose_vector(np.asarray(self._q.Eval(context))))
+        value.set_value(ee_pose_vector(np.asarray(self._q.Eval(context)), self._arm))
 
     def _calc_p(self, context, output) -> None:
         output.SetFromVector(self._pose.Eval(context)[:3])

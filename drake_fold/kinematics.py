@@ -1,33 +1,158 @@
-"""Pure-numpy kinematics of the KUKA LWR IV+ from its standard DH table.
+"""Pure-numpy kinematics of the cell's 7-joint arms from their standard DH tables.
 
-This is the reference that ``models/lwr/lwr.sdf`` is generated from and tested against, and a
-fast forward-kinematics/Jacobian for numeric cores that must not depend on a MultibodyPlant.
+An :class:`ArmSpec` is one arm: its DH table, joint limits and the names of its model's
+frames and joints. :data:`LWR4` (the KUKA LWR IV+, the default cell's arm) and :data:`IIWA14`
+(the KUKA LBR iiwa 14 R820) have the same joint layout (alternating z/y axes, spherical shoulder
+and wrist) and differ in their link lengths and limits. Each spec is the reference its model in
+``models/`` is generated from and tested against, and a fast forward-kinematics/Jacobian for the
+numeric cores that must not depend on a MultibodyPlant.
 
 DH convention (standard, Craig's "distal"): ``T_{i-1,i} = Rz(q_i) Tz(d_i) Tx(a_i) Rx(alpha_i)``.
-The base frame is ``lwr_link_0`` (= world ``W`` in the default cell), the last frame is the
-flange ``lwr_flange``.
+The base frame is ``<prefix>_link_0`` (= world ``W`` in the shipped cells), the last frame is
+the flange ``<prefix>_flange``. The module-level tables (``DH_D``, ``Q_MAX``, …) are
+:data:`LWR4`'s, for the LWR-only drivers and emulators.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import math
+
 import numpy as np
 
-#: DH link offsets d_i [m].
-DH_D = np.array([0.3105, 0.0, 0.4, 0.0, 0.39, 0.0, 0.078])
-#: DH twists alpha_i [rad].
-DH_ALPHA = np.array([np.pi / 2, -np.pi / 2, -np.pi / 2, np.pi / 2, np.pi / 2, -np.pi / 2, 0.0])
-#: DH link lengths a_i [m] (all zero for the LWR).
-DH_A = np.zeros(7)
-
-#: Joint position limits [rad] (±170° on joints 1,3,5,7; ±120° on 2,4,6).
-Q_MAX = np.deg2rad([170.0, 120.0, 170.0, 120.0, 170.0, 120.0, 170.0])
-Q_MIN = -Q_MAX
-#: Joint velocity limits [rad/s] (KUKA LWR 4+ datasheet: 110,110,128,128,204,184,184 °/s).
-V_MAX = np.deg2rad([110.0, 110.0, 128.0, 128.0, 204.0, 184.0, 184.0])
-#: Joint torque limits [N·m] (KUKA LWR 4+ datasheet: 176,176,100,100,100,38,38 N·m).
-EFFORT_MAX = np.array([176.0, 176.0, 100.0, 100.0, 100.0, 38.0, 38.0])
-
 NUM_JOINTS = 7
+
+#: DH twists alpha_i [rad] of both arms (KUKA's joint sign convention).
+_KUKA_ALPHA = (math.pi / 2, -math.pi / 2, -math.pi / 2, math.pi / 2, math.pi / 2, -math.pi / 2,
+               0.0)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ArmSpec:
+    """One 7-joint arm: its kinematics, limits and model names.
+
+    Attributes:
+        name: the key of :data:`ARMS` (the Scenario's ``arm:``).
+        model: the arm's model instance name in the directives (e.g. ``"lwr"``).
+        prefix: its links, joints and flange are ``<prefix>_link_i``, ``<prefix>_joint_i``
+            (i = 1..7) and ``<prefix>_flange``; the base is ``<prefix>_link_0``.
+        title: what the arm is, for messages and reports.
+        dh_d: DH link offsets d_i [m] (7).
+        dh_alpha: DH twists alpha_i [rad] (7), each a multiple of π/2.
+        q_max_deg: joint position limits ±q_max [deg] (7).
+        v_max_deg: joint velocity limits [deg/s] (7).
+        effort_max: joint torque limits [N·m] (7).
+        source: where the numbers come from.
+    """
+
+    name: str
+    model: str
+    prefix: str
+    title: str
+    dh_d: tuple[float, ...]
+    dh_alpha: tuple[float, ...]
+    q_max_deg: tuple[float, ...]
+    v_max_deg: tuple[float, ...]
+    effort_max: tuple[float, ...]
+    source: str
+
+    def __post_init__(self) -> None:
+        for key in ("dh_d", "dh_alpha", "q_max_deg", "v_max_deg", "effort_max"):
+            if len(getattr(self, key)) != NUM_JOINTS:
+                raise ValueError(f"ArmSpec {self.name}: {key} needs {NUM_JOINTS} values")
+        for a in self.dh_alpha:
+            if abs(math.cos(a) - round(math.cos(a))) > 1e-12:
+                raise ValueError(f"ArmSpec {self.name}: dh_alpha must be multiples of pi/2")
+        put = object.__setattr__
+        put(self, "d", np.array(self.dh_d, dtype=float))
+        put(self, "alpha", np.array(self.dh_alpha, dtype=float))
+        # exact cosines and sines of the π/2 multiples (what the compiled chain uses)
+        put(self, "cos_alpha", np.array([float(round(math.cos(a))) for a in self.dh_alpha]))
+        put(self, "sin_alpha", np.array([float(round(math.sin(a))) for a in self.dh_alpha]))
+        # the compiled chain's argument (3×7): d, cos(alpha), sin(alpha)
+        put(self, "dh_rows", np.ascontiguousarray(np.vstack([self.d, self.cos_alpha,
+                                                             self.sin_alpha])))
+        put(self, "q_max", np.deg2rad(self.q_max_deg))
+        put(self, "q_min", -np.deg2rad(self.q_max_deg))
+        put(self, "v_max", np.deg2rad(self.v_max_deg))
+        for a in ("d", "alpha", "cos_alpha", "sin_alpha", "q_max", "q_min", "v_max"):
+            getattr(self, a).flags.writeable = False
+
+    @property
+    def joint_names(self) -> list[str]:
+        """The model's arm joints, base to flange."""
+        return [f"{self.prefix}_joint_{i}" for i in range(1, NUM_JOINTS + 1)]
+
+    @property
+    def base_frame(self) -> str:
+        """The model's base link (DH frame 0)."""
+        return f"{self.prefix}_link_0"
+
+    @property
+    def flange_frame(self) -> str:
+        """The model's flange frame (DH frame 7)."""
+        return f"{self.prefix}_flange"
+
+    def link(self, i: int) -> str:
+        """The model's link ``i`` (0 = base … 7)."""
+        return f"{self.prefix}_link_{i}"
+
+    def __repr__(self) -> str:
+        return f"ArmSpec({self.name!r})"
+
+    def __reduce__(self):
+        return (arm_spec, (self.name,))
+
+
+#: The KUKA LWR IV+ (the default cell).
+LWR4 = ArmSpec(
+    name="lwr4", model="lwr", prefix="lwr", title="KUKA LWR IV+",
+    dh_d=(0.3105, 0.0, 0.4, 0.0, 0.39, 0.0, 0.078), dh_alpha=_KUKA_ALPHA,
+    q_max_deg=(170.0, 120.0, 170.0, 120.0, 170.0, 120.0, 170.0),
+    v_max_deg=(110.0, 110.0, 128.0, 128.0, 204.0, 184.0, 184.0),
+    effort_max=(176.0, 176.0, 100.0, 100.0, 100.0, 38.0, 38.0),
+    source="KUKA LWR 4+ specification (link lengths, axis data)",
+)
+
+#: The KUKA LBR iiwa 14 R820.
+IIWA14 = ArmSpec(
+    name="iiwa14", model="iiwa", prefix="iiwa", title="KUKA LBR iiwa 14 R820",
+    dh_d=(0.36, 0.0, 0.42, 0.0, 0.40, 0.0, 0.126), dh_alpha=_KUKA_ALPHA,
+    q_max_deg=(170.0, 120.0, 170.0, 120.0, 170.0, 120.0, 175.0),
+    v_max_deg=(85.0, 85.0, 100.0, 75.0, 130.0, 135.0, 135.0),
+    effort_max=(320.0, 320.0, 176.0, 176.0, 110.0, 40.0, 40.0),
+    source="KUKA LBR iiwa 7 R800 / 14 R820 specification (dimensions, axis data)",
+)
+
+#: The arms a Scenario's ``arm:`` may name.
+ARMS: dict[str, ArmSpec] = {a.name: a for a in (LWR4, IIWA14)}
+
+
+def arm_spec(name: str) -> ArmSpec:
+    """The :class:`ArmSpec` called ``name`` (a key of :data:`ARMS`).
+
+    Raises:
+        ValueError: no such arm (the message lists the known ones).
+    """
+    try:
+        return ARMS[name]
+    except KeyError:
+        raise ValueError(f"unknown arm {name!r}; known: {sorted(ARMS)}") from None
+
+
+#: LWR4's DH link offsets d_i [m].
+DH_D = LWR4.d
+#: LWR4's DH twists alpha_i [rad].
+DH_ALPHA = LWR4.alpha
+#: DH link lengths a_i [m] (all zero for both arms).
+DH_A = np.zeros(7)
+#: LWR4's joint position limits [rad].
+Q_MAX = LWR4.q_max
+Q_MIN = LWR4.q_min
+#: LWR4's joint velocity limits [rad/s].
+V_MAX = LWR4.v_max
+#: LWR4's joint torque limits [N·m].
+EFFORT_MAX = np.array(LWR4.effort_max)
 
 
 def dh_transform(theta: float, d: float, a: float, alpha: float) -> np.ndarray:
@@ -44,44 +169,48 @@ def dh_transform(theta: float, d: float, a: float, alpha: float) -> np.ndarray:
     )
 
 
-def link_frames(q: np.ndarray) -> list[np.ndarray]:
+def link_frames(q: np.ndarray, arm: ArmSpec = LWR4) -> list[np.ndarray]:
     """Poses X_0i (4×4) of the DH frames 0..7 in the base frame, for joints q [rad]."""
     q = np.asarray(q, dtype=float).reshape(NUM_JOINTS)
     frames = [np.eye(4)]
     for i in range(NUM_JOINTS):
-        frames.append(frames[-1] @ dh_transform(q[i], DH_D[i], DH_A[i], DH_ALPHA[i]))
+        frames.append(frames[-1] @ dh_transform(q[i], arm.d[i], 0.0, arm.alpha[i]))
     return frames
 
 
-def forward_kinematics(q: np.ndarray) -> np.ndarray:
+def forward_kinematics(q: np.ndarray, arm: ArmSpec = LWR4) -> np.ndarray:
     """Flange pose X_0F (4×4) in the base frame for joints q [rad]; translation in metres."""
-    return link_frames(q)[-1]
+    return link_frames(q, arm)[-1]
 
 
 
 
-#: The last few results of :func:`scalar_chain` by joint bytes: one control period asks for
-#: the chain of the same two or three joint vectors (measured, commanded) from several systems
-#: (pose output, F/T compensation, IK, safety). A memo of a pure function, not state.
-_CHAIN_MEMO: dict[bytes, tuple] = {}
+#: The last few results of :func:`scalar_chain` per arm, by joint bytes: one control period
+#: asks for the chain of the same two or three joint vectors (measured, commanded) from several
+#: systems (pose output, F/T compensation, IK, safety). A memo of a pure function, not state.
+_CHAIN_MEMO: dict[str, dict[bytes, tuple]] = {}
 _CHAIN_MEMO_SIZE = 4
 
 
-def scalar_chain(q) -> tuple[tuple[float, ...], tuple[float, float, float], tuple[tuple, ...]]:
+def scalar_chain(q, arm: ArmSpec = LWR4
+                 ) -> tuple[tuple[float, ...], tuple[float, float, float], tuple[tuple, ...]]:
     """The DH chain with scalar math, compiled (~100× faster than :func:`link_frames` for one q).
 
     Uses that every ``a_i`` is zero and every ``alpha_i`` a multiple of π/2. The results for
-    the last :data:`_CHAIN_MEMO_SIZE` joint vectors are remembered (all immutable tuples).
+    the last :data:`_CHAIN_MEMO_SIZE` joint vectors of each arm are remembered (all immutable
+    tuples).
 
     Args:
         q: joint angles (7) [rad].
+        arm: the arm.
 
     Returns:
         ``(R, p, axes)``: the flange rotation row-major (9 floats), the flange origin (3) [m],
         and for each joint i the base-frame ``(z_i, o_i)`` of DH frame i (6 floats: its z axis
         and origin [m]), as the Jacobian needs them.
     """
-    return memoized(_CHAIN_MEMO, _CHAIN_MEMO_SIZE, q, _scalar_chain)
+    memo = _CHAIN_MEMO.setdefault(arm.name, {})
+    return memoized(memo, _CHAIN_MEMO_SIZE, q, lambda q_: _scalar_chain(q_, arm))
 
 
 def memoized(memo: dict, size: int, q, compute):
@@ -98,26 +227,27 @@ def memoized(memo: dict, size: int, q, compute):
     return hit
 
 
-def _scalar_chain(q) -> tuple[tuple[float, ...], tuple[float, float, float], tuple[tuple, ...]]:
+def _scalar_chain(q, arm: ArmSpec = LWR4
+                  ) -> tuple[tuple[float, ...], tuple[float, float, float], tuple[tuple, ...]]:
     """:func:`scalar_chain` without the memo (the compiled chain,
     :func:`drake_fold.compiled.chain_arrays`, as tuples)."""
-    R, p, axes = _compiled.chain_arrays(q)
+    R, p, axes = _compiled.chain_arrays(q, arm)
     return tuple(R.ravel().tolist()), tuple(p.tolist()), tuple(map(tuple, axes.tolist()))
 
 
-def flange_pose(q) -> tuple[np.ndarray, np.ndarray]:
+def flange_pose(q, arm: ArmSpec = LWR4) -> tuple[np.ndarray, np.ndarray]:
     """Flange rotation R_0F (3×3) and origin p_0F (3) [m] for joints q [rad] (the compiled
     scalar chain; equal to :func:`forward_kinematics`); new arrays."""
-    R, p, _ = _compiled.chain_arrays(q)
+    R, p, _ = _compiled.chain_arrays(q, arm)
     return R, p
 
 
-def geometric_jacobian(q: np.ndarray) -> np.ndarray:
+def geometric_jacobian(q: np.ndarray, arm: ArmSpec = LWR4) -> np.ndarray:
     """Spatial Jacobian (6×7) of the flange origin, rows [ω; v], expressed in the base frame.
 
     ``[ω_0F; v_0F] = J(q) q̇`` with ω in rad/s and v in m/s.
     """
-    frames = link_frames(q)
+    frames = link_frames(q, arm)
     p_end = frames[-1][:3, 3]
     J = np.zeros((6, NUM_JOINTS))
     for i in range(NUM_JOINTS):
@@ -136,22 +266,22 @@ P_F_SENSOR = np.array([0.0, 0.0, 0.0333])
 P_F_GRASP = np.array([0.0, 0.0, 0.2263])
 
 
-def grasp_point_pose(q: np.ndarray) -> np.ndarray:
+def grasp_point_pose(q: np.ndarray, arm: ArmSpec = LWR4) -> np.ndarray:
     """Pose X_0G (4×4) of the gripper grasp point in the base frame for joints q [rad]."""
-    X = forward_kinematics(q).copy()
+    X = forward_kinematics(q, arm).copy()
     X[:3, 3] = X[:3, 3] + X[:3, :3] @ P_F_GRASP
     return X
 
 
-def grasp_point_jacobian(q: np.ndarray) -> np.ndarray:
+def grasp_point_jacobian(q: np.ndarray, arm: ArmSpec = LWR4) -> np.ndarray:
     """Spatial Jacobian (6×7, rows [ω; v], base frame) of the gripper grasp point."""
-    J = geometric_jacobian(q)
-    R = forward_kinematics(q)[:3, :3]
+    J = geometric_jacobian(q, arm)
+    R = forward_kinematics(q, arm)[:3, :3]
     r = R @ P_F_GRASP
     J_out = J.copy()
     J_out[3:, :] = J[3:, :] + np.cross(J[:3, :].T, r).T
     return J_out
 
 
-# The compiled chain (imported last: drake_fold.compiled reads this module's DH table).
+# The compiled chain (imported last: drake_fold.compiled uses this module's ArmSpec).
 from drake_fold import compiled as _compiled  # noqa: E402

@@ -19,7 +19,6 @@ from drake_fold.analysis.metrics import (
     travel_along_axis_cm,
 )
 from drake_fold.decision.phases import Phase
-from drake_fold.kinematics import V_MAX
 
 #: After a fold's release, the cloth is given this long to settle before its corners count [s].
 SETTLE_AFTER_RELEASE = 0.5
@@ -186,7 +185,8 @@ def compute_metrics(result) -> dict:
         "safety": {"events": result.safety_events,
                    "ee_speed_limit_mps": float(result.preset.safety.ee_speed_limit),
                    "ee_speed_override": result.preset.safety.ee_speed_override or None,
-                   "max_joint_velocity_fraction": float(np.max(np.abs(logs["v"]) / V_MAX)),
+                   "max_joint_velocity_fraction": float(np.max(np.abs(logs["v"])
+                                                                 / result.scenario.arm.spec.v_max)),
                    "max_ee_speed_mps": float(np.max(ee_speed)) if ee_speed.size else 0.0,
                    "max_tension_n": float(np.max(tension_all))},
         "sim": {"sim_time_s": float(result.sim_time), "wall_time_s": float(result.wall_time),

@@ -124,7 +124,7 @@ class Scenario:
         # (the station's builder is the one place that knows how; a few ms per load).
         from drake_fold.station.directives import check_directives
 
-        check_directives(self.directives)
+        check_directives(self.directives, self.arm.spec)
         xy = cloth_corners_xy(self)
         c = self.cell
         lo = np.asarray(c.table_center_xy) - 0.5 * np.asarray(c.table_size)

@@ -18,12 +18,13 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
+from drake_fold.kinematics import LWR4
 from drake_fold.scenario import load_scenario
 from drake_fold.sim.fabric import CLOTH_RENDER_LABEL
 from drake_fold.sim.hand_geometry import OPERATOR_ARM_RENDER_LABEL
 from drake_fold.sim.rgbd import project_points
 from drake_fold.sim.scripted_cell import build_scripted_cell
-from drake_fold.station.plant_setup import ARM_MODEL, FT_MODEL, GRIPPER_MODEL, kinect_pose
+from drake_fold.station.plant_setup import FT_MODEL, GRIPPER_MODEL, kinect_pose
 
 
 def _images(station, ctx):
@@ -45,7 +46,7 @@ def _cloth_coloured(color):
 
 def _robot_labels(plant) -> set[int]:
     out = set()
-    for name in (ARM_MODEL, FT_MODEL, GRIPPER_MODEL):
+    for name in (LWR4.model, FT_MODEL, GRIPPER_MODEL):
         inst = plant.GetModelInstanceByName(name)
         out |= {int(b) for b in plant.GetBodyIndices(inst)}
     return out

@@ -7,10 +7,11 @@ import pytest
 from pydrake.multibody.plant import MultibodyPlant
 
 from drake_fold import kinematics as kin
+from drake_fold.kinematics import LWR4
 from drake_fold.paths import models_dir
 from drake_fold.scenario import Scenario
 from drake_fold.station import model_gen
-from drake_fold.station.plant_setup import ARM_JOINTS, add_cell_models
+from drake_fold.station.plant_setup import add_cell_models
 
 
 @pytest.fixture(scope="module")
@@ -49,7 +50,7 @@ def test_joint_limits_equal_datasheet(arm_plant):
     plant, models = arm_plant
     lo = np.deg2rad([-170, -120, -170, -120, -170, -120, -170])
     vmax = np.deg2rad([110, 110, 128, 128, 204, 184, 184])
-    for i, name in enumerate(ARM_JOINTS):
+    for i, name in enumerate(LWR4.joint_names):
         j = plant.GetJointByName(name, models.arm)
         assert j.position_lower_limits()[0] == pytest.approx(lo[i], abs=1e-9)
         assert j.position_upper_limits()[0] == pytest.approx(-lo[i], abs=1e-9)

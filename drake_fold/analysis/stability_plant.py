@@ -63,24 +63,24 @@ def smoother_lag(gain: float, sample_period: float) -> float:
 
 
 @functools.lru_cache(maxsize=8)
-def _arm_mass_and_jacobian(q0: tuple[float, ...], gripper: bool = True):
+def _arm_mass_and_jacobian(q0: tuple[float, ...], gripper: bool = True, arm_model: str = "lwr4"):
     from pydrake.multibody.plant import MultibodyPlant
 
     from drake_fold.control.diff_ik_core import grasp_kinematics
     from drake_fold.scenario import Scenario
-    from drake_fold.station.plant_setup import ARM_JOINTS, ARM_MODEL, add_cell_models
+    from drake_fold.station.plant_setup import add_cell_models
 
     sc = Scenario()
+    sc.arm.model = arm_model
     sc.arm.initial_q_deg = list(np.rad2deg(q0))
     plant = MultibodyPlant(0.0)
-    add_cell_models(plant, sc, gripper=gripper, scene=False)
+    models = add_cell_models(plant, sc, gripper=gripper, scene=False)
     plant.Finalize()
     ctx = plant.CreateDefaultContext()
-    arm = plant.GetModelInstanceByName(ARM_MODEL)
-    plant.SetPositions(ctx, arm, np.asarray(q0))
+    plant.SetPositions(ctx, models.arm, np.asarray(q0))
     M = plant.CalcMassMatrix(ctx)
-    idx = [plant.GetJointByName(n, arm).velocity_start() for n in ARM_JOINTS]
-    _, _, J = grasp_kinematics(np.asarray(q0))
+    idx = [j.velocity_start() for j in models.arm_joints(plant)]
+    _, _, J = grasp_kinematics(np.asarray(q0), models.arm_spec)
     return M[np.ix_(idx, idx)], np.asarray(J)[3:6]
 
 
@@ -93,7 +93,7 @@ def servo_block(scenario, axis_W: np.ndarray, period: float) -> Lti:
     from drake_fold.station.plant_setup import approximate_arm_inertia_diagonal
 
     q0 = tuple(float(x) for x in np.deg2rad(scenario.arm.initial_q_deg))
-    M, Jv = _arm_mass_and_jacobian(q0)
+    M, Jv = _arm_mass_and_jacobian(q0, True, scenario.arm.model)
     kp = np.asarray(scenario.arm.position_gain, float)
     kd = 2.0 * scenario.arm.damping_ratio * np.sqrt(kp * approximate_arm_inertia_diagonal(
         scenario))

@@ -4,6 +4,7 @@
 import dataclasses
 
 from drake_fold.config.validation import ConfigError, spec
+from drake_fold.kinematics import ArmSpec, arm_spec
 
 
 @dataclasses.dataclass
@@ -37,8 +38,12 @@ class CellConfig:
 
 @dataclasses.dataclass
 class ArmConfig:
-    """Simulated KRC joint position control of the LWR IV+."""
+    """The arm: which one, its start, and its simulated joint position servo."""
 
+    model: str = spec("lwr4", choices=("lwr4", "iiwa14"),
+                      doc="which arm: lwr4 (KUKA LWR IV+) or iiwa14 (KUKA LBR iiwa 14 R820); "
+                          "its kinematics and limits (drake_fold.kinematics.ARMS) are the "
+                          "controller's, and the directives must add its model")
     initial_q_deg: list[float] = spec(
         factory=lambda: [0.0, -16.1, 0.0, 70.0, 0.0, -93.9, 0.0], lo=-170.0, hi=170.0,
         doc="initial joint angles [deg]")
@@ -62,11 +67,21 @@ class ArmConfig:
                                       "a moving joint to trail its command by this much (on "
                                       "hardware: the measured delay beyond one tick)")
 
+    @property
+    def spec(self) -> ArmSpec:
+        """The arm's :class:`~drake_fold.kinematics.ArmSpec`."""
+        return arm_spec(self.model)
+
     def check(self) -> None:
         if len(self.initial_q_deg) != 7:
             raise ConfigError(f"initial_q_deg: expected 7 numbers, got {self.initial_q_deg}")
         if len(self.position_gain) != 7:
             raise ConfigError(f"position_gain: expected 7 numbers, got {self.position_gain}")
+        limit = self.spec.q_max_deg
+        for i, (q, lim) in enumerate(zip(self.initial_q_deg, limit, strict=True)):
+            if abs(q) > lim:
+                raise ConfigError(f"initial_q_deg[{i}]: {q} deg is outside the {self.model} "
+                                  f"joint limit ±{lim} deg")
 
 
 @dataclasses.dataclass

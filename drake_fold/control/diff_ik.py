@@ -22,6 +22,7 @@ from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from drake_fold import vec
 from drake_fold.control.diff_ik_core import STATUS_BAD_INPUT, DiffIkCore
+from drake_fold.kinematics import LWR4, ArmSpec
 from drake_fold.port_read import eval_or
 
 # State: [started, q_cmd (7), v_cmd (7), status, q_cmd of the previous tick (7)].
@@ -44,6 +45,7 @@ class DifferentialIK(LeafSystem):
         preset: a :class:`~drake_fold.control.presets.ControllerPreset` (uses ``.diff_ik``) or a
             :class:`~drake_fold.control.presets.DiffIkPreset`.
         period: tick [s]; default the preset's ``period``.
+        arm: the arm (:class:`~drake_fold.kinematics.ArmSpec`; default the LWR IV+).
 
     Optional input ``q_sent`` (7 [rad]): the joint command actually sent to the robot (the
     SafetySupervisor's ``lwr.position``). When it differs from this system's previous command
@@ -51,13 +53,13 @@ class DifferentialIK(LeafSystem):
     IK never runs ahead of the robot while it is held and resumes without a jump.
     """
 
-    def __init__(self, preset, period: float | None = None) -> None:
+    def __init__(self, preset, period: float | None = None, arm: ArmSpec = LWR4) -> None:
         super().__init__()
         ik_preset = getattr(preset, "diff_ik", preset)
         if period is None:
             period = preset.period
         self.period = float(period)
-        self.core = DiffIkCore(ik_preset, self.period)
+        self.core = DiffIkCore(ik_preset, self.period, arm)
         self._target = self.DeclareVectorInputPort("ee_target_W", 7)
         self._velocity = self.DeclareVectorInputPort("ee_velocity_W", 6)
         self._q_measured = self.DeclareVectorInputPort("q_measured", 7)

@@ -50,14 +50,15 @@ _SPEED_DIRECTIONS = np.vstack([
 _SPEED_POLYTOPE_OUTER = math.sqrt(1.0 + (math.sqrt(3.0) - 1.0) ** 2)
 
 
-#: The last few (R, p, J) of :func:`grasp_kinematics` by joint bytes: one control period asks
-#: for the kinematics of the same two or three joint vectors (measured, commanded) from several
-#: systems (IK, safety, the pose output); a memo of a pure function, not state.
-_KINEMATICS_MEMO: dict[bytes, tuple] = {}
+#: The last few (R, p, J) of :func:`grasp_kinematics` per arm, by joint bytes: one control
+#: period asks for the kinematics of the same two or three joint vectors (measured, commanded)
+#: from several systems (IK, safety, the pose output); a memo of a pure function, not state.
+_KINEMATICS_MEMO: dict[str, dict[bytes, tuple]] = {}
 _KINEMATICS_MEMO_SIZE = 4
 
 
-def grasp_kinematics(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def grasp_kinematics(q: np.ndarray, arm: kin.ArmSpec = kin.LWR4
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Grasp-point pose and Jacobian by the DH table with scalar math.
 
     The results for the last few joint vectors are remembered (returned as fresh copies), so
@@ -65,25 +66,31 @@ def grasp_kinematics(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 
     Args:
         q: joint angles (7) [rad].
+        arm: the arm (default the LWR IV+).
 
     Returns:
         ``(R_WG (3×3), p_WG (3) [m], J (6×7) rows [ω; v] in W)``; equal to
         :func:`drake_fold.kinematics.grasp_point_pose` / ``grasp_point_jacobian``.
     """
-    R, p, J = grasp_kinematics_view(q)
+    R, p, J = grasp_kinematics_view(q, arm)
     return R.copy(), p.copy(), J.copy()
 
 
-def grasp_kinematics_view(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def grasp_kinematics_view(q: np.ndarray, arm: kin.ArmSpec = kin.LWR4
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """:func:`grasp_kinematics`'s remembered arrays themselves, read-only (no copies: for the
     per-tick callers that only read them; writing into one raises ``ValueError``)."""
-    return kin.memoized(_KINEMATICS_MEMO, _KINEMATICS_MEMO_SIZE, q, _grasp_kinematics)
+    memo = _KINEMATICS_MEMO.get(arm.name)
+    if memo is None:
+        memo = _KINEMATICS_MEMO[arm.name] = {}
+    return kin.memoized(memo, _KINEMATICS_MEMO_SIZE, q, lambda q_: _grasp_kinematics(q_, arm))
 
 
-def _grasp_kinematics(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _grasp_kinematics(q: np.ndarray, arm: kin.ArmSpec = kin.LWR4
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """:func:`grasp_kinematics` without the memo (compiled: the scalar DH chain of
     :func:`drake_fold.kinematics.scalar_chain`, the same floats)."""
-    R, p, J = grasp_kinematics_arrays(q)
+    R, p, J = grasp_kinematics_arrays(q, arm)
     for a in (R, p, J):  # remembered and shared: never written (grasp_kinematics_view)
         a.flags.writeable = False
     return R, p, J
@@ -191,6 +198,7 @@ class DiffIkCore:
     Args:
         preset: a :class:`~drake_fold.control.presets.DiffIkPreset`.
         period: tick ``h`` [s] over which each velocity is held.
+        arm: the arm (its DH table and joint limits; default the LWR IV+).
 
     The per-tick numerics are compiled (:mod:`~drake_fold.control.diff_ik_kernels`); the QP is
     osqp's. ``joint_aware_wrist`` (default True): :meth:`step` turns joint 7 the free way
@@ -199,14 +207,15 @@ class DiffIkCore:
 
     joint_aware_wrist: bool = True
 
-    def __init__(self, preset, period: float) -> None:
+    def __init__(self, preset, period: float, arm: kin.ArmSpec = kin.LWR4) -> None:
         if not period > 0.0:
             raise ValueError(f"period must be > 0, got {period}")
         self.preset = preset
         self.h = float(period)
-        self.q_min = kin.Q_MIN + np.deg2rad(preset.joint_margin_deg)
-        self.q_max = kin.Q_MAX - np.deg2rad(preset.joint_margin_deg)
-        self.v_max = kin.V_MAX * preset.velocity_fraction
+        self.arm = arm
+        self.q_min = arm.q_min + np.deg2rad(preset.joint_margin_deg)
+        self.q_max = arm.q_max - np.deg2rad(preset.joint_margin_deg)
+        self.v_max = arm.v_max * preset.velocity_fraction
         self.a_max = np.asarray(preset.acceleration_limit, dtype=float)
         self._a_h = self.a_max * self.h  # velocity change per tick [rad/s]
         self.q_nominal = np.asarray(preset.nominal_q, dtype=float)
@@ -349,7 +358,7 @@ class DiffIkCore:
             return q + self.h * v, v, STATUS_BAD_INPUT
         has_target = target is not None
         status = ik_kernels.tick_data_into(
-            as_f64(q), as_f64(v_prev), as_f64(target) if has_target else self._no_target,
+            as_f64(q), self.arm.dh_rows, as_f64(v_prev), as_f64(target) if has_target else self._no_target,
             has_target, as_f64(twist_ff), self.joint_aware_wrist, self.w_sqrt, self._limits,
             self._twist_params, self._qp_params, self._speed_dirs, self.use_speed_cap,
             self._P_flat_i, self._A_flat_i, self._A_full, self._Px, self._qvec, self._l,

@@ -20,6 +20,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from drake_fold.control.safety_core import SafetyCore, SafetyInputs, SafetyState
+from drake_fold.kinematics import LWR4, ArmSpec
 from drake_fold.port_read import eval_or
 
 _VECTOR_INPUTS = {"q_command": 7, "q_measured": 7, "v_estimated": 7, "wrench_measured": 6,
@@ -38,16 +39,17 @@ class SafetySupervisor(LeafSystem):
             first measurement; until then the output is the clipped zero posture).
         arm_lag: the cell's declared command-to-motion delay beyond one tick [s]
             (:class:`~.safety_core.SafetyCore`).
+        arm: the arm (:class:`~drake_fold.kinematics.ArmSpec`; default the LWR IV+).
     """
 
     def __init__(self, preset, period: float | None = None, q_initial=None,
-                 arm_lag: float = 0.0) -> None:
+                 arm_lag: float = 0.0, arm: ArmSpec = LWR4) -> None:
         super().__init__()
         safety = getattr(preset, "safety", preset)
         if period is None:
             period = preset.period
         self.period = float(period)
-        self.core = SafetyCore(safety, self.period, arm_lag)
+        self.core = SafetyCore(safety, self.period, arm_lag, arm)
         self._inputs = {name: self.DeclareVectorInputPort(name, n)
                         for name, n in _VECTOR_INPUTS.items()}
         #: (field name, port, read as a float) in SafetyInputs field order.

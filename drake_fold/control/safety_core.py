@@ -145,17 +145,20 @@ class SafetyCore:
         arm_lag: the cell's declared delay from a command to the arm's motion beyond one tick
             [s] (``arm.command_latency``): a joint moving at ``v`` trails its command by
             ``|v|·arm_lag`` more, which the tracking check allows.
+        arm: the arm (its joint limits and kinematics; default the LWR IV+).
     """
 
-    def __init__(self, preset, period: float, arm_lag: float = 0.0) -> None:
+    def __init__(self, preset, period: float, arm_lag: float = 0.0,
+                 arm: kin.ArmSpec = kin.LWR4) -> None:
         if not (math.isfinite(arm_lag) and arm_lag >= 0.0):
             raise ValueError(f"arm_lag must be finite and >= 0 [s], got {arm_lag}")
         self.preset = p = preset
         self.h = float(period)
         self.arm_lag = float(arm_lag)
+        self.arm = arm
         margin = math.radians(p.joint_margin_deg)
-        self.q_min, self.q_max = kin.Q_MIN + margin, kin.Q_MAX - margin
-        self.v_max = kin.V_MAX * p.velocity_fraction
+        self.q_min, self.q_max = arm.q_min + margin, arm.q_max - margin
+        self.v_max = arm.v_max * p.velocity_fraction
         self.decel = math.radians(p.hold_deceleration_deg)
         self.box_lo = np.array(p.workspace_min, dtype=float)
         self.box_hi = np.array(p.workspace_max, dtype=float)
@@ -164,7 +167,7 @@ class SafetyCore:
         self.tracking_limit = math.radians(p.tracking_error_deg)
         # The limits as Python floats for the per-joint loops of violations (same values).
         self._q_min_l, self._q_max_l = self.q_min.tolist(), self.q_max.tolist()
-        self._joint_min_l, self._joint_max_l = kin.Q_MIN.tolist(), kin.Q_MAX.tolist()
+        self._joint_min_l, self._joint_max_l = arm.q_min.tolist(), arm.q_max.tolist()
         self._v_max_l = self.v_max.tolist()
         self._step_max_l = (self.v_max * self.h * (1.0 + 1e-6)).tolist()
         self._box_lo_l, self._box_hi_l = self.box_lo.tolist(), self.box_hi.tolist()
@@ -185,7 +188,7 @@ class SafetyCore:
         key = q.tobytes()
         hit = self._positions.get(key)
         if hit is None:
-            p = grasp_kinematics_arrays(q)[1]  # (compiled: the grasp point of the scalar chain)
+            p = grasp_kinematics_arrays(q, self.arm)[1]  # (compiled: the grasp point of the scalar chain)
             gx, gy, gz = p.tolist()
             hit = (p, self._outside(gx, gy, gz))
             if len(self._positions) >= 4:
@@ -235,7 +238,7 @@ class SafetyCore:
             j = int(np.argmax(step / self.v_max))
             found["joint_step"] = f"step[{j}] = {step[j]:.4f} rad in one tick"
         if qm_l is not None and ve_l is not None:
-            _, _, J = grasp_kinematics_view(qm)
+            _, _, J = grasp_kinematics_view(qm, self.arm)
             speed = vec.norm(J[3:] @ ve)
             if speed > p.ee_speed_limit:
                 found["ee_speed"] = f"measured {speed:.3f} m/s"
@@ -271,18 +274,19 @@ class SafetyCore:
 
     def start(self, q: np.ndarray) -> SafetyState:
         """Initial state holding at joints ``q`` [rad] (status ok)."""
-        q = np.clip(np.asarray(q, dtype=float), kin.Q_MIN, kin.Q_MAX)
+        q = np.clip(np.asarray(q, dtype=float), self.arm.q_min, self.arm.q_max)
         return SafetyState(True, q, np.zeros(7), STATUS_OK)
 
     def _brake(self, state: SafetyState) -> tuple[np.ndarray, np.ndarray]:
         a_h = self.decel * self.h
         v = state.v_out - np.clip(state.v_out, -a_h, a_h)
-        q = np.clip(state.q_out + 0.5 * self.h * (state.v_out + v), kin.Q_MIN, kin.Q_MAX)
+        q = np.clip(state.q_out + 0.5 * self.h * (state.v_out + v), self.arm.q_min,
+                    self.arm.q_max)
         return q, v
 
     def _rejoin(self, state: SafetyState, q_cmd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         err = q_cmd - state.q_out
-        v_res = kin.V_MAX * self.preset.resume_speed_fraction
+        v_res = self.arm.v_max * self.preset.resume_speed_fraction
         v_des = np.clip(np.sign(err) * np.minimum(np.abs(err) / self.h,
                                                   np.sqrt(2.0 * self.decel * np.abs(err))),
                         -v_res, v_res)

@@ -67,14 +67,15 @@ def cross3(a, b) -> np.ndarray:
     return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
-def sensor_rotation(q: np.ndarray) -> np.ndarray:
+def sensor_rotation(q: np.ndarray, arm: kinematics.ArmSpec = kinematics.LWR4) -> np.ndarray:
     """R_WS (3×3): the sensor has the flange orientation."""
-    return kinematics.flange_pose(q)[0]
+    return kinematics.flange_pose(q, arm)[0]
 
 
-def sensor_pose(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(R_WS (3×3), p_WS (3) [m]) of the sensor frame for joints q [rad]."""
-    R, p = kinematics.flange_pose(q)
+def sensor_pose(q: np.ndarray, arm: kinematics.ArmSpec = kinematics.LWR4
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """(R_WS (3×3), p_WS (3) [m]) of the sensor frame for joints q [rad] of ``arm``."""
+    R, p = kinematics.flange_pose(q, arm)
     return R, p + R @ kinematics.P_F_SENSOR
 
 
@@ -200,7 +201,12 @@ STEADY_PERIOD_TOLERANCE = 1e-9
 
 
 class WrenchFilterCore:
-    """Tare + gravity and inertial compensation + per-axis random-walk Kalman filter."""
+    """Tare + gravity and inertial compensation + per-axis random-walk Kalman filter.
+
+    Args:
+        config: the filter's configuration.
+        arm: the arm the sensor is on (its flange kinematics; default the LWR IV+).
+    """
 
     def __deepcopy__(self, memo):
         return self.copy()
@@ -219,8 +225,10 @@ class WrenchFilterCore:
         d["accel"] = self.accel.copy()
         return new
 
-    def __init__(self, config: WrenchFilterConfig) -> None:
+    def __init__(self, config: WrenchFilterConfig,
+                 arm: kinematics.ArmSpec = kinematics.LWR4) -> None:
         self.config = config
+        self.arm = arm
         self.bias = np.zeros(6)
         self._tare_sum = np.zeros(6)
         self._tare_count = 0
@@ -293,7 +301,7 @@ class WrenchFilterCore:
             return False
         dt = t - self.time if self.time == self.time else 0.0
         self.time = t
-        self.R_WS, p_WS = sensor_pose(q)
+        self.R_WS, p_WS = sensor_pose(q, self.arm)
         raw = w - self._gravity(self.R_WS, max(float(held_mass), 0.0))
         if c.inertial_compensation:
             com_S = self._tool_com_S
@@ -370,9 +378,11 @@ class WrenchFilter(LeafSystem):
     Args:
         config: filter configuration (``wrench_preset("tuned")`` by default).
         period: sample period [s] (the F/T rate, e.g. 0.002).
+        arm: the arm the sensor is on (default the LWR IV+).
     """
 
-    def __init__(self, config: WrenchFilterConfig | None = None, period: float = 0.002) -> None:
+    def __init__(self, config: WrenchFilterConfig | None = None, period: float = 0.002,
+                 arm: kinematics.ArmSpec = kinematics.LWR4) -> None:
         super().__init__()
         if not period > 0.0:
             raise ValueError(f"period must be > 0, got {period}")
@@ -380,7 +390,7 @@ class WrenchFilter(LeafSystem):
         validate(self._config)
         # State: Snapshot((core, last tare request)), copied once per update (copy on write).
         self._state = self.DeclareAbstractState(AbstractValue.Make(
-            Snapshot((WrenchFilterCore(self._config), 0.0))))
+            Snapshot((WrenchFilterCore(self._config, arm), 0.0))))
         self._wrench = self.DeclareVectorInputPort("wrench_measured", 6)
         self._q = self.DeclareVectorInputPort("lwr_position", 7)
         self._held = self.DeclareVectorInputPort("held_mass", 1)

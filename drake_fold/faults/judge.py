@@ -101,16 +101,18 @@ class Expectation:
             raise ValueError("deadline, abort_deadline: must be >= 0")
 
 
-def speed_figures(q: np.ndarray, v: np.ndarray) -> tuple[float, float]:
-    """(max joint speed as a fraction of V_MAX, max grasp-point speed [m/s]) over samples."""
+def speed_figures(q: np.ndarray, v: np.ndarray, arm: kin.ArmSpec = kin.LWR4
+                  ) -> tuple[float, float]:
+    """(max joint speed as a fraction of the arm's limits, max grasp-point speed [m/s]) over
+    samples."""
     q, v = np.asarray(q, float), np.asarray(v, float)
     ok = np.all(np.isfinite(q), axis=1) & np.all(np.isfinite(v), axis=1)
     if not np.any(ok):
         return math.nan, math.nan
-    frac = float(np.max(np.abs(v[ok]) / kin.V_MAX))
+    frac = float(np.max(np.abs(v[ok]) / arm.v_max))
     ee = 0.0
     for qi, vi in zip(q[ok], v[ok], strict=True):
-        _, _, J = grasp_kinematics(qi)
+        _, _, J = grasp_kinematics(qi, arm)
         ee = max(ee, float(np.linalg.norm(J[3:] @ vi)))
     return frac, ee
 
@@ -313,7 +315,8 @@ def verdict(expect: Expectation, begin: float, logs: dict, task_events: list[dic
             ee_speed_limit: float, tension_limit: float, log_period: float,
             max_events: int, rest_speed: float = 0.02,
             reference: tuple[np.ndarray, np.ndarray] | None = None,
-            seen_hands: tuple[np.ndarray, np.ndarray] | None = None) -> dict:
+            seen_hands: tuple[np.ndarray, np.ndarray] | None = None,
+            arm: kin.ArmSpec = kin.LWR4) -> dict:
     """Judge one fault run (criteria in the module docstring).
 
     Args:
@@ -332,12 +335,13 @@ def verdict(expect: Expectation, begin: float, logs: dict, task_events: list[dic
             ``expect.max_deviation_cm`` and ``expect.max_toward_cm``.
         seen_hands: (frame times [s], right-hand positions W [m]) the controller was given,
             for ``expect.max_toward_cm``.
+        arm: the arm (its joint speed limits and kinematics; default the LWR IV+).
 
     Returns:
         The figures and the verdict (``passed`` and, when failed, ``reasons``).
     """
     t = np.asarray(logs["t"], float)
-    frac, ee = speed_figures(logs["q"], logs["v"])
+    frac, ee = speed_figures(logs["q"], logs["v"], arm)
     tension = max_tension(logs["attachment_forces"])
     reasons = []
     if not frac <= 1.0:

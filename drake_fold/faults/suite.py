@@ -269,7 +269,7 @@ def run_case(case: FaultCase, seed: int | None = None, progress: bool = False,
                          ee_speed_limit=min(preset.safety.ee_speed_limit, ISO_REDUCED_SPEED),
                          tension_limit=preset.safety.tension_limit, log_period=LOG_PERIOD,
                          max_events=MAX_EVENTS, reference=reference,
-                         seen_hands=wiring.seen_hands()))
+                         seen_hands=wiring.seen_hands(), arm=scenario.arm.spec))
     entry.update({"seed": scenario.seed, "sim_time_s": result.sim_time,
                   "branched_at_s": None if start is None else start.time,
                   "wall_time_s": result.wall_time,

@@ -139,7 +139,8 @@ def add_cell_simulation(parts, scenario: Scenario, meshcat: Meshcat | None = Non
     b.ExportOutput(contact.get_output_port(), "gripper.contact")
 
     # ---- Kinect body stream.
-    occluders = b.AddNamedSystem("kinect.occluders", OccluderSpheres(plant))
+    occluders = b.AddNamedSystem("kinect.occluders",
+                                 OccluderSpheres(plant, arm=scenario.arm.spec))
     b.Connect(plant.get_body_poses_output_port(), occluders.get_input_port())
     hx, hy = 0.5 * cell.table_size[0], 0.5 * cell.table_size[1]
     cx, cy = cell.table_center_xy

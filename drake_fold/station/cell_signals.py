@@ -6,6 +6,8 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from drake_fold.kinematics import LWR4, ArmSpec
+
 #: A finger counts as closed (for the cloth attachment) above this motor angle [rad].
 GRIPPER_CLOSED_MOTOR_ANGLE = 1.2
 
@@ -85,26 +87,37 @@ class FingerContactSensor(LeafSystem):
         output.SetFromVector(finger_contact(self._held.Eval(context)))
 
 
-#: Occluder spheres along the robot for the simulated Kinect: (frame, offset in frame [m], r [m]).
-ROBOT_OCCLUDERS: list[tuple[str, tuple[float, float, float], float]] = [
-    ("lwr_link_1", (0.0, 0.0, 0.2), 0.08),
-    ("lwr_link_3", (0.0, 0.0, 0.1), 0.08),
-    ("lwr_link_3", (0.0, 0.0, 0.3), 0.08),
-    ("lwr_link_5", (0.0, 0.0, 0.1), 0.08),
-    ("lwr_link_5", (0.0, 0.0, 0.3), 0.08),
-    ("lwr_link_7", (0.0, 0.0, 0.05), 0.07),
-    ("reflex_palm", (0.0, 0.0, 0.05), 0.07),
-    ("gripper_grasp_point", (0.0, 0.0, -0.03), 0.05),
-]
+def robot_occluders(arm: ArmSpec = LWR4) -> list[tuple[str, tuple[float, float, float], float]]:
+    """Occluder spheres along the robot for the simulated Kinect: (frame, offset in the frame
+    [m], radius [m]): the shoulder, upper arm, forearm and wrist of ``arm`` (its links 1, 3, 5
+    and 7), the palm and the fingertips."""
+    return [
+        (arm.link(1), (0.0, 0.0, 0.2), 0.08),
+        (arm.link(3), (0.0, 0.0, 0.1), 0.08),
+        (arm.link(3), (0.0, 0.0, 0.3), 0.08),
+        (arm.link(5), (0.0, 0.0, 0.1), 0.08),
+        (arm.link(5), (0.0, 0.0, 0.3), 0.08),
+        (arm.link(7), (0.0, 0.0, 0.05), 0.07),
+        ("reflex_palm", (0.0, 0.0, 0.05), 0.07),
+        ("gripper_grasp_point", (0.0, 0.0, -0.03), 0.05),
+    ]
 
 
 class OccluderSpheres(LeafSystem):
-    """Spheres (x, y, z, r per sphere, world [m]) covering the robot, for camera occlusion."""
+    """Spheres (x, y, z, r per sphere, world [m]) covering the robot, for camera occlusion.
+
+    Args:
+        plant: the cell's plant (finalised).
+        spheres: (frame, offset [m], radius [m]) each; default :func:`robot_occluders` of
+            ``arm``.
+        arm: the arm (default the LWR IV+).
+    """
 
     def __init__(self, plant: MultibodyPlant,
-                 spheres: list[tuple[str, tuple[float, float, float], float]] | None = None):
+                 spheres: list[tuple[str, tuple[float, float, float], float]] | None = None,
+                 arm: ArmSpec = LWR4):
         super().__init__()
-        self._spheres = spheres or ROBOT_OCCLUDERS
+        self._spheres = spheres or robot_occluders(arm)
         self._frames = [plant.GetFrameByName(n) for n, _, _ in self._spheres]
         self._bodies = [int(f.body().index()) for f in self._frames]
         self._p_B = [f.GetFixedPoseInBodyFrame() @ np.asarray(o, float)

@@ -14,6 +14,7 @@ cell geometry the controller reads).
 
 from __future__ import annotations
 
+import numpy as np
 from pydrake.common.yaml import yaml_load_typed
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import (
@@ -24,6 +25,7 @@ from pydrake.multibody.parsing import (
 from pydrake.multibody.plant import MultibodyPlant
 
 from drake_fold.config.errors import ConfigError
+from drake_fold.kinematics import LWR4, ArmSpec, forward_kinematics
 from drake_fold.paths import MODELS_PACKAGE, models_dir
 
 #: The shipped robot: LWR, ATI Gamma and Reflex One, as model directives.
@@ -37,9 +39,34 @@ directives:
 - add_weld: {{parent: "ati_gamma::ft_sensor", child: "reflex::reflex_palm"}}
 """
 
-#: Model instance names the station and the controller look up.
-REQUIRED_MODELS = ("lwr", "ati_gamma")
+#: Model instance names the station and the controller look up (besides the arm's,
+#: :attr:`drake_fold.kinematics.ArmSpec.model`).
+FT_MODEL_NAME = "ati_gamma"
 GRIPPER_MODEL_NAME = "reflex"
+#: Largest flange position error [m] and rotation error [-] (matrix entries) between the arm's
+#: model and its DH table at the check's sample joints.
+KINEMATICS_TOLERANCE = 1e-9
+
+
+def _check_arm_kinematics(plant: MultibodyPlant, ctx, flange, joints, arm: ArmSpec) -> None:
+    """ConfigError unless the model's flange, relative to its base, is where ``arm``'s DH
+    table puts it at a few fixed joint vectors (seeded)."""
+    base = plant.GetFrameByName(arm.base_frame, flange.model_instance())
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        q = rng.uniform(-1.0, 1.0, 7) * arm.q_max * 0.9
+        for joint, qi in zip(joints, q, strict=True):
+            joint.set_angle(ctx, float(qi))
+        X = flange.CalcPose(ctx, base).GetAsMatrix4()
+        X_dh = forward_kinematics(q, arm)
+        err = float(np.max(np.abs(X - X_dh)))
+        if not err <= KINEMATICS_TOLERANCE:
+            raise ConfigError(f"directives: model {arm.model!r} does not move its flange as "
+                              f"arm.model {arm.name!r} ({arm.title}) says (differs by "
+                              f"{err:.3g} at q = {np.round(q, 3).tolist()} rad): set arm.model "
+                              "to the arm the directives add")
+    for joint in joints:
+        joint.set_angle(ctx, 0.0)
 
 
 def default_directives() -> list[ModelDirective]:
@@ -136,25 +163,37 @@ def apply_directives(plant: MultibodyPlant, parser: Parser,
             raise ConfigError(f"directives[{i}]: {str(e).splitlines()[0]}") from None
 
 
-def check_directives(directives: list[ModelDirective]) -> None:
+def check_directives(directives: list[ModelDirective], arm: ArmSpec = LWR4) -> None:
     """Build the directives into a scratch plant (ConfigError naming the directive at fault)
-    and check that the models the station needs are there."""
+    and check that the models the station needs are there: the arm ``arm.model`` with its base
+    at the world origin and joints that move its flange as ``arm``'s DH table says, and the F/T
+    sensor ``ati_gamma``."""
     from drake_fold.station.plant_setup import make_parser
 
     plant = MultibodyPlant(0.0)
     apply_directives(plant, make_parser(plant), directives)
-    for name in REQUIRED_MODELS:
+    for name in (arm.model, FT_MODEL_NAME):
         if not plant.HasModelInstanceNamed(name):
             raise ConfigError(f"directives: no model instance named {name!r} (the station "
-                              f"needs the arm 'lwr' and the F/T sensor 'ati_gamma')")
+                              f"needs the arm {arm.model!r} of arm.model {arm.name!r} and the "
+                              f"F/T sensor {FT_MODEL_NAME!r})")
     try:
         plant.Finalize()
     except RuntimeError as e:
         raise ConfigError(f"directives: {str(e).splitlines()[0]}") from None
-    base = plant.GetFrameByName("lwr_link_0", plant.GetModelInstanceByName("lwr"))
-    X_WB = base.CalcPoseInWorld(plant.CreateDefaultContext())
+    instance = plant.GetModelInstanceByName(arm.model)
+    try:
+        base = plant.GetFrameByName(arm.base_frame, instance)
+        flange = plant.GetFrameByName(arm.flange_frame, instance)
+        joints = [plant.GetJointByName(n, instance) for n in arm.joint_names]
+    except RuntimeError as e:
+        raise ConfigError(f"directives: model {arm.model!r} is not the arm {arm.name!r}: "
+                          f"{str(e).splitlines()[0]}") from None
+    ctx = plant.CreateDefaultContext()
+    _check_arm_kinematics(plant, ctx, flange, joints, arm)
+    X_WB = base.CalcPoseInWorld(ctx)
     if not X_WB.IsNearlyEqualTo(RigidTransform(), 1e-9):
-        raise ConfigError("directives: the arm's base lwr_link_0 must be welded at the world "
-                          "origin (the controller's kinematics and the cell: keys are in the "
-                          "arm's base frame); place the table, the cloth and the Kinect with "
+        raise ConfigError(f"directives: the arm's base {arm.base_frame} must be welded at the "
+                          "world origin (the controller's kinematics and the cell: keys are in "
+                          "the arm's base frame); place the table, the cloth and the Kinect with "
                           "cell: keys instead")

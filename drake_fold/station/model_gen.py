@@ -1,19 +1,22 @@
 """Generator of the SDFormat models in ``models/`` (run: ``python -m drake_fold.station.model_gen``).
 
-The arm's kinematics come from the DH table in :mod:`drake_fold.kinematics`, so the model and
-the pure-numpy kinematics cannot drift apart (a test regenerates the files and compares).
+Each arm's kinematics come from its DH table in :mod:`drake_fold.kinematics` (an
+:class:`~drake_fold.kinematics.ArmSpec`), so the model and the pure-numpy kinematics cannot
+drift apart (a test regenerates the files and compares).
 
-Link frames: ``lwr_link_i`` (i = 1..7) is DH frame ``i-1`` rotated by ``q_i`` about its z axis,
-so every joint turns about the z axis of its child link and, at q = 0, link ``i+1`` sits at
-``Tz(d_i)·Rx(alpha_i)`` in link ``i``. The flange is ``Tz(d_7)`` in link 7.
+Link frames: ``<prefix>_link_i`` (i = 1..7) is DH frame ``i-1`` rotated by ``q_i`` about its z
+axis, so every joint turns about the z axis of its child link and, at q = 0, link ``i+1`` sits
+at ``Tz(d_i)·Rx(alpha_i)`` in link ``i``. The flange is ``Tz(d_7)`` in link 7.
 
-Masses: the datasheet's 16 kg total, split over the links in proportion to their size (a
-plausible estimate, not identified values); inertias are those of solid cylinders of the link
-shapes. Gripper: the Reflex One's 0.8 kg; F/T: the Gamma's 0.255 kg, Ø75.4 × 33.3 mm.
+Masses: each datasheet's total (LWR IV+ 16 kg, iiwa 14 R820 29.5 kg), split over the links
+roughly by their size (a plausible estimate, not identified values); inertias are those of
+solid cylinders of the link shapes. Gripper: the Reflex One's 0.8 kg; F/T: the Gamma's
+0.255 kg, Ø75.4 × 33.3 mm.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -24,6 +27,37 @@ from drake_fold import kinematics as kin
 #: Link masses [kg] (link 0 = base), total 16 kg (KUKA LWR 4+ datasheet).
 LWR_MASSES = [1.6, 2.7, 2.7, 2.7, 2.7, 1.7, 1.6, 0.3]
 LWR_RADIUS = 0.065  # link radius [m]
+#: Link masses [kg] (link 0 = base), total 29.5 kg (KUKA LBR iiwa 14 R820 datasheet).
+IIWA14_MASSES = [5.0, 5.0, 5.0, 4.0, 4.0, 2.5, 2.5, 1.5]
+IIWA14_RADIUS = 0.075  # link radius [m]
+
+
+@dataclasses.dataclass(frozen=True)
+class ArmLook:
+    """How an arm's generated model is shaped (not its kinematics).
+
+    Attributes:
+        masses: link masses, base first (8) [kg].
+        radius: link radius [m].
+        base_height: height of the base pedestal (link 0) [m].
+        housing: length of a joint housing towards the next joint [m].
+        colors: RGBA of the odd and even links [-].
+    """
+
+    masses: tuple[float, ...]
+    radius: float
+    base_height: float
+    housing: float
+    colors: tuple[tuple[float, ...], tuple[float, ...]]
+
+
+_ORANGE, _GREY = (1.0, 0.45, 0.05, 1.0), (0.35, 0.35, 0.38, 1.0)
+_WHITE = (0.92, 0.92, 0.9, 1.0)
+#: The looks of :data:`drake_fold.kinematics.ARMS`, by arm name.
+ARM_LOOKS = {
+    "lwr4": ArmLook(tuple(LWR_MASSES), LWR_RADIUS, 0.11, 0.16, (_ORANGE, _GREY)),
+    "iiwa14": ArmLook(tuple(IIWA14_MASSES), IIWA14_RADIUS, 0.1575, 0.18, (_WHITE, _ORANGE)),
+}
 
 #: Reflex-like gripper geometry [m].
 PALM_SIZE = (0.10, 0.11, 0.09)  # x, y, z (z along the approach direction)
@@ -101,28 +135,40 @@ def _rpy_of_z_to(direction: np.ndarray) -> tuple[float, float, float]:
 
 def lwr_sdf() -> str:
     """SDFormat text of the KUKA LWR IV+ (model ``lwr``)."""
-    orange = (1.0, 0.45, 0.05, 1.0)
-    grey = (0.35, 0.35, 0.38, 1.0)
-    r = LWR_RADIUS
-    out = ['<?xml version="1.0"?>\n<sdf version="1.9">\n  <model name="lwr">\n']
-    # Base link: a pedestal cylinder from z = 0 to 0.11.
-    h0 = 0.11
-    out.append('    <link name="lwr_link_0">\n')
-    out.append(_inertial(LWR_MASSES[0], (0, 0, h0 / 2), _cyl_inertia(LWR_MASSES[0], r + 0.01, h0)))
+    return arm_sdf(kin.LWR4)
+
+
+def iiwa14_sdf() -> str:
+    """SDFormat text of the KUKA LBR iiwa 14 R820 (model ``iiwa``)."""
+    return arm_sdf(kin.IIWA14)
+
+
+def arm_sdf(arm: kin.ArmSpec) -> str:
+    """SDFormat text of a 7-joint arm from its DH table and limits (model ``arm.model``;
+    shape from :data:`ARM_LOOKS`)."""
+    look = ARM_LOOKS[arm.name]
+    orange, grey = look.colors
+    r = look.radius
+    masses = look.masses
+    out = [f'<?xml version="1.0"?>\n<sdf version="1.9">\n  <model name="{arm.model}">\n']
+    # Base link: a pedestal cylinder from z = 0 to base_height.
+    h0 = look.base_height
+    out.append(f'    <link name="{arm.link(0)}">\n')
+    out.append(_inertial(masses[0], (0, 0, h0 / 2), _cyl_inertia(masses[0], r + 0.01, h0)))
     out.append(_shape("visual", "v_base", (0, 0, h0 / 2, 0, 0, 0), _cylinder(r + 0.01, h0), grey))
     out.append(_shape("collision", "c_base", (0, 0, h0 / 2, 0, 0, 0), _cylinder(r + 0.01, h0)))
     out.append("    </link>\n")
     for i in range(7):
-        link = f"lwr_link_{i + 1}"
-        parent = f"lwr_link_{i}"
-        m = LWR_MASSES[i + 1]
-        d, alpha = kin.DH_D[i], kin.DH_ALPHA[i]
+        link = arm.link(i + 1)
+        parent = arm.link(i)
+        m = masses[i + 1]
+        d, alpha = arm.d[i], arm.alpha[i]
         # Pose of this link in its parent at q = 0: parent's Tz(d_{i-1}) Rx(alpha_{i-1}).
-        pose = (0, 0, 0, 0, 0, 0) if i == 0 else (0, 0, kin.DH_D[i - 1], kin.DH_ALPHA[i - 1], 0, 0)
+        pose = (0, 0, 0, 0, 0, 0) if i == 0 else (0, 0, arm.d[i - 1], arm.alpha[i - 1], 0, 0)
         out.append(f'    <link name="{link}">\n      <pose relative_to="{parent}">{_fmt(pose)}</pose>\n')
         color = orange if i % 2 == 0 else grey
         if d > 0:
-            z0 = h0 if i == 0 else (0.0 if i == 6 else 0.16)
+            z0 = h0 if i == 0 else (0.0 if i == 6 else look.housing)
             h = d - z0
             com = (0, 0, z0 + h / 2)
             out.append(_inertial(m, com, _cyl_inertia(m, r, h)))
@@ -133,26 +179,26 @@ def lwr_sdf() -> str:
         else:
             # Joint housing towards the next link's z axis (which is Rx(alpha) z in this frame).
             direction = np.array([0.0, -math.sin(alpha), math.cos(alpha)])
-            h = 0.16
+            h = look.housing
             rpy = _rpy_of_z_to(direction)
             com = tuple(direction * h / 2)
             out.append(_inertial(m, com, _cyl_inertia(m, r, h), rpy))
             out.append(_shape("visual", "v", (*com, *rpy), _cylinder(r, h), color))
             out.append(_shape("collision", "c", (*com, *rpy), _cylinder(r, h)))
         out.append("    </link>\n")
-        lim = kin.Q_MAX[i]
+        lim = arm.q_max[i]
         out.append(
-            f'    <joint name="lwr_joint_{i + 1}" type="revolute">\n'
+            f'    <joint name="{arm.joint_names[i]}" type="revolute">\n'
             f"      <parent>{parent}</parent>\n      <child>{link}</child>\n"
             f"      <axis>\n        <xyz>0 0 1</xyz>\n        <limit>\n"
             f"          <lower>{-lim:.12g}</lower>\n          <upper>{lim:.12g}</upper>\n"
-            f"          <effort>{kin.EFFORT_MAX[i]:.9g}</effort>\n"
-            f"          <velocity>{kin.V_MAX[i]:.12g}</velocity>\n        </limit>\n"
+            f"          <effort>{arm.effort_max[i]:.9g}</effort>\n"
+            f"          <velocity>{arm.v_max[i]:.12g}</velocity>\n        </limit>\n"
             f"        <dynamics><damping>0.5</damping></dynamics>\n      </axis>\n    </joint>\n"
         )
     out.append(
-        f'    <frame name="lwr_flange" attached_to="lwr_link_7">\n'
-        f"      <pose>0 0 {kin.DH_D[6]:.9g} 0 0 0</pose>\n    </frame>\n"
+        f'    <frame name="{arm.flange_frame}" attached_to="{arm.link(7)}">\n'
+        f"      <pose>0 0 {arm.d[6]:.9g} 0 0 0</pose>\n    </frame>\n"
     )
     out.append("  </model>\n</sdf>\n")
     return "".join(out)
@@ -279,6 +325,7 @@ def table_sdf(size_x: float = 1.0, size_y: float = 1.0, thickness: float = 0.04)
 
 GENERATED = {
     "lwr/lwr.sdf": lwr_sdf,
+    "iiwa14/iiwa14.sdf": iiwa14_sdf,
     "ati_gamma/ati_gamma.sdf": ati_gamma_sdf,
     "reflex/reflex.sdf": reflex_sdf,
     "cell/kinect.sdf": kinect_sdf,

@@ -16,16 +16,15 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex, PdControllerGains
 
+from drake_fold.kinematics import LWR4, ArmSpec
 from drake_fold.paths import MODELS_PACKAGE, models_dir
 from drake_fold.scenario import Scenario
 from drake_fold.station.model_gen import K_DIST, K_PROX, table_sdf
 
-ARM_MODEL = "lwr"
 FT_MODEL = "ati_gamma"
 GRIPPER_MODEL = "reflex"
 GRIPPER_BODY = "reflex_palm"
 GRASP_FRAME = "gripper_grasp_point"
-ARM_JOINTS = [f"lwr_joint_{i}" for i in range(1, 8)]
 
 #: Gripper joints driven by each motor [f1, f2, f3, preshape1, preshape2] and the coupling
 #: (joint angle = ratio · motor angle).
@@ -50,6 +49,12 @@ class CellModels:
     gripper: ModelInstanceIndex | None
     table: ModelInstanceIndex | None
     kinect: ModelInstanceIndex | None
+    #: which arm it is (its model and joint names, kinematics and limits)
+    arm_spec: ArmSpec = LWR4
+
+    def arm_joints(self, plant: MultibodyPlant) -> list:
+        """The arm's 7 joints, base to flange."""
+        return [plant.GetJointByName(n, self.arm) for n in self.arm_spec.joint_names]
 
 
 def make_parser(plant: MultibodyPlant) -> Parser:
@@ -115,7 +120,8 @@ def add_cell_models(plant: MultibodyPlant, scenario: Scenario | None, *, gripper
     if not gripper:
         directives = without_gripper(directives)
     apply_directives(plant, parser, directives)
-    arm = plant.GetModelInstanceByName(ARM_MODEL)
+    spec = LWR4 if scenario is None else scenario.arm.spec
+    arm = plant.GetModelInstanceByName(spec.model)
     ft = plant.GetModelInstanceByName(FT_MODEL)
     grip = plant.GetModelInstanceByName(GRIPPER_MODEL) if gripper else None
     table = kinect = None
@@ -128,7 +134,8 @@ def add_cell_models(plant: MultibodyPlant, scenario: Scenario | None, *, gripper
         kinect = add_model(parser, "cell/kinect.sdf")
         plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("kinect_body", kinect),
                          kinect_pose(scenario))
-    return CellModels(arm=arm, ft_sensor=ft, gripper=grip, table=table, kinect=kinect)
+    return CellModels(arm=arm, ft_sensor=ft, gripper=grip, table=table, kinect=kinect,
+                      arm_spec=spec)
 
 
 def ft_weld_joint_name(plant: MultibodyPlant, models: CellModels) -> str:
@@ -164,8 +171,8 @@ def set_pd_gains(plant: MultibodyPlant, scenario: Scenario, models: CellModels) 
     # Damping from the diagonal of the arm's inertia at its initial pose: kd = 2ζ√(kp·M_ii).
     m_diag = approximate_arm_inertia_diagonal(scenario)
     arm_kd = 2.0 * scenario.arm.damping_ratio * np.sqrt(arm_kp * m_diag)
-    for i, name in enumerate(ARM_JOINTS):
-        act = _actuator_for_joint(plant, plant.GetJointByName(name, models.arm))
+    for i, joint in enumerate(models.arm_joints(plant)):
+        act = _actuator_for_joint(plant, joint)
         act.set_controller_gains(PdControllerGains(p=float(arm_kp[i]), d=float(arm_kd[i])))
     if models.gripper is not None:
         for name in GRIPPER_COUPLING:
@@ -182,27 +189,31 @@ def _actuator_for_joint(plant: MultibodyPlant, joint):
     raise KeyError(f"no actuator on joint {joint.name()}")
 
 
-def _directives_key(scenario: Scenario | None) -> str:
-    """The robot's directives as YAML text (a hashable cache key; '' = the shipped robot)."""
+def _directives_key(scenario: Scenario | None) -> tuple[str, str]:
+    """The robot's directives as YAML text and the arm's name (a hashable cache key;
+    ('', 'lwr4') = the shipped robot)."""
     if scenario is None:
-        return ""
+        return "", LWR4.name
     from pydrake.common.yaml import yaml_dump_typed
     from pydrake.multibody.parsing import ModelDirectives
 
-    return yaml_dump_typed(ModelDirectives(directives=list(scenario.directives)))
+    return (yaml_dump_typed(ModelDirectives(directives=list(scenario.directives))),
+            scenario.arm.model)
 
 
 @functools.cache
-def _arm_and_tool(directives_yaml: str = "") -> tuple[MultibodyPlant, CellModels]:
-    """The robot alone (no scene) by these directives (YAML; '' = the shipped ones),
-    finalised: built once per process and directive set (callers use their own contexts)."""
+def _arm_and_tool(key: tuple[str, str] = ("", "lwr4")) -> tuple[MultibodyPlant, CellModels]:
+    """The robot alone (no scene) by ``key`` = (directives YAML, '' = the shipped ones; the
+    arm's name), finalised: built once per process and key (callers use their own contexts)."""
     from pydrake.common.yaml import yaml_load_typed
     from pydrake.multibody.parsing import ModelDirectives
 
+    directives_yaml, arm_model = key
     plant = MultibodyPlant(0.0)
     scenario = None
     if directives_yaml:
         scenario = Scenario()
+        scenario.arm.model = arm_model
         scenario.directives = list(yaml_load_typed(schema=ModelDirectives,
                                                    data=directives_yaml).directives)
     models = add_cell_models(plant, scenario, gripper=True, scene=False)
@@ -212,12 +223,11 @@ def _arm_and_tool(directives_yaml: str = "") -> tuple[MultibodyPlant, CellModels
 
 def approximate_arm_inertia_diagonal(scenario: Scenario) -> np.ndarray:
     """Diagonal of the arm+tool mass matrix at the initial pose [kg·m²] (for damping gains)."""
-    plant, _ = _arm_and_tool(_directives_key(scenario))
+    plant, models = _arm_and_tool(_directives_key(scenario))
     ctx = plant.CreateDefaultContext()
-    arm = plant.GetModelInstanceByName(ARM_MODEL)
-    plant.SetPositions(ctx, arm, np.deg2rad(scenario.arm.initial_q_deg))
+    plant.SetPositions(ctx, models.arm, np.deg2rad(scenario.arm.initial_q_deg))
     M = plant.CalcMassMatrix(ctx)
-    idx = [plant.GetJointByName(n, arm).velocity_start() for n in ARM_JOINTS]
+    idx = [j.velocity_start() for j in models.arm_joints(plant)]
     # Reflected motor inertia keeps the distal joints from being unrealistically light.
     return np.diag(M)[idx] + 0.05
 
