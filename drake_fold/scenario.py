@@ -12,6 +12,8 @@ from pathlib import Path
 from typing import ClassVar
 
 import numpy as np
+from pydrake.lcm import DrakeLcmParams
+from pydrake.manipulation import IiwaDriver
 from pydrake.multibody.parsing import ModelDirective, ModelDirectives
 from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.analysis import SimulatorConfig
@@ -42,6 +44,10 @@ def _default_directives() -> list:
 DRAKE_CONFIG_FIELDS = {"plant_config": MultibodyPlantConfig,
                        "simulator_config": SimulatorConfig,
                        "visualization": VisualizationConfig}
+#: The Scenario's maps of Drake config structs, and their value types.
+DRAKE_CONFIG_MAPS = {"lcm_buses": DrakeLcmParams, "model_drivers": IiwaDriver}
+#: The IiwaDriver control modes the controller can drive (it commands joint positions).
+DRIVER_CONTROL_MODES = ("position_only",)
 
 
 @dataclasses.dataclass
@@ -78,7 +84,15 @@ class Scenario:
     seed: int = spec(0, lo=0, doc="random seed of the simulated operator and sensors")
     duration_limit: float = spec(120.0, lo=0.1, hi=3600.0, doc="stop the run after this [s]")
     controller: str = spec("default", doc="preset name in controllers/ or a YAML path")
-    lcm_url: str = spec("memq://", doc="LCM URL for the hardware station")
+    lcm_buses: dict[str, DrakeLcmParams] = spec(
+        factory=lambda: {"default": DrakeLcmParams(lcm_url="memq://")},
+        doc="Drake's LCM buses by name (DrakeLcmParams: lcm_url); the hardware station's "
+            "arm driver names its bus (model_drivers), a hardware config's lcm_url overrides")
+    model_drivers: dict[str, IiwaDriver] = spec(
+        factory=lambda: {"lwr": IiwaDriver(control_mode="position_only", lcm_bus="default")},
+        doc="Drake's IiwaDriver of the arm, keyed by its model instance in directives: "
+            "control_mode (position_only: the controller commands joint positions) and "
+            "lcm_bus (a key of lcm_buses) of the hardware station's IIWA-protocol arm link")
     cell: CellConfig = spec(factory=CellConfig)
     arm: ArmConfig = spec(factory=ArmConfig)
     gripper: GripperConfig = spec(factory=GripperConfig)
@@ -100,6 +114,8 @@ class Scenario:
         for name in DRAKE_CONFIG_FIELDS:
             state[name] = yaml_dump_typed(state[name])
         state["directives"] = yaml_dump_typed(ModelDirectives(directives=state["directives"]))
+        for name in DRAKE_CONFIG_MAPS:
+            state[name] = {k: yaml_dump_typed(v) for k, v in state[name].items()}
         return state
 
     def __setstate__(self, state: dict) -> None:
@@ -110,11 +126,15 @@ class Scenario:
             state[name] = yaml_load_typed(schema=schema, data=state[name])
         state["directives"] = list(yaml_load_typed(schema=ModelDirectives,
                                                    data=state["directives"]).directives)
+        for name, schema in DRAKE_CONFIG_MAPS.items():
+            state[name] = {k: yaml_load_typed(schema=schema, data=v)
+                           for k, v in state[name].items()}
         self.__dict__.update(state)
 
     #: Keys of older scenario files and where they went (a ConfigError says so).
     MOVED_KEYS: ClassVar[dict[str, str]] = {
-        "time_step": "plant_config.time_step (Drake's MultibodyPlantConfig)"}
+        "time_step": "plant_config.time_step (Drake's MultibodyPlantConfig)",
+        "lcm_url": "lcm_buses.default.lcm_url (Drake's DrakeLcmParams)"}
 
     def check(self) -> None:
         """Drake's config structs hold usable values; the cloth lies on the table, clear of
@@ -125,6 +145,7 @@ class Scenario:
         from drake_fold.station.directives import check_directives
 
         check_directives(self.directives, self.arm.spec)
+        check_drivers(self)
         xy = cloth_corners_xy(self)
         c = self.cell
         lo = np.asarray(c.table_center_xy) - 0.5 * np.asarray(c.table_size)
@@ -179,6 +200,45 @@ def check_drake_configs(s: Scenario) -> None:
     period = s.visualization.publish_period
     if not (math.isfinite(period) and period > 0.0):
         raise ConfigError(f"visualization.publish_period: must be > 0 s, got {period!r}")
+
+
+def check_drivers(s: Scenario) -> None:
+    """The LCM buses and the arm's driver config are usable (ConfigError naming the key): one
+    IiwaDriver, keyed by the arm's model instance, on a bus of ``lcm_buses``."""
+    for name, bus in s.lcm_buses.items():
+        if not bus.lcm_url.strip():
+            raise ConfigError(f"lcm_buses.{name}.lcm_url: empty URL")
+    arm = s.arm.spec
+    models = {d.add_model.name for d in s.directives if d.add_model is not None}
+    for name, driver in s.model_drivers.items():
+        key = f"model_drivers.{name}"
+        if name not in models:
+            raise ConfigError(f"{key}: no model instance {name!r} in directives (models: "
+                              f"{sorted(models)})")
+        if name != arm.model:
+            raise ConfigError(f"{key}: an IiwaDriver drives the arm, model {arm.model!r} "
+                              f"(arm.model {arm.name!r}), not {name!r}")
+        if driver.control_mode not in DRIVER_CONTROL_MODES:
+            raise ConfigError(f"{key}.control_mode: {driver.control_mode!r} is not supported "
+                              f"(the controller commands joint positions: "
+                              f"{', '.join(DRIVER_CONTROL_MODES)})")
+        if driver.lcm_bus not in s.lcm_buses:
+            raise ConfigError(f"{key}.lcm_bus: no bus {driver.lcm_bus!r} in lcm_buses "
+                              f"(buses: {sorted(s.lcm_buses)})")
+        if driver.hand_model_name and driver.hand_model_name not in models:
+            raise ConfigError(f"{key}.hand_model_name: no model instance "
+                              f"{driver.hand_model_name!r} in directives")
+    if s.station == "hardware" and arm.model not in s.model_drivers:
+        raise ConfigError(f"model_drivers: the hardware station needs an IiwaDriver for the "
+                          f"arm {arm.model!r}")
+
+
+def arm_driver(s: Scenario) -> tuple[IiwaDriver, str]:
+    """The arm's IiwaDriver config and its bus's LCM URL (the defaults when none is set)."""
+    driver = s.model_drivers.get(s.arm.spec.model,
+                                 IiwaDriver(control_mode="position_only", lcm_bus="default"))
+    bus = s.lcm_buses.get(driver.lcm_bus, DrakeLcmParams(lcm_url="memq://"))
+    return driver, bus.lcm_url
 
 
 #: The cloth must stay this far from the robot base's axis in the table plane [m] (the LWR's

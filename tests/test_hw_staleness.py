@@ -9,7 +9,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from drake import lcmt_force_torque, lcmt_iiwa_status
+from drake import lcmt_force_torque
 
 from drake_fold.config.hardware import HardwareConfig
 from drake_fold.control.presets import load_preset
@@ -18,11 +18,10 @@ from drake_fold.drivers.kuka_driver import status_message
 from drake_fold.drivers.lcmtypes import lcmt_df_driver_status, lcmt_df_gripper_status
 from drake_fold.station.hardware_station import (
     DriverStatusSerializer,
-    arm_status_stale,
-    arm_status_vectors,
     gripper_contact_vector,
     wrench_vector,
 )
+from drake_fold.station.iiwa_link import driver_faulted, gated_arm_status
 
 Q = np.linspace(-0.3, 0.3, 7)
 
@@ -35,27 +34,25 @@ def _driver(name: str, state: int, utime: int) -> lcmt_df_driver_status:
 
 def test_arm_status_older_than_its_expiry_is_nan_and_stale():
     now = 1000.0
-    fresh = status_message(Q, Q * 0, Q, now - 0.05)
-    old = status_message(Q, Q * 0, Q, now - 0.15)
-    q, _, _ = arm_status_vectors(fresh, np.zeros(7), now, 0.1)
+    z = np.zeros(7)
+    q, _, _, stale = gated_arm_status(Q, z, Q, now - 0.05, now, z, 0.1)
     np.testing.assert_allclose(q, Q)
-    q, v, qc = arm_status_vectors(old, np.zeros(7), now, 0.1)
-    assert np.all(np.isnan(q)) and np.all(np.isnan(v)) and np.all(np.isnan(qc))
-    ok = _driver("kuka", 1, int((now - 0.2) * 1e6))
-    assert arm_status_stale(fresh, ok, now, 0.1, 2.0) == 0.0
-    assert arm_status_stale(old, ok, now, 0.1, 2.0) == 1.0
-    assert arm_status_stale(lcmt_iiwa_status(), ok, now, 0.1, 2.0) == 1.0  # none yet
+    assert not stale
+    q, v, qc, stale = gated_arm_status(Q, z, Q, now - 0.15, now, z, 0.1)
+    assert np.all(np.isnan(q)) and np.all(np.isnan(v)) and np.all(np.isnan(qc)) and stale
+    # none yet: the start pose, stale
+    q, v, qc, stale = gated_arm_status(z, z, z, None, now, Q, 0.1)
+    np.testing.assert_array_equal(q, Q)
+    np.testing.assert_array_equal(v, z)
+    assert stale
 
 
 def test_a_kuka_driver_fault_marks_the_arm_stale_until_it_is_old():
     now = 1000.0
-    fresh = status_message(Q, Q * 0, Q, now - 0.01)
-    fault = _driver("kuka", 3, int((now - 0.5) * 1e6))
-    assert arm_status_stale(fresh, fault, now, 0.1, 2.0) == 1.0
-    old_fault = _driver("kuka", 3, int((now - 3.0) * 1e6))
-    assert arm_status_stale(fresh, old_fault, now, 0.1, 2.0) == 0.0
-    other = _driver("ati", 3, int((now - 0.1) * 1e6))
-    assert arm_status_stale(fresh, other, now, 0.1, 2.0) == 0.0
+    assert driver_faulted(_driver("kuka", 3, int((now - 0.5) * 1e6)), now, 2.0)
+    assert not driver_faulted(_driver("kuka", 3, int((now - 3.0) * 1e6)), now, 2.0)
+    assert not driver_faulted(_driver("ati", 3, int((now - 0.1) * 1e6)), now, 2.0)
+    assert not driver_faulted(_driver("kuka", 1, int((now - 0.1) * 1e6)), now, 2.0)
 
 
 def test_driver_status_serializer_keeps_only_its_driver():

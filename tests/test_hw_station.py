@@ -18,7 +18,7 @@ from drake_fold.drivers import kinect_protocol as kp
 from drake_fold.drivers.kuka_driver import status_message
 from drake_fold.drivers.lcmtypes import lcmt_df_gripper_command, lcmt_df_gripper_status
 from drake_fold.scenario import load_scenario
-from drake_fold.station.hardware_station import arm_status_vectors, make_hardware_station
+from drake_fold.station.hardware_station import make_hardware_station
 
 
 def _ports(system):
@@ -106,19 +106,12 @@ def test_station_round_trip_over_memq():
     assert grips and grips[-1].position == pytest.approx([3.4, 3.4, 3.4, 0, 0])
 
 
-def test_status_before_first_message_or_malformed_gives_the_start_pose():
-    q0 = np.arange(7) * 0.1
-    msg = status_message(np.full(7, np.nan), np.zeros(7), np.zeros(7), 0.0)
-    q, v, qc = arm_status_vectors(msg, q0)
-    np.testing.assert_array_equal(q, q0)
-    np.testing.assert_array_equal(v, np.zeros(7))
-
-
 def test_make_station_builds_the_hardware_kind():
     from drake_fold.station import make_station
 
     scenario = load_scenario()
-    scenario.station, scenario.lcm_url = "hardware", "memq://"
+    scenario.station = "hardware"
+    scenario.lcm_buses["default"].lcm_url = "memq://"
     station = make_station(scenario)
     assert _ports(station)[1] == {**ports.STATION_OUTPUTS, **ports.KINECT_OUTPUTS}
 

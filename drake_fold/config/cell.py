@@ -45,7 +45,7 @@ class ArmConfig:
                           "its kinematics and limits (drake_fold.kinematics.ARMS) are the "
                           "controller's, and the directives must add its model")
     initial_q_deg: list[float] = spec(
-        factory=lambda: [0.0, -16.1, 0.0, 70.0, 0.0, -93.9, 0.0], lo=-170.0, hi=170.0,
+        factory=lambda: [0.0, -16.1, 0.0, 70.0, 0.0, -93.9, 0.0], lo=-175.0, hi=175.0,
         doc="initial joint angles [deg]")
     position_gain: list[float] = spec(
         factory=lambda: [8000.0, 8000.0, 5000.0, 5000.0, 2000.0, 1000.0, 800.0], lo=0.0,

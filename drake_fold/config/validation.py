@@ -102,6 +102,8 @@ def _check_raw(schema: Any, raw: Any, key: str) -> None:
     if origin is dict:
         if not isinstance(raw, dict):
             raise ConfigError(f"{key}: expected a mapping, got {raw!r}")
+        for k, v in raw.items():
+            _check_raw(args[1], v, f"{key}.{k}")
         return
     if schema is float:
         if isinstance(raw, bool) or not isinstance(raw, int | float):
@@ -197,10 +199,11 @@ def load_typed(schema: type[T], *, path: str | Path | None = None, text: str | N
     from pydrake.common.yaml import yaml_load_typed
 
     try:
+        # A mapping in the YAML (e.g. a Scenario's model_drivers) replaces the default one.
         if defaults is not None:
-            obj = yaml_load_typed(data=text, defaults=defaults)
+            obj = yaml_load_typed(data=text, defaults=defaults, retain_map_defaults=False)
         else:
-            obj = yaml_load_typed(schema=schema, data=text)
+            obj = yaml_load_typed(schema=schema, data=text, retain_map_defaults=False)
     except (RuntimeError, ValueError, TypeError) as e:
         raise ConfigError(f"<yaml>: {e}") from None
     validate(obj)

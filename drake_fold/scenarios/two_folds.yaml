@@ -16,6 +16,11 @@ directives:
 - add_weld: {parent: "lwr::lwr_flange", child: "ati_gamma::ft_sensor_body"}
 - add_model: {name: reflex, file: "package://drake_fold_models/reflex/reflex.sdf"}
 - add_weld: {parent: "ati_gamma::ft_sensor", child: "reflex::reflex_palm"}
+# The arm's IIWA-protocol link on hardware (Drake's IiwaDriver config; station: hardware).
+model_drivers:
+  lwr: {control_mode: position_only, lcm_bus: default}
+lcm_buses:
+  default: {lcm_url: "memq://"}
 control_period: 0.004
 seed: 0
 controller: default
