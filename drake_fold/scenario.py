@@ -70,8 +70,8 @@ class Scenario:
             "simulate --realtime sets it to 1)")
     directives: list[ModelDirective] = spec(
         factory=lambda: _default_directives(),
-        doc="Drake model directives that place the robot: the arm (model 'lwr') welded to the "
-            "world, the F/T sensor ('ati_gamma') to its flange, the gripper ('reflex') to the "
+        doc="Drake model directives that place the robot: the arm (model 'lwr'; another "
+            "arm.model's own) welded to the world, the F/T sensor ('ati_gamma') to its flange, the gripper ('reflex') to the "
             "sensor's ft_sensor frame; the table and the Kinect are cell: keys")
     visualization: VisualizationConfig = spec(
         factory=lambda: VisualizationConfig(publish_period=1.0 / 30.0, publish_proximity=False,
