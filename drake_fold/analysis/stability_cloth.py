@@ -181,3 +181,57 @@ def cloth_stiffness_range(fabric: FabricConfig | None = None) -> ClothStiffnessR
         ky = edge_tension_stiffness(*args, along="y")
     lo, hi = min(kx, ky), 2.0 * max(kx, ky)
     return ClothStiffnessRange(edge_x=kx, edge_y=ky, minimum=lo, maximum=hi, nominal=hi)
+
+
+def sim_carry_stiffness(scenario, lift: float = 0.15, progress: float = 0.5,
+                        step: float = 0.01, settle: float = 3.0) -> np.ndarray:
+    """Force on the robot's corner per metre it moves along the fold axis, from the simulated
+    cloth alone (:class:`~drake_fold.sim.fabric.Fabric` driven by scripted grasps) [N/m].
+
+    Fold 1 along the cloth's y edge: both corners of the far edge (x = centre + size/2) are
+    carried along the operator's fold path (``lift`` [m]) to ``progress`` of the fold and held
+    for ``settle`` [s]; then the robot's corner is moved ``±step`` [m] along the fold axis
+    (−W x) and held ``settle`` again. Returns ``(F(+step) − F(−step)) / (2 step)``, the
+    attachment force on the robot's corner (3, W) per metre. The edge stays at its rest length,
+    so this is the carry stiffness without pretension.
+    """
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+
+    from drake_fold.sim.fabric import fabric_from_scenario
+    from drake_fold.sim.fabric_script import GraspPlan, ScriptedGrasps, hold
+    from drake_fold.sim.operator_core import fold_path, min_jerk
+
+    inset = 0.008  # pinch point inside the corner [m]
+    z = scenario.cell.table_top_height + 0.5 * scenario.fabric.thickness
+    cx, _ = scenario.cell.fabric_center_xy
+    sx, sy = scenario.fabric.size
+    t_up, t_move = 3.0, 0.2
+
+    def plan(y: float, delta: float) -> GraspPlan:
+        a = np.array([cx + sx / 2 - inset, y, z])
+        d = np.array([cx - sx / 2 + inset, y, z + 0.01])
+        mid = fold_path(a, d, progress, lift, 0.0)
+        moved = mid + np.array([-delta, 0.0, 0.0])
+        t1 = 0.5 + t_up + settle
+        return GraspPlan(segments=[
+            (0.0, 0.5, hold(a)),
+            (0.5, 0.5 + t_up, lambda s: fold_path(a, d, float(min_jerk(s)) * progress, lift,
+                                                  0.0)),
+            (0.5 + t_up, t1, hold(mid)),
+            (t1, t1 + t_move, lambda s: mid + (moved - mid) * float(min_jerk(s))),
+            (t1 + t_move, t1 + t_move + settle, hold(moved))], closed=[(0.3, 1e3)])
+
+    forces = []
+    for delta in (step, -step):
+        b = DiagramBuilder()
+        fabric = b.AddSystem(fabric_from_scenario(scenario))
+        grasps = b.AddSystem(ScriptedGrasps([plan(-sy / 2 + inset, delta),
+                                             plan(sy / 2 - inset, 0.0)]))
+        b.Connect(grasps.points_port, fabric.grasp_points_port)
+        b.Connect(grasps.closed_port, fabric.grasp_closed_port)
+        sim = Simulator(b.Build())
+        sim.AdvanceTo(0.5 + t_up + 2.0 * settle + t_move)
+        ctx = fabric.GetMyContextFromRoot(sim.get_context())
+        forces.append(np.array(fabric.attachment_forces_port.Eval(ctx)[:3]))
+    return (forces[0] - forces[1]) / (2.0 * step)

@@ -32,6 +32,7 @@ class ProbeRun:
     Attributes:
         t: sample times [s].
         force_W: the controller's filtered force in W (3) [N].
+        ee_W: the grasp point in W (3) [m].
         phase, fold_index: task phase and fold per sample.
         collaborate: (start, end) of fold 1's Collaborate [s], None if it never started.
         safety_causes: causes of the safety events from the start of Collaborate on.
@@ -41,6 +42,7 @@ class ProbeRun:
 
     t: np.ndarray
     force_W: np.ndarray
+    ee_W: np.ndarray
     phase: np.ndarray
     fold_index: np.ndarray
     collaborate: tuple[float, float] | None
@@ -106,7 +108,9 @@ def probe_scenario(scenario, preset, added_latency: float, probe_speed: float):
 
 def run_probe(scenario, preset, gain_scale: float, added_latency: float,
               probe_speed: float, time_limit: float = 90.0) -> ProbeRun:
-    """Run one probe (see the module docstring) and return its logs."""
+    """Run one probe (see the module docstring) and return its logs. The scenario's
+    ``faults`` are injected (:mod:`drake_fold.faults`; the pulse probes of
+    :mod:`stability_pulse`)."""
     from pydrake.systems.framework import LeafSystem
 
     from drake_fold.decision.phases import Phase
@@ -144,12 +148,18 @@ def run_probe(scenario, preset, gain_scale: float, added_latency: float,
         builder.Connect(parts.diagram.GetOutputPort("diag.phase"), w.get_input_port(0))
         builder.Connect(parts.diagram.GetOutputPort("diag.fold_index"), w.get_input_port(1))
 
+    interpose = None
+    if sc.faults:
+        from drake_fold.faults.inject import FaultWiring
+
+        interpose = FaultWiring(sc).interpose
     res = run_simulation(sc, pr, meshcat=None, progress=False, record=False, extend=extend,
-                         stop=lambda: seen["stop"])
+                         stop=lambda: seen["stop"], interpose=interpose)
     logs = res.logs
     end = seen["end"] if seen["end"] is not None else res.sim_time
     window = None if seen["collab"] is None else (float(seen["collab"]), float(end))
-    return ProbeRun(t=logs["t"], force_W=logs["force_W"], phase=logs["phase"].ravel(),
+    return ProbeRun(t=logs["t"], force_W=logs["force_W"], ee_W=logs["ee_W"],
+                    phase=logs["phase"].ravel(),
                     fold_index=logs["fold_index"].ravel(), collaborate=window,
                     safety_causes=[str(e["cause"]) for e in res.safety_events
                                    if window is not None and e["t"] >= window[0]],
