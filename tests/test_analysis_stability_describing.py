@@ -113,3 +113,28 @@ def test_dragged_follower_oscillates_about_a_bias_and_keeps_the_linear_boundary(
     s_lin = critical_gain_scale(p)
     assert df_critical_gain_scale(p, carry_speed=0.05) == pytest.approx(s_lin, rel=5e-3)
     assert df_critical_gain_scale(p, carry_speed=0.0) > 1.5 * s_lin
+
+
+def test_the_follower_acceleration_limit_bounds_the_cycle_amplitude():
+    # Deep in the acceleration cap the offset is a square wave of acceleration ±a: its first
+    # harmonic moves the corner (4/π) a/ω², and the cloth turns that into (4/π) k a/ω² of
+    # force, whatever the gain.
+    import math
+
+    from drake_fold.analysis.stability import critical_gain_scale
+    from drake_fold.analysis.stability_full import probe_loop
+    from drake_fold.control.presets import load_preset
+    from drake_fold.scenario import load_scenario
+
+    sc, pr = load_scenario(), load_preset("admittance")
+    s = critical_gain_scale(probe_loop(sc, pr))
+    amplitudes = []
+    for f in (10.0, 30.0):
+        p = probe_loop(sc, pr, f * s)
+        df = describing_function(p, 0.05)
+        w = 2.0 * math.pi * df.frequency_hz
+        bound = 4.0 / math.pi * p.cloth_stiffness * p.max_acceleration / w ** 2
+        assert df.cycle and df.cycle_amplitude_n == pytest.approx(bound, rel=0.1)
+        assert not df.unstable  # below the 0.5 N the measurement resolves
+        amplitudes.append(df.cycle_amplitude_n)
+    assert amplitudes[1] == pytest.approx(amplitudes[0], rel=0.05)  # no longer grows

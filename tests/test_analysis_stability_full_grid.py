@@ -62,9 +62,11 @@ def test_agreement_and_boundary_error_follow_from_the_verdicts():
     assert e["linear_gain_boundary_error"] == pytest.approx(2.0 / obs - 1.0)
 
 
-def test_a_df_boundary_at_the_linear_one_gets_no_line_of_its_own(scenario):
-    """The dragged admittance follower's DF boundary is s*: its points are the gain line's."""
+def test_no_df_boundary_gets_no_line_of_its_own(scenario):
+    """The admittance follower's cycles stay below the 0.5 N the measurement resolves (its
+    acceleration limit bounds them, test_analysis_stability_describing): no DF boundary, and
+    the shipped gain line is the linear one's points alone."""
     probes, d = design_grid(scenario, load_preset("admittance"))
-    assert d["df_critical_gain_scale"] == pytest.approx(d["critical_gain_scale"], rel=0.05)
+    assert d["df_critical_gain_scale"] == math.inf
     gains = [p.gain_scale for p in probes if p.family == "shipped" and p.line == "gain"]
     assert len(gains) == len(GAIN_FACTORS)

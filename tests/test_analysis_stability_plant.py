@@ -141,3 +141,41 @@ def test_cli_names_a_latency_beyond_the_horizon(tmp_path):
     msg = (r.stderr + r.stdout).strip().splitlines()
     assert any("arm.command_latency" in line and "control horizon" in line for line in msg)
     assert "Traceback" not in r.stderr
+
+
+def test_carry_stiffness_balances_the_force_and_is_the_slope_of_the_edge_pull():
+    # Second method: the edge as a vector spring between the two corners, differenced.
+    import numpy as np
+
+    from drake_fold.analysis.stability_cloth import carry_stiffness
+
+    k, L0 = 81.0, 0.5
+
+    def pull_along_fold(trail: float) -> float:
+        d = np.array([trail, L0])  # person's corner minus robot's: trail along the fold axis
+        ell = float(np.linalg.norm(d))
+        return float(k * max(ell - L0, 0.0) * d[0] / ell)
+
+    for force in (0.5, 2.5, 4.5):
+        op = carry_stiffness(k, L0, force)
+        assert pull_along_fold(op.trail) == pytest.approx(force, rel=1e-9)
+        assert op.tension == pytest.approx(k * (np.hypot(op.trail, L0) - L0), rel=1e-9)
+        h = 1e-6
+        slope = (pull_along_fold(op.trail + h) - pull_along_fold(op.trail - h)) / (2 * h)
+        assert op.stiffness == pytest.approx(slope, rel=1e-5)
+        assert op.stiffness < k  # the fold axis sees a fraction of the edge's stretch
+    assert carry_stiffness(k, L0, 0.0).stiffness == 0.0  # no pull: slack
+    with pytest.raises(ValueError):
+        carry_stiffness(0.0, L0, 1.0)
+
+
+def test_the_admittance_only_loop_is_modelled_along_the_fold_axis():
+    from drake_fold.analysis.stability_full import probe_loop
+    from drake_fold.control.presets import load_preset
+    from drake_fold.scenario import load_scenario
+
+    scenario = load_scenario()
+    adm = probe_loop(scenario, load_preset("admittance"))
+    mpc = probe_loop(scenario, load_preset("default"))
+    assert adm.loop_axis == "fold" and mpc.loop_axis == "edge"
+    assert adm.cloth_stiffness < 0.5 * mpc.cloth_stiffness

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 
 import numpy as np
 
@@ -235,3 +236,56 @@ def sim_carry_stiffness(scenario, lift: float = 0.15, progress: float = 0.5,
         ctx = fabric.GetMyContextFromRoot(sim.get_context())
         forces.append(np.array(fabric.attachment_forces_port.Eval(ctx)[:3]))
     return (forces[0] - forces[1]) / (2.0 * step)
+
+
+@dataclasses.dataclass(frozen=True)
+class CarryOperatingPoint:
+    """The held edge while the robot's corner trails the person's along the fold axis.
+
+    Attributes:
+        stiffness: force on the robot's corner along the fold axis per metre of extra trail
+            ``dF/dδ`` [N/m].
+        trail: how far the robot's corner trails the person's along the fold axis, δ [m].
+        tension: the edge tension T [N].
+    """
+
+    stiffness: float
+    trail: float
+    tension: float
+
+
+def carry_stiffness(edge_stiffness: float, edge_length: float, force: float
+                    ) -> CarryOperatingPoint:
+    """The fold-axis stiffness of a held edge that pulls the robot's corner with ``force`` [N].
+
+    The two held corners sit ``L₀ = edge_length`` apart across the fold axis; the robot's
+    corner trails the person's by ``δ`` along it, so the edge (a spring of ``edge_stiffness``
+    ``k`` [N/m], taut beyond ``L₀``) is ``ℓ = √(δ² + L₀²)`` long and pulls with
+    ``T = k (ℓ − L₀)``. Its fold-axis part ``F(δ) = T δ / ℓ`` balances ``force`` at the operating
+    trail ``δ₀``, and about it
+
+    ``dF/dδ = k (δ/ℓ)² + (T/ℓ) (L₀/ℓ)²``
+
+    (the stretch seen along the fold axis, plus the tension's geometric stiffness). A force
+    ≤ 0 leaves the edge slack: stiffness 0.
+    """
+    k, L0, f = float(edge_stiffness), float(edge_length), float(force)
+    if not (k > 0.0 and L0 > 0.0):
+        raise ValueError(f"edge stiffness and length must be > 0, got {k}, {L0}")
+    if not f > 0.0:
+        return CarryOperatingPoint(0.0, 0.0, 0.0)
+
+    def pull(d: float) -> float:
+        ell = math.hypot(d, L0)
+        return k * (ell - L0) * d / ell
+
+    lo, hi = 0.0, L0
+    while pull(hi) < f:
+        hi *= 2.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if pull(mid) < f else (lo, mid)
+    d = 0.5 * (lo + hi)
+    ell = math.hypot(d, L0)
+    tension = k * (ell - L0)
+    return CarryOperatingPoint(k * (d / ell) ** 2 + tension / ell * (L0 / ell) ** 2, d, tension)

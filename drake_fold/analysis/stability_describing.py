@@ -16,18 +16,23 @@ the nonlinearities act as real gains:
 * a saturation at ``c`` of a signal whose linear amplitude is ``X`` (``ρ = c / X`` < 1)
   ``N = (2/π) (asin ρ + ρ √(1 − ρ²))``, for the law's offset ``X = |A(θ)| N_dz E'`` (``A``: the
   law's offset per force error). Its caps — ``max_offset``, the speed cap ``max_speed`` (the
-  offset's speed is ``|1 − e^{−jθ}| X / T``) and the original's step per tick
-  ``clamp_horizontal`` (``|1 − e^{−jθ}| X``) — scale the same sine, so they act as one
+  offset's speed is ``|1 − e^{−jθ}| X / T``), the original's step per tick
+  ``clamp_horizontal`` (``|1 − e^{−jθ}| X``) and the follower's acceleration limit
+  ``max_acceleration`` (``|1 − e^{−jθ}|² X / T²``) — scale the same sine, so they act as one
   saturation at the tightest (:func:`offset_cap`).
 
-The loop sustains an oscillation (a limit cycle) iff ``G(E) = |L(e^{jθ})| N_dz N_off N_speed
-N_step = 1`` for some ``E``. With a dead zone ``G`` is 0 for small ``E`` and falls again where
-the caps bind, so the loop is *DF-unstable* iff ``max_E G(E) ≥ 1``; the first crossing is the
-amplitude an excitation must reach to start it, the last the limit cycle's amplitude. Without
-dead zone and caps ``G = |L|`` and the test is the linear gain margin. ``G`` grows with the
-gain scale (``s · N_sat(s x)`` is non-decreasing), so the DF boundary is found by bisection.
-The follower's and the arm's own speed limits are left out: they bound the cycle's amplitude,
-not whether it starts.
+The loop sustains an oscillation (a limit cycle) iff ``G(E) = |L(e^{jθ})| N_dz N_caps = 1``
+for some ``E``. With a dead zone ``G`` is 0 for small ``E``; it falls again where the caps
+bind. The first crossing is the amplitude an excitation must reach to start a cycle, the last
+the cycle's amplitude ``E_c``. The loop is *DF-unstable* iff a cycle exists whose edge-force
+amplitude reaches :data:`CYCLE_AMPLITUDE_MIN` (0.5 N, the amplitude the full-loop measurement
+resolves, :mod:`stability_oscillation`): a smaller one, bounded by the follower's acceleration
+limit, is reported (``cycle_amplitude_n``) but counted as stable. With the acceleration cap the
+cycle's amplitude stops growing with the gain at about ``(4/π) k a / ω²`` (``k`` the loop's
+cloth stiffness, ``a`` the limit, ``ω`` the cycle's frequency). Without dead zone and caps
+``G = |L|`` and the existence test is the linear gain margin. ``G`` grows with the gain scale
+(``s · N_sat(s x)`` is non-decreasing), so the DF boundary is found by bisection. The arm's own
+speed limits are left out.
 
 *Operating point.* A follower with hand feed-forward (the MPC, the original) moves with the
 hand by itself, so the force error oscillates about zero, inside the dead zone, and the
@@ -59,6 +64,9 @@ from drake_fold.analysis.stability_models import (
 
 #: Edge-force amplitudes searched [N] (log grid).
 AMPLITUDES = np.geomspace(1e-3, 1e3, 1200)
+#: A limit cycle counts as an instability from this edge-force amplitude on [N] (the full-loop
+#: measurement's ``AMPLITUDE_MIN``).
+CYCLE_AMPLITUDE_MIN = 0.5
 
 
 def dead_zone_gain(amplitude: np.ndarray, width: float, gating: bool = False) -> np.ndarray:
@@ -91,7 +99,8 @@ class DfResult:
     """The first-harmonic balance of one loop.
 
     Attributes:
-        unstable: a limit cycle exists (``max G ≥ 1``).
+        unstable: a limit cycle of at least :data:`CYCLE_AMPLITUDE_MIN` exists.
+        cycle: a limit cycle of any amplitude exists (``max G ≥ 1``).
         max_gain: ``max_E G(E)`` [-].
         frequency_hz: the phase crossover used [Hz] (nan: none, the loop cannot oscillate).
         start_amplitude_n: smallest edge-force amplitude with ``G ≥ 1`` [N] (None: stable).
@@ -99,6 +108,7 @@ class DfResult:
     """
 
     unstable: bool
+    cycle: bool
     max_gain: float
     frequency_hz: float
     start_amplitude_n: float | None
@@ -162,18 +172,22 @@ def loop_gain_curve(p: LoopParameters, carry_speed: float = 0.0) -> tuple[np.nda
     speed = law * n_dz * e_in * diff / p.period
     n_v = first_harmonic_gain(_clip(p.max_speed), b_v, speed) if p.max_speed > 0 \
         else np.ones_like(e_in)
-    return loop * n_dz * n_v, float(m.phase_crossover_hz)
+    accel = speed * n_v * diff / p.period
+    n_a = saturation_gain(accel, p.max_acceleration)
+    return loop * n_dz * n_v * n_a, float(m.phase_crossover_hz)
 
 
 def offset_cap(p: LoopParameters, diff: float) -> float:
-    """The caps on the law's offset, its speed and its step per tick as one cap on the offset's
-    amplitude at the frequency where one tick changes a unit sine by ``diff`` [m] (0: none).
+    """The caps on the law's offset, its speed, its step per tick and the follower's
+    acceleration as one cap on the offset's amplitude at the frequency where one tick changes a unit sine by ``diff`` [m] (0: none).
 
     At one frequency the three are the same sine scaled, so they act as one saturation at the
     tightest of them (a product of their DFs would count the same clipping more than once).
     """
     caps = [c for c in (p.max_offset, p.max_speed * p.period / diff if p.max_speed > 0 else 0.0,
-                        p.step_clamp / diff if p.step_clamp > 0 else 0.0) if c > 0.0]
+                        p.step_clamp / diff if p.step_clamp > 0 else 0.0,
+                        p.max_acceleration * p.period ** 2 / diff ** 2
+                        if p.max_acceleration > 0 else 0.0) if c > 0.0]
     return min(caps) if caps else 0.0
 
 
@@ -182,9 +196,10 @@ def describing_function(p: LoopParameters, carry_speed: float = 0.0) -> DfResult
     [m/s] (module docstring)."""
     g, f_hz = loop_gain_curve(p, carry_speed)
     hit = np.nonzero(g >= 1.0)[0]
-    return DfResult(bool(hit.size), float(np.max(g)), f_hz,
-                    float(AMPLITUDES[hit[0]]) if hit.size else None,
-                    float(AMPLITUDES[hit[-1]]) if hit.size else None)
+    cycle = float(AMPLITUDES[hit[-1]]) if hit.size else None
+    return DfResult(cycle is not None and cycle >= CYCLE_AMPLITUDE_MIN, bool(hit.size),
+                    float(np.max(g)), f_hz, float(AMPLITUDES[hit[0]]) if hit.size else None,
+                    cycle)
 
 
 def df_critical_gain_scale(p: LoopParameters, carry_speed: float = 0.0, hi: float = 1e4,

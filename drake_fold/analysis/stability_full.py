@@ -131,6 +131,13 @@ def design_grid(scenario, preset) -> tuple[list[Probe], dict]:
                     "df_critical_added_latency_s": d_df, "linear_critical_gain_scale": s_lin}
 
 
+def loop_axis_W(p) -> np.ndarray:
+    """The W axis a probe's force loop closes along: its held edge (W y), or for the
+    admittance-only follower the fold axis (W x)."""
+    edge = np.array([0.0, 1.0, 0.0])
+    return np.array([-edge[1], edge[0], 0.0]) if p.loop_axis == "fold" else edge
+
+
 def _run_one(args) -> dict:
     scenario, preset, probe = args
     if probe.family == "linear":
@@ -142,13 +149,13 @@ def _run_one(args) -> dict:
     w0 = time.perf_counter()
     run = run_probe(scenario, preset, probe.gain_scale, probe.added_latency, speed)
     stopped = bool(run.safety_causes)
-    osc = measure(run.t, run.force_W, np.array([0.0, 1.0, 0.0]), run.collaborate, p.period,
-                  stopped)
+    osc = measure(run.t, run.force_W, loop_axis_W(p), run.collaborate, p.period, stopped)
     return {"preset": probe.preset, "family": probe.family, "line": probe.line,
             "gain_scale": probe.gain_scale, "added_latency_ms": probe.added_latency * 1e3,
             "predicted_spectral_radius": rho, "predicted_unstable_linear": bool(rho >= 1.0),
-            "predicted_unstable": df.unstable, "df_max_gain": df.max_gain,
-            "df_cycle_amplitude_n": df.cycle_amplitude_n,
+            "predicted_unstable": df.unstable, "df_cycle": df.cycle,
+            "df_max_gain": df.max_gain, "df_cycle_amplitude_n": df.cycle_amplitude_n,
+            "loop_axis": p.loop_axis, "cloth_stiffness_n_per_m": p.cloth_stiffness,
             "predicted_growth_rate_per_s": math.log(max(rho, 1e-300)) / p.period,
             "collaborate_s": None if run.collaborate is None else
             [run.collaborate[0], run.collaborate[1]],

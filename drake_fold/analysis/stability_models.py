@@ -99,6 +99,11 @@ class LoopParameters:
             a block at ``period``; None = none.
         servo: the robot's commanded → actual position at ``period`` (strictly proper), in
             place of the first-order ``krc_time_constant`` lag; None = that lag.
+        max_acceleration: the follower's acceleration limit on the commanded grasp point
+            [m/s²] (0 = none; the describing function's cap, not the linear model's).
+        loop_axis: the axis the loop closes along: ``edge`` (the held edge; ``cloth_stiffness``
+            its tension stiffness) or ``fold`` (the fold axis: the admittance-only follower,
+            which moves along it only; ``cloth_stiffness`` the carry stiffness).
     """
 
     name: str
@@ -126,6 +131,8 @@ class LoopParameters:
     hand_feedforward: bool = False
     sensor_filter: Lti | None = None
     servo: Lti | None = None
+    max_acceleration: float = 0.0
+    loop_axis: str = "edge"
 
     def __post_init__(self) -> None:
         if self.law not in LAWS:

@@ -19,7 +19,14 @@ What the loop model of :mod:`stability_models` needs, each from where the runnin
   held over the tick, ``v_d`` the command's difference over the tick; the output is
   ``eᵀ J q`` along the held edge ``e``. Zero-order-hold discretised at the command period;
 * cloth: the held edge's tension stiffness of the scenario's cloth (:mod:`stability_cloth`):
-  fold 1 single layer, fold 2 the doubled half sheet at its real edge length.
+  fold 1 single layer, fold 2 the doubled half sheet at its real edge length;
+* axis: the held edge, except for the admittance-only follower, which moves along the fold axis
+  only (its admittance velocity is projected on it): its loop closes along the fold axis, through
+  the edge's *carry* stiffness (:func:`~stability_cloth.carry_stiffness`) at the fold-axis force
+  its mass–damper runs on while the person carries at ``operator.fold_speed`` ``v``:
+  ``F₀ + δ_dz + D v / s``;
+* the follower's acceleration limit (``mpc.max_acceleration``): a cap of the describing
+  function (:mod:`stability_describing`).
 
 The original follower commands a blocking move per 1.125 Hz tick that ends well inside the
 tick; its robot is a one-tick lag (the station's servo settles in ~0.1 s).
@@ -34,6 +41,7 @@ import math
 import numpy as np
 from scipy.linalg import expm
 
+from drake_fold.analysis.stability_cloth import carry_stiffness
 from drake_fold.analysis.stability_lti import Lti
 from drake_fold.analysis.stability_models import FollowerModel, LoopParameters
 from drake_fold.analysis.stability_mpc import mpc_follower_from_preset
@@ -219,8 +227,16 @@ def parameters_from_scenario(scenario, preset, edge: FoldEdge | None = None,
         law = "proportional" if adm.law != "off" else "off"
         step_clamp = float(preset.original.clamp_horizontal)
         tau = ORIGINAL_SERVO_LAG
-    else:
-        servo = servo_block(scenario, np.asarray(edge.axis_W), T)
+    axis_W, loop_axis = np.asarray(edge.axis_W, float), "edge"
+    if preset.follower == "admittance":
+        if cloth_stiffness is None:
+            force = adm.pretension + adm.dead_zone + (
+                adm.damping / gain_scale * float(scenario.operator.fold_speed)
+                if adm.law == "mass_damper" else 0.0)
+            k_c = carry_stiffness(edge.stiffness, edge.length, force).stiffness
+        axis_W, loop_axis = np.array([-axis_W[1], axis_W[0], 0.0]), "fold"
+    if preset.follower != "original":
+        servo = servo_block(scenario, axis_W, T)
     follower = (mpc_follower_from_preset(preset.mpc, T) if preset.follower == "mpc"
                 else FollowerModel.identity())
     return LoopParameters(
@@ -233,7 +249,9 @@ def parameters_from_scenario(scenario, preset, edge: FoldEdge | None = None,
         force_saturation=float(adm.force_saturation), max_speed=float(adm.max_speed),
         max_offset=float(adm.max_offset) if preset.follower != "original" else 0.0,
         step_clamp=step_clamp, hand_feedforward=preset.follower in ("mpc", "original"),
-        sensor_filter=sensor, servo=servo)
+        sensor_filter=sensor, servo=servo,
+        max_acceleration=float(preset.mpc.max_acceleration) if preset.follower != "original"
+        else 0.0, loop_axis=loop_axis)
 
 
 def _wrench_filter_config(preset):
