@@ -10,15 +10,19 @@ analysis predicts for the probe's plant (the scenario with fold 1's held edge al
   is not s* itself (more than :data:`DF_DISTINCT` from it);
 * delay line, at ``gain_scale = DELAY_LINE_GAIN · s*``: ``added latency = f · d*`` for ``f``
   in :data:`DELAY_FACTORS` (``d*``: the linear critical extra latency), where ``d*`` fits
-  the control horizon; otherwise (the original's 0.89 s tick) more gain points instead;
+  the control horizon; otherwise (the original's 0.89 s tick) more gain points instead; and
+  ``f · d_DF`` for ``f`` in :data:`DF_FACTORS` where the describing function's delay
+  boundary ``d_DF`` is finite, not ``d*`` itself and fits the horizon;
 * *linear* probes (presets with a dead zone, not the original's follower): the law's dead
   zone removed and its caps raised (:func:`stability_full_runs.linearised_preset`), gain
   ``f · s*_lin`` for ``f`` in :data:`LINEAR_FACTORS` — the loop the linear model describes.
 
 Each probe is measured by :func:`stability_oscillation.measure`; a probe whose fold 1 never
 reached Collaborate (the task held or aborted before) is listed under ``no_collaborate`` and
-left out of the counts. The *prediction* of a probe is the describing function's (a limit
-cycle exists); without dead zone and caps it is the linear one (spectral radius ≥ 1), which
+left out of the counts. Each probe is measured along the axis its loop closes along (the held
+edge, W y; for the admittance-only follower the fold axis, W x). The *prediction* of a probe is
+the describing function's (a limit cycle of at least 0.5 N edge force exists); without dead
+zone and caps it is the linear one (spectral radius ≥ 1), which
 is also reported (``predicted_unstable_linear``, ``agreement_linear_model``). *Agreement* is
 the fraction of probes whose observed verdict equals the prediction. The observed boundary on
 a line is the geometric mean of the largest stable and the smallest unstable probe when the
@@ -119,6 +123,10 @@ def design_grid(scenario, preset) -> tuple[list[Probe], dict]:
                                   describing=True)
     if math.isfinite(d_star):
         probes += [Probe(preset.name, "delay", g_d, f * d_star) for f in DELAY_FACTORS]
+        room = 0.95 * horizon - scenario.arm.command_latency
+        if (math.isfinite(d_df) and abs(d_df / d_star - 1.0) > DF_DISTINCT
+                and max(DF_FACTORS) * d_df <= room):
+            probes += [Probe(preset.name, "delay", g_d, f * d_df) for f in DF_FACTORS]
     else:
         probes += [Probe(preset.name, "gain", f * s_star, 0.0) for f in EXTRA_GAIN_FACTORS]
     lin = linearised_preset(preset)
