@@ -135,7 +135,9 @@ def stability_report(presets: list, cloth_stiffness: float | None = None,
     entries, checks, vals, map_data = [], [], [], {}
     for pr in presets:
         if scenario is not None:
-            def make(period=None, delay_ms_=None, k=k_c, _pr=pr):
+            # (no override: the worst edge's own stiffness, or for the admittance-only
+            # follower its carry stiffness along the fold axis)
+            def make(period=None, delay_ms_=None, k=cloth_stiffness, _pr=pr):
                 d = delay_ms if delay_ms_ is None else delay_ms_
                 return parameters_from_scenario(scenario, _pr, worst, cloth_stiffness=k,
                                                 delay=None if d is None else d * 1e-3,
@@ -147,6 +149,7 @@ def stability_report(presets: list, cloth_stiffness: float | None = None,
         p = make()
         res = analyze(p)
         entry = res.summary()
+        entry["loop_axis"] = p.loop_axis
         if scenario is not None:
             over = [analyze(parameters_from_scenario(
                 scenario, pr, e, delay=None if delay_ms is None else delay_ms * 1e-3))
