@@ -13,8 +13,11 @@ Every kernel has an explicit signature, so it is compiled (or loaded from numba'
 
 Kernels:
 
-* :func:`chain_arrays`: an arm's DH chain (flange pose, joint axes and origins);
-* :func:`grasp_kinematics_arrays`: the grasp point's pose and 6×7 Jacobian;
+* :func:`chain_arrays`: a 7-joint DH chain (flange pose, joint axes and origins);
+* :func:`grasp_kinematics_arrays`: a point fixed in the flange frame: its pose and 6×7
+  Jacobian;
+
+(:mod:`drake_fold.kinematics` calls them with an arm's DH table and the grasp point);
 * the differential IK's per-tick QP data, in :mod:`drake_fold.control.diff_ik_kernels`.
 """
 
@@ -24,8 +27,6 @@ import math
 
 import numpy as np
 from numba import njit
-
-from drake_fold import kinematics as kin
 
 #: numba's options for every kernel: compiled once and cached; no fast-math (IEEE order kept).
 JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
@@ -50,9 +51,6 @@ def fmin(a, b):
 def fmax(a, b):
     """``np.maximum`` of two floats in a kernel: the larger, NaN when either is NaN."""
     return a if (a > b or a != a) else b
-
-
-_GRASP = np.array(kin.P_F_GRASP, dtype=float)
 
 
 @njit("Tuple((f8[:, ::1], f8[::1], f8[:, ::1]))(f8[::1], f8[:, ::1])", **JIT)
@@ -86,25 +84,26 @@ def _chain(q, dh):
     return R, p, axes
 
 
-def chain_arrays(q: np.ndarray, arm: kin.ArmSpec = kin.LWR4
+def chain_arrays(q: np.ndarray, dh_rows: np.ndarray
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The DH chain of :func:`drake_fold.kinematics.scalar_chain`, as arrays.
+    """A 7-joint DH chain with zero link lengths ``a_i`` and twists that are multiples of π/2.
 
     Args:
         q: joint angles (7) [rad], float.
-        arm: the arm (its DH table).
+        dh_rows: (3×7, C-contiguous float64) the offsets ``d_i`` [m] and the exact cosines and
+            sines of the twists (:attr:`drake_fold.kinematics.ArmSpec.dh_rows`).
 
     Returns:
         ``(R (3×3) flange rotation, p (3) flange origin [m], axes (7×6))``; row i of ``axes``
         is DH frame i's base-frame z axis and origin [m] (what the Jacobian's column i needs).
     """
-    return _chain(np.ascontiguousarray(q, dtype=float), arm.dh_rows)
+    return _chain(np.ascontiguousarray(q, dtype=float), dh_rows)
 
 
-@njit("Tuple((f8[:, ::1], f8[::1], f8[:, ::1]))(f8[::1], f8[:, ::1])", **JIT)
-def _grasp(q, dh):
+@njit("Tuple((f8[:, ::1], f8[::1], f8[:, ::1]))(f8[::1], f8[:, ::1], f8[::1])", **JIT)
+def _grasp(q, dh, grasp):
     R, pf, axes = _chain(q, dh)
-    gx_f, gy_f, gz_f = _GRASP[0], _GRASP[1], _GRASP[2]
+    gx_f, gy_f, gz_f = grasp[0], grasp[1], grasp[2]
     p = np.empty(3)
     p[0] = pf[0] + R[0, 0] * gx_f + R[0, 1] * gy_f + R[0, 2] * gz_f
     p[1] = pf[1] + R[1, 0] * gx_f + R[1, 1] * gy_f + R[1, 2] * gz_f
@@ -120,8 +119,9 @@ def _grasp(q, dh):
     return R, p, J
 
 
-def grasp_kinematics_arrays(q: np.ndarray, arm: kin.ArmSpec = kin.LWR4
+def grasp_kinematics_arrays(q: np.ndarray, dh_rows: np.ndarray, grasp: np.ndarray
                             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Grasp-point rotation R_WG (3×3), origin p_WG (3) [m] and Jacobian J (6×7, rows
-    [ω; v] in W) for joints ``q`` (7) [rad] of ``arm``; new arrays each call."""
-    return _grasp(np.ascontiguousarray(q, dtype=float), arm.dh_rows)
+    """Rotation R (3×3), origin p (3) [m] and Jacobian J (6×7, rows [ω; v]) in the base frame
+    of the point ``grasp`` (3, C-contiguous float64) [m] fixed in the flange frame, for joints
+    ``q`` (7) [rad] of the chain ``dh_rows`` (:func:`chain_arrays`); new arrays each call."""
+    return _grasp(np.ascontiguousarray(q, dtype=float), dh_rows, grasp)

@@ -20,6 +20,8 @@ import math
 
 import numpy as np
 
+from drake_fold import compiled as _compiled
+
 NUM_JOINTS = 7
 
 #: DH twists alpha_i [rad] of both arms (KUKA's joint sign convention).
@@ -231,14 +233,14 @@ def _scalar_chain(q, arm: ArmSpec = LWR4
                   ) -> tuple[tuple[float, ...], tuple[float, float, float], tuple[tuple, ...]]:
     """:func:`scalar_chain` without the memo (the compiled chain,
     :func:`drake_fold.compiled.chain_arrays`, as tuples)."""
-    R, p, axes = _compiled.chain_arrays(q, arm)
+    R, p, axes = chain_arrays(q, arm)
     return tuple(R.ravel().tolist()), tuple(p.tolist()), tuple(map(tuple, axes.tolist()))
 
 
 def flange_pose(q, arm: ArmSpec = LWR4) -> tuple[np.ndarray, np.ndarray]:
     """Flange rotation R_0F (3×3) and origin p_0F (3) [m] for joints q [rad] (the compiled
     scalar chain; equal to :func:`forward_kinematics`); new arrays."""
-    R, p, _ = _compiled.chain_arrays(q, arm)
+    R, p, _ = chain_arrays(q, arm)
     return R, p
 
 
@@ -282,6 +284,22 @@ def grasp_point_jacobian(q: np.ndarray, arm: ArmSpec = LWR4) -> np.ndarray:
     J_out[3:, :] = J[3:, :] + np.cross(J[:3, :].T, r).T
     return J_out
 
+#: :data:`P_F_GRASP` as the compiled kernels take it.
+GRASP_OFFSET = np.ascontiguousarray(P_F_GRASP, dtype=float)
 
-# The compiled chain (imported last: drake_fold.compiled uses this module's ArmSpec).
-from drake_fold import compiled as _compiled  # noqa: E402
+
+def chain_arrays(q: np.ndarray, arm: ArmSpec = LWR4) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The compiled DH chain of ``arm`` (:func:`drake_fold.compiled.chain_arrays`).
+
+    Returns:
+        ``(R (3×3) flange rotation, p (3) flange origin [m], axes (7×6))``; row i of ``axes``
+        is DH frame i's base-frame z axis and origin [m] (what the Jacobian's column i needs).
+    """
+    return _compiled.chain_arrays(q, arm.dh_rows)
+
+
+def grasp_kinematics_arrays(q: np.ndarray, arm: ArmSpec = LWR4
+                            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Grasp-point rotation R_WG (3×3), origin p_WG (3) [m] and Jacobian J (6×7, rows
+    [ω; v] in W) for joints ``q`` (7) [rad] of ``arm`` (compiled); new arrays each call."""
+    return _compiled.grasp_kinematics_arrays(q, arm.dh_rows, GRASP_OFFSET)

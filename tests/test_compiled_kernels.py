@@ -7,7 +7,6 @@ import math
 import numpy as np
 import pytest
 
-from drake_fold import compiled
 from drake_fold import kinematics as kin
 from drake_fold.control.diff_ik_core import (
     WRIST_TURN_MARGIN,
@@ -23,7 +22,7 @@ from drake_fold.control.wrist_yaw import joint_aware_rotation_error, tool_axis_t
 def test_chain_is_the_scalar_python_chain_bit_for_bit():
     rng = np.random.default_rng(11)
     for q in rng.uniform(-3.2, 3.2, (300, 7)):
-        R, p, axes = compiled.chain_arrays(q)
+        R, p, axes = kin.chain_arrays(q)
         R0, p0, axes0 = kin._scalar_chain(q)
         assert R.ravel().tolist() == list(R0)
         assert p.tolist() == list(p0)
@@ -33,7 +32,7 @@ def test_chain_is_the_scalar_python_chain_bit_for_bit():
 def test_grasp_kinematics_match_the_reference_dh_chain():
     rng = np.random.default_rng(12)
     for q in rng.uniform(-2.5, 2.5, (50, 7)):
-        R, p, J = compiled.grasp_kinematics_arrays(q)
+        R, p, J = kin.grasp_kinematics_arrays(q)
         X = kin.grasp_point_pose(q)
         np.testing.assert_allclose(R, X[:3, :3], atol=1e-12)
         np.testing.assert_allclose(p, X[:3, 3], atol=1e-12)

@@ -13,7 +13,6 @@ import yaml
 from pydrake.multibody.plant import MultibodyPlant
 
 from drake_fold import kinematics as kin
-from drake_fold.compiled import grasp_kinematics_arrays
 from drake_fold.config.validation import ConfigError
 from drake_fold.paths import scenarios_dir
 from drake_fold.scenario import load_scenario
@@ -70,7 +69,7 @@ def test_compiled_chain_of_either_arm_equals_the_plain_dh_product():
     for arm in kin.ARMS.values():
         for _ in range(20):
             q = rng.uniform(arm.q_min, arm.q_max)
-            R, p, J = grasp_kinematics_arrays(q, arm)
+            R, p, J = kin.grasp_kinematics_arrays(q, arm)
             X = kin.grasp_point_pose(q, arm)
             np.testing.assert_allclose(R, X[:3, :3], atol=1e-12)
             np.testing.assert_allclose(p, X[:3, 3], atol=1e-12)

@@ -32,7 +32,7 @@ import scipy.sparse as sp
 
 from drake_fold import kinematics as kin
 from drake_fold import vec
-from drake_fold.compiled import as_f64, grasp_kinematics_arrays
+from drake_fold.compiled import as_f64
 from drake_fold.control import diff_ik_kernels as ik_kernels
 
 #: A turn about the tool axis must leave joint 7 this far inside its (margined) limits [rad].
@@ -90,7 +90,7 @@ def _grasp_kinematics(q: np.ndarray, arm: kin.ArmSpec = kin.LWR4
                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """:func:`grasp_kinematics` without the memo (compiled: the scalar DH chain of
     :func:`drake_fold.kinematics.scalar_chain`, the same floats)."""
-    R, p, J = grasp_kinematics_arrays(q, arm)
+    R, p, J = kin.grasp_kinematics_arrays(q, arm)
     for a in (R, p, J):  # remembered and shared: never written (grasp_kinematics_view)
         a.flags.writeable = False
     return R, p, J
@@ -358,7 +358,7 @@ class DiffIkCore:
             return q + self.h * v, v, STATUS_BAD_INPUT
         has_target = target is not None
         status = ik_kernels.tick_data_into(
-            as_f64(q), self.arm.dh_rows, as_f64(v_prev), as_f64(target) if has_target else self._no_target,
+            as_f64(q), self.arm.dh_rows, kin.GRASP_OFFSET, as_f64(v_prev), as_f64(target) if has_target else self._no_target,
             has_target, as_f64(twist_ff), self.joint_aware_wrist, self.w_sqrt, self._limits,
             self._twist_params, self._qp_params, self._speed_dirs, self.use_speed_cap,
             self._P_flat_i, self._A_flat_i, self._A_full, self._Px, self._qvec, self._l,

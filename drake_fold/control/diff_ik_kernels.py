@@ -217,21 +217,22 @@ def qp_data_into(q, v_prev, J, V, w_sqrt, limits, qp_params, speed_dirs, use_spe
              A_flat, A_full, Px, qvec, lower, upper, x0, Ax)
 
 
-_TICK_SIG = ("i8(f8[::1], f8[:, ::1], f8[::1], f8[::1], b1, f8[::1], b1, f8[::1], f8[:, ::1], f8[::1], "
+_TICK_SIG = ("i8(f8[::1], f8[:, ::1], f8[::1], f8[::1], f8[::1], b1, f8[::1], b1, f8[::1], f8[:, ::1], f8[::1], "
              "f8[::1], f8[:, ::1], b1, i8[::1], i8[::1], f8[:, ::1], f8[::1], f8[::1], f8[::1], "
              "f8[::1], f8[::1], f8[::1], f8[:, ::1])")
 
 
 @njit(_TICK_SIG, **JIT)
-def tick_data_into(q, dh, v_prev, target, has_target, twist_ff, joint_aware_wrist, w_sqrt, limits,
+def tick_data_into(q, dh, grasp, v_prev, target, has_target, twist_ff, joint_aware_wrist, w_sqrt, limits,
                    twist_params, qp_params, speed_dirs, use_speed_cap, P_flat, A_flat, A_full, Px,
                    qvec, lower, upper, x0, Ax, J):
     """One tick's QP data from the joints: grasp kinematics of ``q`` (the arm's DH rows
-    ``dh``, :attr:`drake_fold.kinematics.ArmSpec.dh_rows`), :func:`desired_twist_into`
+    ``dh``, :attr:`drake_fold.kinematics.ArmSpec.dh_rows`; the grasp point ``grasp`` in the
+    flange frame), :func:`desired_twist_into`
     (joint 7's turn from ``q[6]`` when ``joint_aware_wrist``) and :func:`qp_data_into`; the
     Jacobian into ``J`` (6×7).
     Returns :data:`KERNEL_OK` or :data:`KERNEL_BAD_QUATERNION` (nothing else written)."""
-    R, p, Jq = _grasp(q, dh)
+    R, p, Jq = _grasp(q, dh, grasp)
     V = np.empty(6)
     status = _desired_twist(R, p, target, has_target, twist_ff, q[6], joint_aware_wrist,
                             twist_params, V)

@@ -50,7 +50,6 @@ import numpy as np
 
 from drake_fold import kinematics as kin
 from drake_fold import vec
-from drake_fold.compiled import grasp_kinematics_arrays
 from drake_fold.control.diff_ik_core import grasp_kinematics_view
 
 STATUS_OK, STATUS_HOLD, STATUS_ABORT = 0, 1, 2
@@ -188,7 +187,7 @@ class SafetyCore:
         key = q.tobytes()
         hit = self._positions.get(key)
         if hit is None:
-            p = grasp_kinematics_arrays(q, self.arm)[1]  # (compiled: the grasp point of the scalar chain)
+            p = kin.grasp_kinematics_arrays(q, self.arm)[1]  # (compiled: the grasp point of the scalar chain)
             gx, gy, gz = p.tolist()
             hit = (p, self._outside(gx, gy, gz))
             if len(self._positions) >= 4:
