@@ -35,7 +35,7 @@ DISCRETE_APPROXIMATIONS = ("lagged", "sap", "similar", "tamsi")
 
 
 def _default_directives() -> list:
-    from drake_fold.station.directives import default_directives
+    from drake_fold.model_directives import default_directives
 
     return default_directives()
 
@@ -142,7 +142,7 @@ class Scenario:
         check_drake_configs(self)
         # Built into a scratch plant, so that a missing model, file or frame fails at load
         # (the station's builder is the one place that knows how; a few ms per load).
-        from drake_fold.station.directives import check_directives
+        from drake_fold.model_directives import check_directives
 
         check_directives(self.directives, self.arm.spec)
         check_drivers(self)

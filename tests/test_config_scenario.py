@@ -102,7 +102,7 @@ def test_a_scenario_pickles_for_worker_processes_with_its_drake_configs():
 
 
 def test_the_robot_is_placed_by_model_directives():
-    from drake_fold.station.directives import DEFAULT_DIRECTIVES_YAML
+    from drake_fold.model_directives import DEFAULT_DIRECTIVES_YAML
 
     sc = load_scenario("two_folds")
     kinds = [("add_model" if d.add_model else "add_weld") for d in sc.directives]

@@ -26,10 +26,10 @@ from pydrake.systems.primitives import ConstantVectorSource
 
 from drake_fold.config.hardware import HardwareConfig
 from drake_fold.drivers.kuka_driver import status_message
+from drake_fold.model_directives import make_parser
 from drake_fold.scenario import load_scenario
 from drake_fold.station.hardware_station import make_hardware_station
 from drake_fold.station.iiwa_link import status_packet_problem
-from drake_fold.station.plant_setup import make_parser
 
 Q = np.linspace(-0.3, 0.3, 7)
 

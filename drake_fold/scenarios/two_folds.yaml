@@ -6,7 +6,7 @@ name: two_folds
 station: sim
 plant_config:
   time_step: 0.004
-# The robot, as Drake model directives (drake_fold/station/directives.py): the arm's base at
+# The robot, as Drake model directives (drake_fold/model_directives.py): the arm's base at
 # the world origin, the F/T sensor on the flange, the gripper on the sensor. The table, the
 # cloth and the Kinect are placed by the cell: keys.
 directives:

@@ -24,7 +24,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 from drake_fold.body import Body, Confidence, HandState
 from drake_fold.config.operator import CORNERS, OperatorConfig
 from drake_fold.sim.operator_body import rest_pinch_point, synthesize_body
-from drake_fold.sim.operator_core import Phase
+from drake_fold.sim.operator_core import Phase, robot_holding
 from drake_fold.sim.operator_script import (
     ScriptParams,
     ScriptState,
@@ -162,3 +162,19 @@ class Operator(LeafSystem):
 
     def _calc_truth(self, context, output: BasicVector) -> None:
         output.SetFromVector(truth_vector(self._script(context), context.get_time()))
+
+
+class RobotHoldingFlag(LeafSystem):
+    """``holding`` (1: 1.0 while :func:`robot_holding`) from ``grasp_held`` (K) and the robot's
+    ``grasp_point_W`` (3)."""
+
+    def __init__(self, num_grasps: int, table_height: float):
+        super().__init__()
+        self._table = float(table_height)
+        self._held = self.DeclareVectorInputPort("grasp_held", num_grasps)
+        self._point = self.DeclareVectorInputPort("grasp_point_W", 3)
+        self.DeclareVectorOutputPort("holding", BasicVector(1), self._calc)
+
+    def _calc(self, context, output) -> None:
+        held = robot_holding(self._held.Eval(context), self._point.Eval(context), self._table)
+        output.SetAtIndex(0, 1.0 if held else 0.0)

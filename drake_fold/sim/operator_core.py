@@ -207,3 +207,20 @@ def progress_with_pause(t: float, T: float, pause: Hesitation | None) -> float:
 def motion_duration(T: float, pause: Hesitation | None) -> float:
     """Wall duration [s] of a motion with travel time ``T`` and an optional pause."""
     return T + (pause.duration if pause is not None and 0.0 < pause.at < 1.0 else 0.0)
+
+
+#: The person starts folding once the robot's corner is this high above the table [m].
+ROBOT_LIFT_SEEN = 0.03
+
+
+def robot_holding(grasp_held: np.ndarray, grasp_point_W: np.ndarray, table_height: float,
+                  lift: float = ROBOT_LIFT_SEEN) -> bool:
+    """What the person sees: the robot holds its corner (grasp 0 attached) lifted off the table.
+
+    Args:
+        grasp_held: held particle per grasp (−1 = none).
+        grasp_point_W: the robot's grasp point [m].
+        table_height: table top z [m].
+        lift: height above the table that counts as lifted [m].
+    """
+    return bool(grasp_held[0] >= 0 and grasp_point_W[2] > table_height + lift)

@@ -26,7 +26,13 @@ from drake_fold.decision.fold_plan import FoldPlan as DecisionPlan
 from drake_fold.decision.fold_plan import folded_corners, second_fold_plan
 from drake_fold.decision.fold_plan import plan_fold as decision_plan_fold
 from drake_fold.kinematics import Q_MAX, Q_MIN, grasp_point_jacobian, grasp_point_pose
-from drake_fold.sim.operator_core import Phase, fold_path, min_jerk, progress_with_pause
+from drake_fold.sim.operator_core import (
+    ROBOT_LIFT_SEEN,
+    Phase,
+    fold_path,
+    min_jerk,
+    progress_with_pause,
+)
 from drake_fold.sim.operator_script import (
     ScriptParams,
     ScriptState,
@@ -34,7 +40,6 @@ from drake_fold.sim.operator_script import (
     initial_state,
     step,
 )
-from drake_fold.station.cell import ROBOT_LIFT_SEEN
 from drake_fold.station.cell_signals import GRIPPER_CLOSED_MOTOR_ANGLE
 
 #: Gripper command that pinches a corner [f1, f2, f3, preshape1, preshape2] [rad].

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.geometry import Meshcat
-from pydrake.systems.framework import BasicVector, LeafSystem
 from pydrake.systems.primitives import Multiplexer
 
 from drake_fold.scenario import Scenario
@@ -40,39 +39,6 @@ def sub_seed(seed: int, stream: str) -> int:
     return int(ss.generate_state(1)[0] % (2**31 - 1))
 
 
-#: The person starts folding once the robot's corner is this high above the table [m].
-ROBOT_LIFT_SEEN = 0.03
-
-
-def robot_holding(grasp_held: np.ndarray, grasp_point_W: np.ndarray, table_height: float,
-                  lift: float = ROBOT_LIFT_SEEN) -> bool:
-    """What the person sees: the robot holds its corner (grasp 0 attached) lifted off the table.
-
-    Args:
-        grasp_held: held particle per grasp (−1 = none).
-        grasp_point_W: the robot's grasp point [m].
-        table_height: table top z [m].
-        lift: height above the table that counts as lifted [m].
-    """
-    return bool(grasp_held[0] >= 0 and grasp_point_W[2] > table_height + lift)
-
-
-class RobotHoldingFlag(LeafSystem):
-    """``holding`` (1: 1.0 while :func:`robot_holding`) from ``grasp_held`` (K) and the robot's
-    ``grasp_point_W`` (3)."""
-
-    def __init__(self, num_grasps: int, table_height: float):
-        super().__init__()
-        self._table = float(table_height)
-        self._held = self.DeclareVectorInputPort("grasp_held", num_grasps)
-        self._point = self.DeclareVectorInputPort("grasp_point_W", 3)
-        self.DeclareVectorOutputPort("holding", BasicVector(1), self._calc)
-
-    def _calc(self, context, output) -> None:
-        held = robot_holding(self._held.Eval(context), self._point.Eval(context), self._table)
-        output.SetAtIndex(0, 1.0 if held else 0.0)
-
-
 def add_cell_simulation(parts, scenario: Scenario, meshcat: Meshcat | None = None, *,
                         meshcat_recording: bool = True) -> None:
     """Wire cloth, operator and sensor models into a sim station under construction.
@@ -82,7 +48,7 @@ def add_cell_simulation(parts, scenario: Scenario, meshcat: Meshcat | None = Non
     from drake_fold.sim.fabric import add_fabric
     from drake_fold.sim.ft_sim import SimulatedFtSensor
     from drake_fold.sim.kinect_sim import SimulatedKinect
-    from drake_fold.sim.operator import Operator
+    from drake_fold.sim.operator import Operator, RobotHoldingFlag
 
     b, plant = parts.builder, parts.plant
     cell = scenario.cell

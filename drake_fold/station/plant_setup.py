@@ -12,12 +12,11 @@ import functools
 import numpy as np
 from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
 from pydrake.math import RigidTransform, RollPitchYaw
-from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex, PdControllerGains
 
 from drake_fold.kinematics import LWR4, ArmSpec
-from drake_fold.paths import MODELS_PACKAGE, models_dir
+from drake_fold.model_directives import add_model, make_parser
 from drake_fold.scenario import Scenario
 from drake_fold.station.model_gen import K_DIST, K_PROX, table_sdf
 
@@ -57,34 +56,6 @@ class CellModels:
         return [plant.GetJointByName(n, self.arm) for n in self.arm_spec.joint_names]
 
 
-def make_parser(plant: MultibodyPlant) -> Parser:
-    """A Parser that resolves ``package://drake_fold_models`` offline."""
-    parser = Parser(plant)
-    pm = parser.package_map()
-    if not pm.Contains(MODELS_PACKAGE):
-        pm.Add(MODELS_PACKAGE, str(models_dir()))
-    return parser
-
-
-@functools.cache
-def _model_text(relative_path: str) -> str:
-    return (models_dir() / relative_path).read_text()
-
-
-def add_model(parser: Parser, relative_path: str) -> ModelInstanceIndex:
-    """Parse one model of ``models/`` (e.g. ``"lwr/lwr.sdf"``) into the parser's plant.
-
-    The file is read once per process and parsed from its text: Drake's SDFormat reader builds
-    its whole schema again for every file it loads (≈ 35 ms each on the benchmark machine), but
-    not for a string (0.2–2 ms for these models). The models use no relative URIs, so nothing
-    resolves differently; a parse error names the model's path.
-    """
-    try:
-        return parser.AddModelsFromString(_model_text(relative_path), "sdf")[0]
-    except RuntimeError as e:
-        raise RuntimeError(f"models/{relative_path}: {e}") from e
-
-
 def kinect_pose(scenario: Scenario) -> RigidTransform:
     """X_WC: the Kinect camera frame (SDK camera space) in the world, from the Scenario."""
     rpy = np.deg2rad(scenario.cell.kinect_rpy_deg)
@@ -109,7 +80,7 @@ def add_cell_models(plant: MultibodyPlant, scenario: Scenario | None, *, gripper
         gripper: add the gripper (else only up to the sensor).
         scene: add the table and the Kinect body.
     """
-    from drake_fold.station.directives import (
+    from drake_fold.model_directives import (
         apply_directives,
         default_directives,
         without_gripper,

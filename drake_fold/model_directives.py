@@ -3,16 +3,20 @@ to its flange, the gripper to the sensor (``Scenario.directives``).
 
 :func:`default_directives` is the cell as shipped. :func:`apply_directives` adds them to a
 plant in order: an ``add_model`` of a ``package://drake_fold_models/...`` file is parsed from
-the file's text (:func:`~drake_fold.station.plant_setup.add_model`: Drake's SDFormat reader
-builds its schema again for every *file*, ≈ 35 ms each, not for a string), other files by
-URL; an ``add_weld`` is ``plant.WeldFrames`` (Drake's own joint name
+the file's text (:func:`add_model`: Drake's SDFormat reader builds its schema again for every
+*file*, ≈ 35 ms each, not for a string), other files by URL; an ``add_weld`` is ``plant.WeldFrames`` (Drake's own joint name
 ``<parent>_welds_to_<child>``), an ``add_frame`` a ``FixedOffsetFrame``. Other directive kinds
 are refused at load (``ProcessModelDirectives`` aborts the process on some single directives,
 so it is not used one by one). The table and the Kinect stay in ``cell:`` (their poses are
 cell geometry the controller reads).
+
+This is model assembly below the station: the Scenario checks its directives with it at load
+(:func:`check_directives`), and the station builds its plant with it.
 """
 
 from __future__ import annotations
+
+import functools
 
 import numpy as np
 from pydrake.common.yaml import yaml_load_typed
@@ -23,10 +27,39 @@ from pydrake.multibody.parsing import (
     Parser,
 )
 from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import ModelInstanceIndex
 
 from drake_fold.config.errors import ConfigError
 from drake_fold.kinematics import LWR4, ArmSpec, forward_kinematics
 from drake_fold.paths import MODELS_PACKAGE, models_dir
+
+
+def make_parser(plant: MultibodyPlant) -> Parser:
+    """A Parser that resolves ``package://drake_fold_models`` offline."""
+    parser = Parser(plant)
+    pm = parser.package_map()
+    if not pm.Contains(MODELS_PACKAGE):
+        pm.Add(MODELS_PACKAGE, str(models_dir()))
+    return parser
+
+
+@functools.cache
+def _model_text(relative_path: str) -> str:
+    return (models_dir() / relative_path).read_text()
+
+
+def add_model(parser: Parser, relative_path: str) -> ModelInstanceIndex:
+    """Parse one model of ``models/`` (e.g. ``"lwr/lwr.sdf"``) into the parser's plant.
+
+    The file is read once per process and parsed from its text: Drake's SDFormat reader builds
+    its whole schema again for every file it loads (≈ 35 ms each on the benchmark machine), but
+    not for a string (0.2–2 ms for these models). The models use no relative URIs, so nothing
+    resolves differently; a parse error names the model's path.
+    """
+    try:
+        return parser.AddModelsFromString(_model_text(relative_path), "sdf")[0]
+    except RuntimeError as e:
+        raise RuntimeError(f"models/{relative_path}: {e}") from e
 
 #: The shipped robot: LWR, ATI Gamma and Reflex One, as model directives.
 DEFAULT_DIRECTIVES_YAML = f"""
@@ -134,7 +167,6 @@ def apply_directives(plant: MultibodyPlant, parser: Parser,
         ConfigError: naming ``directives[i]`` and what is wrong: another kind of directive, a
             missing model, file or frame.
     """
-    from drake_fold.station.plant_setup import add_model
 
     for i, d in enumerate(directives):
         try:
@@ -168,8 +200,6 @@ def check_directives(directives: list[ModelDirective], arm: ArmSpec = LWR4) -> N
     and check that the models the station needs are there: the arm ``arm.model`` with its base
     at the world origin and joints that move its flange as ``arm``'s DH table says, and the F/T
     sensor ``ati_gamma``."""
-    from drake_fold.station.plant_setup import make_parser
-
     plant = MultibodyPlant(0.0)
     apply_directives(plant, make_parser(plant), directives)
     for name in (arm.model, FT_MODEL_NAME):
