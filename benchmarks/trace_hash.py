@@ -1,6 +1,6 @@
 """SHA-256 of the controller's command trace on the bench cell: a behaviour fingerprint.
 
-Runs the real controller Diagram on the synthetic bench cell (``drake_fold.control.bench_cell``,
+Runs the real controller Diagram on the synthetic bench cell (``drake_fold.analysis.bench_cell``,
 seeded, kinematic) for ``--ticks`` control periods from the start of Collaborate and hashes the
 joint commands (``lwr.position``) and gripper commands of every tick as float64 bytes. Two
 checkouts that print the same hash drove the arm with bit-identical commands. Used to show that
@@ -16,7 +16,7 @@ import hashlib
 
 import numpy as np
 
-from drake_fold.control.bench_cell import make_bench_cell, step
+from drake_fold.analysis.bench_cell import make_bench_cell, step
 from drake_fold.control.presets import load_preset
 from drake_fold.scenario import load_scenario
 

@@ -21,6 +21,7 @@ import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder, System
 from pydrake.systems.primitives import ConstantVectorSource
 
+from drake_fold.cell_geometry import kinect_pose
 from drake_fold.config.estimation import tracker_preset, wrench_preset
 from drake_fold.config.validation import ConfigError
 from drake_fold.control.diff_ik import DifferentialIK
@@ -39,7 +40,6 @@ from drake_fold.decision.task_manager import TaskManager
 from drake_fold.estimation.hand_tracker import HandTracker
 from drake_fold.estimation.wrench_filter import WrenchFilter
 from drake_fold.scenario import Scenario
-from drake_fold.station.plant_setup import kinect_pose
 
 #: Polling period of the hand tracker [s] (frames arrive at 30 Hz) and its offset [s]. With
 #: the 4 ms control period and the task manager's 10 ms tick at offset 0, polls at 6 + 10k ms
@@ -209,7 +209,7 @@ def _wire(builder: DiagramBuilder, station: _StationPorts, scenario: Scenario,
     station.connect_output("kinect.body_frames", tracker.get_body_frames_input_port())
 
     wconf = wrench_preset("original" if preset.tracker == "original" else "tuned")
-    from drake_fold.station.plant_setup import tool_mass_properties
+    from drake_fold.plant_models import tool_mass_properties
 
     wconf.tool_mass, com = tool_mass_properties(scenario)
     wconf.tool_com_S = [float(v) for v in com]
@@ -314,9 +314,9 @@ def _add_corner_source(builder: DiagramBuilder, station: _StationPorts, scenario
         return const.get_output_port(), None
     if not scenario.camera.enabled:
         raise ConfigError("task.corners_from: 'camera' needs camera.enabled: true")
+    from drake_fold.cell_geometry import camera_info
     from drake_fold.perception.corner_detector import ClothCornerDetector, CornerDetectorParams
     from drake_fold.perception.fabric_finder import Intrinsics
-    from drake_fold.sim.rgbd import camera_info
 
     info = camera_info(scenario.camera)
     K = Intrinsics(info.focal_x(), info.focal_y(), info.center_x(), info.center_y())

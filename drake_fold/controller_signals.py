@@ -36,9 +36,9 @@ def layout_corners_W(scenario: Scenario) -> np.ndarray:
     This is the prior the original cell used (its RoboDK reset layout); labels follow the
     decision model's rule as seen from the Kinect.
     """
+    from drake_fold.cell_geometry import kinect_pose
     from drake_fold.decision.corners import label_corners_world
     from drake_fold.scenario import cloth_corners_xy
-    from drake_fold.station.plant_setup import kinect_pose
 
     c = scenario.cell
     xy = cloth_corners_xy(scenario)

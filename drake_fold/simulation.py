@@ -31,11 +31,11 @@ from pydrake.systems.primitives import LogVectorOutput
 from drake_fold import branching, provenance  # noqa: F401 (provenance: the code version)
 from drake_fold.body import JointType, empty_body_frame
 from drake_fold.branching import Branch
+from drake_fold.cell_geometry import kinect_pose
 from drake_fold.control.presets import ControllerPreset, load_preset
 from drake_fold.controller import CONTROLLER_INPUTS, ControllerParts, add_controller
 from drake_fold.decision.phases import Phase
 from drake_fold.scenario import Scenario
-from drake_fold.station.plant_setup import kinect_pose
 
 #: Logging period of the time series [s] (particles are logged slower).
 LOG_PERIOD = 0.02

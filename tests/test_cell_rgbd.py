@@ -18,13 +18,14 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
+from drake_fold.cell_geometry import kinect_pose
 from drake_fold.kinematics import LWR4
+from drake_fold.plant_models import FT_MODEL, GRIPPER_MODEL
 from drake_fold.scenario import load_scenario
 from drake_fold.sim.fabric import CLOTH_RENDER_LABEL
 from drake_fold.sim.hand_geometry import OPERATOR_ARM_RENDER_LABEL
 from drake_fold.sim.rgbd import project_points
 from drake_fold.sim.scripted_cell import build_scripted_cell
-from drake_fold.station.plant_setup import FT_MODEL, GRIPPER_MODEL, kinect_pose
 
 
 def _images(station, ctx):

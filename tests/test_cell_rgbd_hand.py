@@ -22,6 +22,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantValueSource
 
 from drake_fold.body import Body, JointType, TrackingState
+from drake_fold.cell_geometry import kinect_pose
 from drake_fold.scenario import load_scenario
 from drake_fold.sim.fabric import CLOTH_RENDER_LABEL
 from drake_fold.sim.hand_geometry import (
@@ -39,7 +40,6 @@ from drake_fold.sim.operator_core import Phase
 from drake_fold.sim.rgbd import drake_camera_pose, project_points
 from drake_fold.sim.scripted_cell import build_scripted_cell
 from drake_fold.sim.scripted_robot import OPEN_COMMAND
-from drake_fold.station.plant_setup import kinect_pose
 from drake_fold.station.sim_station import make_sim_station
 
 J = JointType
@@ -86,7 +86,7 @@ def _images(station, ctx):
 
 def _ray(X_WC, camera, u: float, v: float):
     """Camera origin and unit direction in W of the ray through pixel centre (u, v)."""
-    from drake_fold.sim.rgbd import camera_info
+    from drake_fold.cell_geometry import camera_info
 
     info = camera_info(camera)
     d_D = np.array([(u - info.center_x()) / info.focal_x(),

@@ -1,7 +1,7 @@
 """The controller Diagram: its port names, and that it follows the operator mid-fold.
 
 The second test drives the very Diagram the simulation runs with the benchmark's synthetic cell
-(:mod:`drake_fold.control.bench_cell`), so ``drake-fold bench`` times a controller that works.
+(:mod:`drake_fold.analysis.bench_cell`), so ``drake-fold bench`` times a controller that works.
 """
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_fold.control import bench_cell
+from drake_fold.analysis import bench_cell
 from drake_fold.control.presets import load_preset
 from drake_fold.controller import (
     CONTROLLER_INPUTS,

@@ -34,7 +34,7 @@ def test_tick_is_the_seed_rate_whatever_the_controller_period():
 def test_tick_inside_the_full_controller_diagram():
     """Stepped at the 4 ms control period inside the whole controller Diagram (the benchmark's
     synthetic cell, mid-fold), the follower's target changes once per 1/1.125 s."""
-    from drake_fold.control import bench_cell
+    from drake_fold.analysis import bench_cell
     from drake_fold.scenario import load_scenario
 
     preset = load_preset("original")

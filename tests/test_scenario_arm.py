@@ -16,8 +16,8 @@ from drake_fold import kinematics as kin
 from drake_fold.config.validation import ConfigError
 from drake_fold.model_directives import _check_arm_kinematics
 from drake_fold.paths import scenarios_dir
+from drake_fold.plant_models import add_cell_models
 from drake_fold.scenario import load_scenario
-from drake_fold.station.plant_setup import add_cell_models
 
 
 def _variant(tmp_path, name: str = "iiwa14_cell", **changes) -> str:

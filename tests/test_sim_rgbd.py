@@ -20,13 +20,13 @@ from pydrake.geometry import (
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import DiagramBuilder
 
+from drake_fold.cell_geometry import camera_info
 from drake_fold.config.sensors import CameraConfig
 from drake_fold.scenario import Scenario
 from drake_fold.sim.cloth_geometry import default_kinect_pose
 from drake_fold.sim.fabric import add_fabric
 from drake_fold.sim.rgbd import (
     add_kinect_rgbd,
-    camera_info,
     drake_camera_pose,
     kinect_camera_config,
     kinect_v2_color_intrinsics,

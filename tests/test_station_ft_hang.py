@@ -30,6 +30,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
+from drake_fold.plant_models import tool_mass_properties
 from drake_fold.scenario import load_scenario
 from drake_fold.sim.fabric import fabric_from_scenario
 from drake_fold.sim.ft_sim import run_bias
@@ -40,7 +41,6 @@ from drake_fold.sim.scripted_robot import (
     joint_path,
 )
 from drake_fold.station.cell import sub_seed
-from drake_fold.station.plant_setup import tool_mass_properties
 from drake_fold.station.sim_station import make_sim_station
 
 G = 9.81

@@ -7,11 +7,11 @@ import pytest
 from pydrake.multibody.plant import MultibodyPlant
 
 from drake_fold import kinematics as kin
+from drake_fold import model_gen
 from drake_fold.kinematics import LWR4
 from drake_fold.paths import models_dir
+from drake_fold.plant_models import add_cell_models
 from drake_fold.scenario import Scenario
-from drake_fold.station import model_gen
-from drake_fold.station.plant_setup import add_cell_models
 
 
 @pytest.fixture(scope="module")
@@ -78,4 +78,4 @@ def test_grasp_frame_matches_kinematics_constant(arm_plant):
 def test_committed_models_equal_generator_output():
     for rel, fn in model_gen.GENERATED.items():
         assert (models_dir() / rel).read_text() == fn(), f"models/{rel} is stale: run " \
-            "python -m drake_fold.station.model_gen"
+            "python -m drake_fold.model_gen"

@@ -7,9 +7,9 @@ import pytest
 from pydrake.systems.analysis import Simulator
 
 from drake_fold import ports
+from drake_fold.plant_models import tool_mass_properties
 from drake_fold.scenario import Scenario
 from drake_fold.station import make_station
-from drake_fold.station.plant_setup import tool_mass_properties
 
 G = 9.81
 

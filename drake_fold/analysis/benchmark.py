@@ -257,12 +257,12 @@ def bench_diagram_tick(preset, ticks: int, scenario_name: str = "two_folds"
         context switch.
 
     The Diagram is :func:`drake_fold.controller.make_controller`'s (the one the simulation and
-    the hardware station run); :mod:`drake_fold.control.bench_cell` feeds it a kinematic arm,
+    the hardware station run); :mod:`drake_fold.analysis.bench_cell` feeds it a kinematic arm,
     30 Hz Kinect frames of a hand carrying the corner, and F/T samples. One sample is one
     ``Simulator.AdvanceTo`` over a period: every event due in it (the 250 Hz chain, and the
     100 Hz task manager and 60 Hz tracker when they fall in that period).
     """
-    from drake_fold.control import bench_cell
+    from drake_fold.analysis import bench_cell
     from drake_fold.scenario import load_scenario
 
     cell = bench_cell.make_bench_cell(load_scenario(scenario_name), preset)

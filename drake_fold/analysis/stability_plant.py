@@ -75,8 +75,8 @@ def _arm_mass_and_jacobian(q0: tuple[float, ...], gripper: bool = True, arm_mode
     from pydrake.multibody.plant import MultibodyPlant
 
     from drake_fold.control.diff_ik_core import grasp_kinematics
+    from drake_fold.plant_models import add_cell_models
     from drake_fold.scenario import Scenario
-    from drake_fold.station.plant_setup import add_cell_models
 
     sc = Scenario()
     sc.arm.model = arm_model
@@ -98,7 +98,7 @@ def servo_block(scenario, axis_W: np.ndarray, period: float) -> Lti:
     See the module docstring (joint PD with velocity feed-forward on ``M(q₀)``). Strictly
     proper: the command of tick ``k`` moves the arm from ``kT`` and is seen at tick ``k+1``.
     """
-    from drake_fold.station.plant_setup import approximate_arm_inertia_diagonal
+    from drake_fold.plant_models import approximate_arm_inertia_diagonal
 
     q0 = tuple(float(x) for x in np.deg2rad(scenario.arm.initial_q_deg))
     M, Jv = _arm_mass_and_jacobian(q0, True, scenario.arm.model)

@@ -43,11 +43,7 @@ from drake_fold.control.reach_poses import (
     ToolPose,
     tilt_angle_deg,
 )
-from drake_fold.station.plant_setup import (
-    GRASP_FRAME,
-    add_cell_models,
-    filter_robot_self_collisions,
-)
+from drake_fold.plant_models import GRASP_FRAME, add_cell_models, filter_robot_self_collisions
 
 
 def _half_extents(shape) -> np.ndarray:
@@ -118,7 +114,7 @@ class ReachModel:
                                                           self._upper[fixed])
         self._nominal = rest.copy()
         self._nominal[self._arm_idx] = np.deg2rad(scenario.arm.initial_q_deg)
-        from drake_fold.station.plant_setup import GRIPPER_COUPLING
+        from drake_fold.plant_models import GRIPPER_COUPLING
 
         self._preshape_q = {plant.GetJointByName(name).position_start(): ratio * self._preshape[k]
                             for name, (k, ratio) in GRIPPER_COUPLING.items()

@@ -20,6 +20,7 @@ from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, Multiplexer
 
 from drake_fold.body import JointType, empty_body_frame
+from drake_fold.cell_geometry import kinect_pose
 from drake_fold.config.faults import ARM_STATUS_EXPIRY, FaultConfig
 from drake_fold.faults import core
 from drake_fold.faults.systems import (
@@ -32,7 +33,6 @@ from drake_fold.faults.systems import (
     add_lift_trigger,
 )
 from drake_fold.scenario import Scenario
-from drake_fold.station.plant_setup import kinect_pose
 
 #: Station port each fault corrupts (None: injected elsewhere).
 FAULT_PORTS: dict[str, tuple[str, ...]] = {

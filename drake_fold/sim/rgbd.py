@@ -35,8 +35,9 @@ from pydrake.geometry import (
 )
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.primitives import ZeroOrderHold
-from pydrake.systems.sensors import CameraInfo, ImageDepth32F, ImageRgba8U, RgbdSensor
+from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U, RgbdSensor
 
+from drake_fold.cell_geometry import camera_info
 from drake_fold.config.sensors import CameraConfig
 
 #: Name of the VTK renderer the cameras use (added to SceneGraph on first use).
@@ -68,17 +69,6 @@ def kinect_camera_config(scale: float = 0.25, rate: float = 30.0,
     k = kinect_v2_color_intrinsics()
     return CameraConfig(enabled=enabled, rate=rate, width=k["width"], height=k["height"],
                         fx=k["fx"], fy=k["fy"], cx=k["cx"], cy=k["cy"], scale=scale)
-
-
-def camera_info(camera: CameraConfig) -> CameraInfo:
-    """Drake CameraInfo of the (scaled) image: size and intrinsics multiplied by ``scale``.
-
-    The principal point maps pixel centres: c' = (c + 0.5)·s − 0.5.
-    """
-    s = float(camera.scale)
-    w, h = max(1, round(camera.width * s)), max(1, round(camera.height * s))
-    return CameraInfo(w, h, camera.fx * s, camera.fy * s, (camera.cx + 0.5) * s - 0.5,
-                      (camera.cy + 0.5) * s - 0.5)
 
 
 def drake_camera_pose(X_WC: RigidTransform) -> RigidTransform:

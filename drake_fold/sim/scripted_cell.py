@@ -17,12 +17,12 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
+from drake_fold.cell_geometry import kinect_pose
 from drake_fold.scenario import Scenario
 from drake_fold.sim.fabric import fabric_from_scenario
 from drake_fold.sim.operator import script_params
 from drake_fold.sim.scripted_robot import ScriptedFolds, joint_path, plan_scripted_folds
 from drake_fold.station.cell import sub_seed
-from drake_fold.station.plant_setup import kinect_pose
 
 #: Sample period of the robot's grasp-point path for the IK [s].
 IK_PERIOD = 0.01

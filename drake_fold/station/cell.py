@@ -20,6 +20,8 @@ import numpy as np
 from pydrake.geometry import Meshcat
 from pydrake.systems.primitives import Multiplexer
 
+from drake_fold.cell_geometry import kinect_pose
+from drake_fold.plant_models import GRASP_FRAME, GRIPPER_BODY
 from drake_fold.scenario import Scenario
 from drake_fold.station.cell_signals import (
     FingerContactSensor,
@@ -27,7 +29,6 @@ from drake_fold.station.cell_signals import (
     GripperClosedFlag,
     OccluderSpheres,
 )
-from drake_fold.station.plant_setup import GRASP_FRAME, GRIPPER_BODY, kinect_pose
 
 #: Independent sub-seeds of the scenario seed, by consumer.
 SEED_STREAMS = ("operator", "kinect", "ft")

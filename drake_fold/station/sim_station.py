@@ -35,17 +35,19 @@ from pydrake.systems.primitives import (
 )
 from pydrake.visualization import ApplyVisualizationConfig
 
-from drake_fold.scenario import Scenario, check_scenario
-from drake_fold.station.ft_reading import WeldWrenchSensor
-from drake_fold.station.plant_setup import (
+from drake_fold.plant_models import (
     CellModels,
     add_cell_models,
     filter_robot_self_collisions,
     ft_weld_joint_name,
+    tool_mass_properties,
+)
+from drake_fold.scenario import Scenario, check_scenario
+from drake_fold.station.ft_reading import WeldWrenchSensor
+from drake_fold.station.plant_setup import (
     gripper_command_matrix,
     gripper_state_matrix,
     set_pd_gains,
-    tool_mass_properties,
 )
 from drake_fold.station.rate_limiter import RateLimiter
 

@@ -1,4 +1,4 @@
-"""Generator of the SDFormat models in ``models/`` (run: ``python -m drake_fold.station.model_gen``).
+"""Generator of the SDFormat models in ``models/`` (run: ``python -m drake_fold.model_gen``).
 
 Each arm's kinematics come from its DH table in :mod:`drake_fold.kinematics` (an
 :class:`~drake_fold.kinematics.ArmSpec`), so the model and the pure-numpy kinematics cannot
@@ -345,6 +345,6 @@ def write_models(root: Path) -> list[Path]:
 
 
 if __name__ == "__main__":
-    here = Path(__file__).resolve().parents[2] / "models"
+    here = Path(__file__).resolve().parents[1] / "models"
     for p in write_models(here):
         print("wrote", p)
