@@ -25,7 +25,7 @@ from drake_fold.scenario import load_scenario
 from drake_fold.sim.fabric import CLOTH_RENDER_LABEL
 from drake_fold.sim.hand_geometry import OPERATOR_ARM_RENDER_LABEL
 from drake_fold.sim.rgbd import project_points
-from drake_fold.sim.scripted_cell import build_scripted_cell
+from drake_fold.station.scripted_cell import build_scripted_cell
 
 
 def _images(station, ctx):

@@ -38,8 +38,8 @@ from drake_fold.sim.operator import FORWARD
 from drake_fold.sim.operator_body import synthesize_body
 from drake_fold.sim.operator_core import Phase
 from drake_fold.sim.rgbd import drake_camera_pose, project_points
-from drake_fold.sim.scripted_cell import build_scripted_cell
-from drake_fold.sim.scripted_robot import OPEN_COMMAND
+from drake_fold.station.scripted_cell import build_scripted_cell
+from drake_fold.station.scripted_robot import OPEN_COMMAND
 from drake_fold.station.sim_station import make_sim_station
 
 J = JointType

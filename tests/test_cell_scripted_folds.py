@@ -2,7 +2,7 @@
 operator doing both folds (issue 3, first Done-when point).
 
 The station is the real sim station (plant with arm/F/T/gripper/table, cloth, operator, Kinect,
-F/T model). The robot's grasp point path comes from ``drake_fold.sim.scripted_robot`` (the
+F/T model). The robot's grasp point path comes from ``drake_fold.station.scripted_robot`` (the
 operator's script replayed offline, the robot's corner from the decision model), solved into
 joint positions by IK and fed to ``lwr.position``; the gripper closes/opens by
 ``gripper.command``. Targets are the fold plans' nominal end points in W (fixed before the run).
@@ -22,8 +22,8 @@ from pydrake.systems.analysis import Simulator
 from drake_fold.scenario import load_scenario
 from drake_fold.sim.operator import TRUTH_FIELDS
 from drake_fold.sim.operator_core import Phase
-from drake_fold.sim.scripted_cell import build_scripted_cell
-from drake_fold.sim.scripted_robot import first_entry
+from drake_fold.station.scripted_cell import build_scripted_cell
+from drake_fold.station.scripted_robot import first_entry
 
 TOLERANCE = 0.03  # moved corners within this of their targets [m]
 

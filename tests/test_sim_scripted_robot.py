@@ -14,8 +14,8 @@ from drake_fold.sim.fabric import fabric_from_scenario
 from drake_fold.sim.operator import Operator, script_params
 from drake_fold.sim.operator_core import Phase, neighbours
 from drake_fold.sim.operator_script import pinch
-from drake_fold.sim.scripted_cell import plan_for_scenario
-from drake_fold.sim.scripted_robot import (
+from drake_fold.station.scripted_cell import plan_for_scenario
+from drake_fold.station.scripted_robot import (
     PINCH_COMMAND,
     RobotScript,
     down_rotation,

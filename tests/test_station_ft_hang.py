@@ -1,6 +1,6 @@
 """F/T reading with a cloth corner hanging from the closed gripper (issue 3, Done-when point 4).
 
-The sim station, no controller. The arm goes (IK, ``drake_fold.sim.scripted_robot``) to a
+The sim station, no controller. The arm goes (IK, ``drake_fold.station.scripted_robot``) to a
 hang pose 0.35 m above the table over the cloth's BR corner and closes the gripper there with
 nothing in reach: the reading averaged over one second is the *tare* (gripper weight in the
 sensor frame plus the sensor's bias, which this test sets non-zero). It opens, descends to the
@@ -34,13 +34,13 @@ from drake_fold.plant_models import tool_mass_properties
 from drake_fold.scenario import load_scenario
 from drake_fold.sim.fabric import fabric_from_scenario
 from drake_fold.sim.ft_sim import run_bias
-from drake_fold.sim.scripted_robot import (
+from drake_fold.station.cell import sub_seed
+from drake_fold.station.scripted_robot import (
     GRASP_HEIGHT,
     OPEN_COMMAND,
     PINCH_COMMAND,
     joint_path,
 )
-from drake_fold.station.cell import sub_seed
 from drake_fold.station.sim_station import make_sim_station
 
 G = 9.81

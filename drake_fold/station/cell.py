@@ -140,7 +140,7 @@ def add_cell_simulation(parts, scenario: Scenario, meshcat: Meshcat | None = Non
     # else a triangle mesh) and the hand.
     if meshcat is not None:
         from drake_fold.sim.cloth_meshcat import add_cloth_meshcat
-        from drake_fold.viz import HandStateMarker
+        from drake_fold.station.hand_marker import HandStateMarker
 
         add_cloth_meshcat(b, fabric, meshcat, for_recording=meshcat_recording,
                           publish_period=scenario.visualization.publish_period)

@@ -1,4 +1,4 @@
-"""The full simulated cell driven by the pre-computed robot of :mod:`drake_fold.sim.scripted_robot`.
+"""The full simulated cell driven by the pre-computed robot of :mod:`drake_fold.station.scripted_robot`.
 
 :func:`build_scripted_cell` builds the sim station (plant, cloth, operator, Kinect, F/T and,
 with ``camera.enabled``, the RGB-D camera), plans both folds offline, solves the IK of the
@@ -21,8 +21,8 @@ from drake_fold.cell_geometry import kinect_pose
 from drake_fold.scenario import Scenario
 from drake_fold.sim.fabric import fabric_from_scenario
 from drake_fold.sim.operator import script_params
-from drake_fold.sim.scripted_robot import ScriptedFolds, joint_path, plan_scripted_folds
 from drake_fold.station.cell import sub_seed
+from drake_fold.station.scripted_robot import ScriptedFolds, joint_path, plan_scripted_folds
 
 #: Sample period of the robot's grasp-point path for the IK [s].
 IK_PERIOD = 0.01
