@@ -21,6 +21,7 @@ import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder, System
 from pydrake.systems.primitives import ConstantVectorSource
 
+from drake_fold import ports
 from drake_fold.cell_geometry import kinect_pose
 from drake_fold.config.estimation import tracker_preset, wrench_preset
 from drake_fold.config.validation import ConfigError
@@ -78,30 +79,30 @@ def make_follower(preset: ControllerPreset, table_top_height: float) -> System:
 
 
 #: Station outputs the controller reads, and station inputs it drives.
-CONTROLLER_INPUTS = ("kinect.body_frames", "ft.wrench_measured", "lwr.position_measured",
-                     "lwr.velocity_estimated", "gripper.state", "gripper.contact",
-                     "lwr.status_stale")
-CONTROLLER_OUTPUTS = ("lwr.position", "gripper.command")
+CONTROLLER_INPUTS = (ports.KINECT_BODY_FRAMES, ports.FT_WRENCH_MEASURED, ports.LWR_POSITION_MEASURED,
+                     ports.LWR_VELOCITY_ESTIMATED, ports.GRIPPER_STATE, ports.GRIPPER_CONTACT,
+                     ports.LWR_STATUS_STALE)
+CONTROLLER_OUTPUTS = (ports.LWR_POSITION, ports.GRIPPER_COMMAND)
 #: Optional station outputs: read (after :data:`CONTROLLER_INPUTS`) only with
 #: ``task.corners_from: camera``; the hardware station has no images today.
-CAMERA_INPUTS = ("kinect.color_image", "kinect.depth_image")
+CAMERA_INPUTS = (ports.KINECT_COLOR_IMAGE, ports.KINECT_DEPTH_IMAGE)
 
 
 #: Internal signals exported by the controller Diagram for logging and plots (name → system
 #: handle in :class:`ControllerParts`, port).
 DIAGNOSTIC_OUTPUTS = {
-    "diag.hand_position_W": ("tracker", "hand_position_W"),
-    "diag.hand_velocity_W": ("tracker", "hand_velocity_W"),
-    "diag.hand_tracking_lost": ("tracker", "tracking_lost"),
-    "diag.hand_state": ("tracker", "hand_state"),
-    "diag.force_W": ("wrench", "force_W"),
-    "diag.phase": ("task", "phase"),
-    "diag.fold_index": ("task", "fold_index"),
-    "diag.control_mode": ("task", "control_mode"),
-    "diag.fold_plan": ("task", "fold_plan"),
-    "diag.ee_target_W": ("selector", "ee_target_W"),
-    "diag.safety_status": ("safety", "safety_status"),
-    "diag.mpc_status": ("follower", "mpc_status"),
+    ports.DIAG_HAND_POSITION_W: ("tracker", "hand_position_W"),
+    ports.DIAG_HAND_VELOCITY_W: ("tracker", "hand_velocity_W"),
+    ports.DIAG_HAND_TRACKING_LOST: ("tracker", "tracking_lost"),
+    ports.DIAG_HAND_STATE: ("tracker", "hand_state"),
+    ports.DIAG_FORCE_W: ("wrench", "force_W"),
+    ports.DIAG_PHASE: ("task", "phase"),
+    ports.DIAG_FOLD_INDEX: ("task", "fold_index"),
+    ports.DIAG_CONTROL_MODE: ("task", "control_mode"),
+    ports.DIAG_FOLD_PLAN: ("task", "fold_plan"),
+    ports.DIAG_EE_TARGET_W: ("selector", "ee_target_W"),
+    ports.DIAG_SAFETY_STATUS: ("safety", "safety_status"),
+    ports.DIAG_MPC_STATUS: ("follower", "mpc_status"),
 }
 
 
@@ -128,11 +129,11 @@ class _StationPorts:
 
     def export_inputs(self) -> None:
         """Declare the Diagram's inputs, in :data:`CONTROLLER_INPUTS` order."""
-        for name, ports in self._consumers.items():
-            if not ports:
+        for name, consumers in self._consumers.items():
+            if not consumers:
                 raise RuntimeError(f"controller input {name!r} has no consumer")
-            self._builder.ExportInput(ports[0], name)
-            for port in ports[1:]:
+            self._builder.ExportInput(consumers[0], name)
+            for port in consumers[1:]:
                 self._builder.ConnectInput(name, port)
 
 
@@ -206,7 +207,7 @@ def _wire(builder: DiagramBuilder, station: _StationPorts, scenario: Scenario,
         offset=0.0 if slow else TRACKER_OFFSET))
     no_classifier = add("hand_classifier_absent", ConstantVectorSource(np.zeros(2)))
     builder.Connect(no_classifier.get_output_port(), tracker.get_hand_state_classified_input_port())
-    station.connect_output("kinect.body_frames", tracker.get_body_frames_input_port())
+    station.connect_output(ports.KINECT_BODY_FRAMES, tracker.get_body_frames_input_port())
 
     wconf = wrench_preset("original" if preset.tracker == "original" else "tuned")
     from drake_fold.plant_models import tool_mass_properties
@@ -214,14 +215,14 @@ def _wire(builder: DiagramBuilder, station: _StationPorts, scenario: Scenario,
     wconf.tool_mass, com = tool_mass_properties(scenario)
     wconf.tool_com_S = [float(v) for v in com]
     wrench = add("wrench_filter", WrenchFilter(wconf, period, arm))
-    station.connect_output("ft.wrench_measured", wrench.GetInputPort("wrench_measured"))
-    station.connect_output("lwr.position_measured", wrench.GetInputPort("lwr_position"))
+    station.connect_output(ports.FT_WRENCH_MEASURED, wrench.GetInputPort("wrench_measured"))
+    station.connect_output(ports.LWR_POSITION_MEASURED, wrench.GetInputPort("lwr_position"))
     zero1 = add("constant_zero", ConstantVectorSource(np.zeros(1)))
     builder.Connect(zero1.get_output_port(), wrench.GetInputPort("held_mass"))
     builder.Connect(zero1.get_output_port(), wrench.GetInputPort("tare_request"))
 
     ee = add("ee_pose", EePose(arm))
-    station.connect_output("lwr.position_measured", ee.get_input_port())
+    station.connect_output(ports.LWR_POSITION_MEASURED, ee.get_input_port())
 
     corners, detector = _add_corner_source(builder, station, scenario, X_WC)
     from drake_fold.controller_signals import ee_pose_from_q
@@ -245,8 +246,8 @@ def _wire(builder: DiagramBuilder, station: _StationPorts, scenario: Scenario,
     builder.Connect(ee.GetOutputPort("ee_yaw_W"), tin("ee_yaw_W"))
     builder.Connect(wrench.GetOutputPort("force_W"), tin("force_W"))
     builder.Connect(wrench.GetOutputPort("contact_force_step"), tin("contact_force_step"))
-    station.connect_output("gripper.state", tin("gripper_state"))
-    station.connect_output("gripper.contact", tin("gripper_contact"))
+    station.connect_output(ports.GRIPPER_STATE, tin("gripper_state"))
+    station.connect_output(ports.GRIPPER_CONTACT, tin("gripper_contact"))
 
     follower = add("follower", make_follower(preset, scenario.cell.table_top_height))
     fin = follower.GetInputPort
@@ -271,30 +272,30 @@ def _wire(builder: DiagramBuilder, station: _StationPorts, scenario: Scenario,
     diff_ik = add("diff_ik", DifferentialIK(preset, period, arm))
     builder.Connect(selector.GetOutputPort("ee_target_W"), diff_ik.GetInputPort("ee_target_W"))
     builder.Connect(selector.GetOutputPort("ee_velocity_W"), diff_ik.GetInputPort("ee_velocity_W"))
-    station.connect_output("lwr.position_measured", diff_ik.GetInputPort("q_measured"))
+    station.connect_output(ports.LWR_POSITION_MEASURED, diff_ik.GetInputPort("q_measured"))
 
     safety = add("safety", SafetySupervisor(preset, period, q_initial=q0,
                                             arm_lag=scenario.arm.command_latency, arm=arm))
     kin_t = add("kinect_clock", FrameTimestamp())
-    station.connect_output("kinect.body_frames", kin_t.get_input_port())
+    station.connect_output(ports.KINECT_BODY_FRAMES, kin_t.get_input_port())
     ft_t = add("ft_clock", SampleClock(6, period))
-    station.connect_output("ft.wrench_measured", ft_t.get_input_port())
+    station.connect_output(ports.FT_WRENCH_MEASURED, ft_t.get_input_port())
     sfi = safety.GetInputPort
     builder.Connect(diff_ik.GetOutputPort("q_command"), sfi("q_command"))
-    station.connect_output("lwr.position_measured", sfi("q_measured"))
-    station.connect_output("lwr.velocity_estimated", sfi("v_estimated"))
-    station.connect_output("ft.wrench_measured", sfi("wrench_measured"))
+    station.connect_output(ports.LWR_POSITION_MEASURED, sfi("q_measured"))
+    station.connect_output(ports.LWR_VELOCITY_ESTIMATED, sfi("v_estimated"))
+    station.connect_output(ports.FT_WRENCH_MEASURED, sfi("wrench_measured"))
     builder.Connect(wrench.GetOutputPort("force_W"), sfi("force_W"))
     builder.Connect(kin_t.get_output_port(), sfi("kinect_timestamp"))
     builder.Connect(ft_t.get_output_port(), sfi("ft_timestamp"))
     builder.Connect(tracker.get_output("tracking_lost"), sfi("tracking_lost"))
     builder.Connect(task.GetOutputPort("phase"), sfi("task_phase"))
-    station.connect_output("lwr.status_stale", sfi("arm_status_stale"))
+    station.connect_output(ports.LWR_STATUS_STALE, sfi("arm_status_stale"))
     builder.Connect(safety.GetOutputPort("safety_status"), tin("safety_status"))
-    builder.Connect(safety.GetOutputPort("lwr.position"), diff_ik.GetInputPort("q_sent"))
+    builder.Connect(safety.GetOutputPort(ports.LWR_POSITION), diff_ik.GetInputPort("q_sent"))
 
-    station.connect_input("lwr.position", safety.GetOutputPort("lwr.position"))
-    station.connect_input("gripper.command", task.GetOutputPort("gripper_command"))
+    station.connect_input(ports.LWR_POSITION, safety.GetOutputPort(ports.LWR_POSITION))
+    station.connect_input(ports.GRIPPER_COMMAND, task.GetOutputPort("gripper_command"))
     return ControllerParts(tracker=tracker, wrench=wrench, task=task, follower=follower,
                            selector=selector, diff_ik=diff_ik, safety=safety, ee=ee,
                            corners=detector)
@@ -323,6 +324,6 @@ def _add_corner_source(builder: DiagramBuilder, station: _StationPorts, scenario
     params = CornerDetectorParams(tuple(scenario.fabric.size), scenario.cell.table_top_height)
     detector = builder.AddNamedSystem("cloth_corner_detector", ClothCornerDetector(
         K, X_WC, params, 1.0 / scenario.camera.rate))
-    station.connect_output("kinect.color_image", detector.GetInputPort("color_image"))
-    station.connect_output("kinect.depth_image", detector.GetInputPort("depth_image"))
+    station.connect_output(ports.KINECT_COLOR_IMAGE, detector.GetInputPort("color_image"))
+    station.connect_output(ports.KINECT_DEPTH_IMAGE, detector.GetInputPort("depth_image"))
     return detector.GetOutputPort("cloth_corners_W"), detector

@@ -28,7 +28,7 @@ from pydrake.systems.framework import (
 )
 from pydrake.systems.primitives import LogVectorOutput
 
-from drake_fold import branching, provenance  # noqa: F401 (provenance: the code version)
+from drake_fold import branching, ports, provenance  # noqa: F401 (provenance: the code version)
 from drake_fold.body import JointType, empty_body_frame
 from drake_fold.branching import Branch
 from drake_fold.cell_geometry import kinect_pose
@@ -171,7 +171,7 @@ def _time_controller_ticks(parts: ControllerParts, samples: list) -> np.ndarray:
 def _fix_inputs(diagram, ctx, inputs: dict) -> None:
     for name, value in inputs.items():
         port = diagram.GetInputPort(name)
-        if name == "kinect.body_frames":
+        if name == ports.KINECT_BODY_FRAMES:
             port.FixValue(ctx, AbstractValue.Make(value))
         else:
             port.FixValue(ctx, value)
@@ -221,15 +221,15 @@ def run_simulation(scenario: Scenario, preset: ControllerPreset | None = None, *
     builder = DiagramBuilder()
     station = builder.AddNamedSystem("station", make_sim_station(scenario, meshcat,
                                                                  meshcat_recording=record))
-    ports = interpose(builder, station) if interpose is not None else station
-    parts = add_controller(builder, ports, scenario, preset)
+    station_ports = interpose(builder, station) if interpose is not None else station
+    parts = add_controller(builder, station_ports, scenario, preset)
     ctrl = parts.diagram
     plan_vec = builder.AddNamedSystem("log.fold_plan", FoldPlanVector())
-    builder.Connect(ctrl.GetOutputPort("diag.fold_plan"), plan_vec.get_input_port())
+    builder.Connect(ctrl.GetOutputPort(ports.DIAG_FOLD_PLAN), plan_vec.get_input_port())
     raw = builder.AddNamedSystem("log.raw_hand", RawHandProbe(kinect_pose(scenario)))
-    builder.Connect(station.GetOutputPort("kinect.body_frames"), raw.get_input_port())
+    builder.Connect(station.GetOutputPort(ports.KINECT_BODY_FRAMES), raw.get_input_port())
     truth_hand = builder.AddNamedSystem("log.true_hand_joint", BodyJointProbe(JointType.HandRight))
-    builder.Connect(station.GetOutputPort("truth.operator_body"), truth_hand.get_input_port())
+    builder.Connect(station.GetOutputPort(ports.TRUTH_OPERATOR_BODY), truth_hand.get_input_port())
     if meshcat is not None:
         from drake_fold.viz import FoldPlanMarker
 
@@ -240,43 +240,43 @@ def run_simulation(scenario: Scenario, preset: ControllerPreset | None = None, *
         m = preset.mpc
         path = builder.AddNamedSystem("viz.predicted_hand", PredictedHandMarker(
             meshcat, m.horizon * m.step, m.latency_compensation, m.max_extrapolation))
-        for name, port in (("hand_W", "diag.hand_position_W"),
-                           ("hand_velocity_W", "diag.hand_velocity_W"), ("phase", "diag.phase")):
+        for name, port in (("hand_W", ports.DIAG_HAND_POSITION_W),
+                           ("hand_velocity_W", ports.DIAG_HAND_VELOCITY_W), ("phase", ports.DIAG_PHASE)):
             builder.Connect(ctrl.GetOutputPort(port), path.GetInputPort(name))
     if extend is not None:
         extend(builder, station, parts)
 
     sources = {
-        "ee_W": station.GetOutputPort("truth.ee_W"),
-        "hand_true_W": station.GetOutputPort("truth.hand_W"),
-        "hand_closed_true": station.GetOutputPort("truth.hand_closed"),
-        "operator": station.GetOutputPort("truth.operator"),
-        "corners_true_W": station.GetOutputPort("truth.cloth_corners"),
-        "grasp_held": station.GetOutputPort("truth.grasp_held"),
-        "attachment_forces": station.GetOutputPort("truth.attachment_forces"),
-        "fabric_summary": station.GetOutputPort("truth.fabric_summary"),
-        "q": station.GetOutputPort("lwr.position_measured"),
-        "v": station.GetOutputPort("lwr.velocity_estimated"),
-        "wrench_S": station.GetOutputPort("ft.wrench_measured"),
-        "gripper": station.GetOutputPort("gripper.state"),
-        "gripper_contact": station.GetOutputPort("gripper.contact"),
+        "ee_W": station.GetOutputPort(ports.TRUTH_EE_W),
+        "hand_true_W": station.GetOutputPort(ports.TRUTH_HAND_W),
+        "hand_closed_true": station.GetOutputPort(ports.TRUTH_HAND_CLOSED),
+        "operator": station.GetOutputPort(ports.TRUTH_OPERATOR),
+        "corners_true_W": station.GetOutputPort(ports.TRUTH_CLOTH_CORNERS),
+        "grasp_held": station.GetOutputPort(ports.TRUTH_GRASP_HELD),
+        "attachment_forces": station.GetOutputPort(ports.TRUTH_ATTACHMENT_FORCES),
+        "fabric_summary": station.GetOutputPort(ports.TRUTH_FABRIC_SUMMARY),
+        "q": station.GetOutputPort(ports.LWR_POSITION_MEASURED),
+        "v": station.GetOutputPort(ports.LWR_VELOCITY_ESTIMATED),
+        "wrench_S": station.GetOutputPort(ports.FT_WRENCH_MEASURED),
+        "gripper": station.GetOutputPort(ports.GRIPPER_STATE),
+        "gripper_contact": station.GetOutputPort(ports.GRIPPER_CONTACT),
         "hand_raw_W": raw.get_output_port(),
         "hand_joint_true_W": truth_hand.get_output_port(),
-        "hand_est_W": ctrl.GetOutputPort("diag.hand_position_W"),
-        "hand_tracking_lost": ctrl.GetOutputPort("diag.hand_tracking_lost"),
-        "hand_state": ctrl.GetOutputPort("diag.hand_state"),
-        "force_W": ctrl.GetOutputPort("diag.force_W"),
-        "phase": ctrl.GetOutputPort("diag.phase"),
-        "fold_index": ctrl.GetOutputPort("diag.fold_index"),
-        "control_mode": ctrl.GetOutputPort("diag.control_mode"),
-        "ee_target_W": ctrl.GetOutputPort("diag.ee_target_W"),
-        "q_cmd": ctrl.GetOutputPort("lwr.position"),
-        "safety_status": ctrl.GetOutputPort("diag.safety_status"),
-        "mpc_status": ctrl.GetOutputPort("diag.mpc_status"),
+        "hand_est_W": ctrl.GetOutputPort(ports.DIAG_HAND_POSITION_W),
+        "hand_tracking_lost": ctrl.GetOutputPort(ports.DIAG_HAND_TRACKING_LOST),
+        "hand_state": ctrl.GetOutputPort(ports.DIAG_HAND_STATE),
+        "force_W": ctrl.GetOutputPort(ports.DIAG_FORCE_W),
+        "phase": ctrl.GetOutputPort(ports.DIAG_PHASE),
+        "fold_index": ctrl.GetOutputPort(ports.DIAG_FOLD_INDEX),
+        "control_mode": ctrl.GetOutputPort(ports.DIAG_CONTROL_MODE),
+        "ee_target_W": ctrl.GetOutputPort(ports.DIAG_EE_TARGET_W),
+        "q_cmd": ctrl.GetOutputPort(ports.LWR_POSITION),
+        "safety_status": ctrl.GetOutputPort(ports.DIAG_SAFETY_STATUS),
+        "mpc_status": ctrl.GetOutputPort(ports.DIAG_MPC_STATUS),
         "plan": plan_vec.get_output_port(),
     }
     loggers = {name: LogVectorOutput(port, builder, LOG_PERIOD) for name, port in sources.items()}
-    loggers["particles"] = LogVectorOutput(station.GetOutputPort("truth.cloth_particles"), builder,
+    loggers["particles"] = LogVectorOutput(station.GetOutputPort(ports.TRUTH_CLOTH_PARTICLES), builder,
                                            PARTICLE_LOG_PERIOD)
     for name, logger in loggers.items():  # named, so that a branch run finds its trunk's
         logger.set_name(f"logger.{name}")

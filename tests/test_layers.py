@@ -82,3 +82,20 @@ def test_the_cycle_finder_finds_a_cycle():
             return self.edges[m]
 
     assert _cycles(Graph()) == [["a", "b", "c"]]
+
+
+def test_port_names_are_written_only_in_ports_py():
+    import re
+
+    from drake_fold import ports
+
+    assert len(ports.ALL_PORT_NAMES) == len(set(ports.ALL_PORT_NAMES)) >= 30
+    hits = []
+    for path in (ROOT / "drake_fold").rglob("*.py"):
+        if path == ROOT / "drake_fold" / "ports.py":
+            continue
+        text = path.read_text()
+        for name in ports.ALL_PORT_NAMES:
+            if re.search(r"([\"'])" + re.escape(name) + r"\1", text):
+                hits.append(f"{path.relative_to(ROOT)}: {name}")
+    assert hits == []

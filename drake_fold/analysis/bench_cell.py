@@ -26,6 +26,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Context
 
+from drake_fold import ports
 from drake_fold.body import NUM_JOINTS, Body, BodyFrame, Confidence, HandState, JointType
 from drake_fold.cell_geometry import kinect_pose
 from drake_fold.control.diff_ik_core import DiffIkCore, grasp_kinematics
@@ -169,7 +170,7 @@ def fix_inputs(cell: BenchCell) -> None:
     t_frame = math.floor(t * FRAME_RATE + 1e-9) / FRAME_RATE
     if t_frame != cell.frame_time:  # a new frame at 30 Hz; in between the port keeps its value
         frame = body_frame(cell.plan, t_frame, cell.X_CW, operator_W)
-        diagram.GetInputPort("kinect.body_frames").FixValue(ctx, AbstractValue.Make(frame))
+        diagram.GetInputPort(ports.KINECT_BODY_FRAMES).FixValue(ctx, AbstractValue.Make(frame))
         cell.frame_time = t_frame
     R_WS = sensor_rotation(cell.q)
     _, p, _ = grasp_kinematics(cell.q)
@@ -178,12 +179,12 @@ def fix_inputs(cell: BenchCell) -> None:
     wrench = gravity_wrench_S(R_WS, [cell.tool], 9.81)
     wrench[:3] += R_WS.T @ pull_W
     wrench += cell.rng.normal(0.0, FT_NOISE, 6)
-    diagram.GetInputPort("ft.wrench_measured").FixValue(ctx, wrench)
-    diagram.GetInputPort("lwr.position_measured").FixValue(ctx, cell.q)
-    diagram.GetInputPort("lwr.velocity_estimated").FixValue(ctx, cell.v)
+    diagram.GetInputPort(ports.FT_WRENCH_MEASURED).FixValue(ctx, wrench)
+    diagram.GetInputPort(ports.LWR_POSITION_MEASURED).FixValue(ctx, cell.q)
+    diagram.GetInputPort(ports.LWR_VELOCITY_ESTIMATED).FixValue(ctx, cell.v)
     grip = np.asarray(pinch_command(sc.task.grasp), float)
-    diagram.GetInputPort("gripper.state").FixValue(ctx, grip)
-    diagram.GetInputPort("gripper.contact").FixValue(ctx, np.ones(3))  # the corner is held
+    diagram.GetInputPort(ports.GRIPPER_STATE).FixValue(ctx, grip)
+    diagram.GetInputPort(ports.GRIPPER_CONTACT).FixValue(ctx, np.ones(3))  # the corner is held
 
 
 def plan_y(plan) -> float:
@@ -198,7 +199,7 @@ def advance(cell: BenchCell) -> None:
 
 def follow(cell: BenchCell) -> None:
     """The cell after a tick: the arm takes the command; the next tick's measurements."""
-    q_cmd = np.array(cell.parts.diagram.GetOutputPort("lwr.position").Eval(cell.context))
+    q_cmd = np.array(cell.parts.diagram.GetOutputPort(ports.LWR_POSITION).Eval(cell.context))
     cell.v = (q_cmd - cell.q) / cell.period
     cell.q = q_cmd
     cell.tick += 1

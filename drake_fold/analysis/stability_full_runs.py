@@ -17,6 +17,7 @@ import math
 
 import numpy as np
 
+from drake_fold import ports
 from drake_fold.config.validation import ConfigError
 
 #: Time the run continues after fold 1's Collaborate ends [s].
@@ -145,8 +146,8 @@ def run_probe(scenario, preset, gain_scale: float, added_latency: float,
 
     def extend(builder, station, parts):
         w = builder.AddNamedSystem("probe.watch", _Watch())
-        builder.Connect(parts.diagram.GetOutputPort("diag.phase"), w.get_input_port(0))
-        builder.Connect(parts.diagram.GetOutputPort("diag.fold_index"), w.get_input_port(1))
+        builder.Connect(parts.diagram.GetOutputPort(ports.DIAG_PHASE), w.get_input_port(0))
+        builder.Connect(parts.diagram.GetOutputPort(ports.DIAG_FOLD_INDEX), w.get_input_port(1))
 
     interpose = None
     if sc.faults:

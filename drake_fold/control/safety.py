@@ -19,6 +19,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
+from drake_fold import ports
 from drake_fold.control.safety_core import SafetyCore, SafetyInputs, SafetyState
 from drake_fold.kinematics import LWR4, ArmSpec
 from drake_fold.port_read import eval_or
@@ -60,7 +61,7 @@ class SafetySupervisor(LeafSystem):
         self.DeclarePeriodicUnrestrictedUpdateEvent(self.period, 0.0, self._update)
         self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
         deps = {self.abstract_state_ticket(self._state)}
-        self.DeclareVectorOutputPort("lwr.position", 7, self._calc_position, deps)
+        self.DeclareVectorOutputPort(ports.LWR_POSITION, 7, self._calc_position, deps)
         self.DeclareVectorOutputPort("safety_status", 1, self._calc_status, deps)
         self.DeclareAbstractOutputPort("events", lambda: AbstractValue.Make(()),
                                        self._calc_events, deps)

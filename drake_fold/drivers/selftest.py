@@ -32,6 +32,7 @@ from pydrake.lcm import DrakeLcm
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
 
+from drake_fold import ports
 from drake_fold.drivers.base import LatestMessage, LcmPump
 from drake_fold.drivers.lcmtypes import lcmt_df_driver_status
 from drake_fold.realtime import SlackCollector
@@ -96,11 +97,11 @@ def add_sway_controller(builder: DiagramBuilder, station: Diagram, scenario: Sce
     from pydrake.systems.primitives import ConstantVectorSource
 
     ctrl = builder.AddNamedSystem("sway_controller", SwayController(scenario.control_period))
-    builder.Connect(station.GetOutputPort("lwr.position_measured"), ctrl.q_input)
-    builder.Connect(ctrl.get_output_port(), station.GetInputPort("lwr.position"))
+    builder.Connect(station.GetOutputPort(ports.LWR_POSITION_MEASURED), ctrl.q_input)
+    builder.Connect(ctrl.get_output_port(), station.GetInputPort(ports.LWR_POSITION))
     grip = builder.AddNamedSystem("gripper_hold", ConstantVectorSource(
         np.array(scenario.gripper.initial_command, dtype=float)))
-    builder.Connect(grip.get_output_port(), station.GetInputPort("gripper.command"))
+    builder.Connect(grip.get_output_port(), station.GetInputPort(ports.GRIPPER_COMMAND))
 
 
 def free_udp_port() -> int:

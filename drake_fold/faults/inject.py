@@ -19,6 +19,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, Multiplexer
 
+from drake_fold import ports
 from drake_fold.body import JointType, empty_body_frame
 from drake_fold.cell_geometry import kinect_pose
 from drake_fold.config.faults import ARM_STATUS_EXPIRY, FaultConfig
@@ -36,24 +37,24 @@ from drake_fold.scenario import Scenario
 
 #: Station port each fault corrupts (None: injected elsewhere).
 FAULT_PORTS: dict[str, tuple[str, ...]] = {
-    "kinect_dropout": ("kinect.body_frames",),
-    "kinect_spike": ("kinect.body_frames",),
-    "kinect_hand_drop": ("kinect.body_frames",),
-    "kinect_reorder": ("kinect.body_frames",),
-    "second_person": ("kinect.body_frames",),
-    "hand_flip_storm": ("kinect.body_frames",),
-    "joint_nan": ("lwr.position_measured", "lwr.velocity_estimated"),
-    "ft_spike": ("ft.wrench_measured",),
-    "ft_level": ("ft.wrench_measured",),
-    "ft_stale": ("ft.wrench_measured",),
-    "ft_bias_drift": ("ft.wrench_measured",),
-    "robot_link_lost": ("lwr.position_measured", "lwr.velocity_estimated", "lwr.position",
-                        "lwr.status_stale"),
+    "kinect_dropout": (ports.KINECT_BODY_FRAMES,),
+    "kinect_spike": (ports.KINECT_BODY_FRAMES,),
+    "kinect_hand_drop": (ports.KINECT_BODY_FRAMES,),
+    "kinect_reorder": (ports.KINECT_BODY_FRAMES,),
+    "second_person": (ports.KINECT_BODY_FRAMES,),
+    "hand_flip_storm": (ports.KINECT_BODY_FRAMES,),
+    "joint_nan": (ports.LWR_POSITION_MEASURED, ports.LWR_VELOCITY_ESTIMATED),
+    "ft_spike": (ports.FT_WRENCH_MEASURED,),
+    "ft_level": (ports.FT_WRENCH_MEASURED,),
+    "ft_stale": (ports.FT_WRENCH_MEASURED,),
+    "ft_bias_drift": (ports.FT_WRENCH_MEASURED,),
+    "robot_link_lost": (ports.LWR_POSITION_MEASURED, ports.LWR_VELOCITY_ESTIMATED, ports.LWR_POSITION,
+                        ports.LWR_STATUS_STALE),
     "gripper_slip": (),
     "solver_failure": (),
 }
-_VECTOR_SIZES = {"lwr.position_measured": 7, "lwr.velocity_estimated": 7, "lwr.position": 7,
-                 "ft.wrench_measured": 6}
+#: Sizes of the station's vector ports (the faults' vector injectors need them).
+_VECTOR_SIZES = {**ports.STATION_INPUTS, **ports.STATION_OUTPUTS}
 
 
 def trigger_name(fold: int) -> str:
@@ -148,8 +149,8 @@ class FaultWiring:
         key = f"grasped_{fault.fold}"
         if key not in cache:
             cache[key] = add_lift_trigger(
-                builder, trigger_name(fault.fold), station.GetOutputPort("truth.grasp_held"),
-                station.GetOutputPort("truth.ee_W"), self.scenario.cell.table_top_height,
+                builder, trigger_name(fault.fold), station.GetOutputPort(ports.TRUTH_GRASP_HELD),
+                station.GetOutputPort(ports.TRUTH_EE_W), self.scenario.cell.table_top_height,
                 fault.fold)
         return cache[key].get_output_port()
 
@@ -166,15 +167,15 @@ class FaultWiring:
             t0_ports.append(t0)
             for port in FAULT_PORTS[f.kind]:
                 name = f"fault.{i}.{f.kind}.{port}"
-                if port == "kinect.body_frames":
+                if port == ports.KINECT_BODY_FRAMES:
                     if f.kind in BodyFrameDelivery.KINDS:
                         sys = builder.AddNamedSystem(name, BodyFrameDelivery(f))
                     else:
                         sys = builder.AddNamedSystem(name, BodyFrameTransform(f, X_WC, feet))
-                elif port == "lwr.position":
+                elif port == ports.LWR_POSITION:
                     sys = builder.AddNamedSystem(name, CommandLinkFault(
                         f, self.scenario.plant_config.time_step))
-                elif port == "lwr.status_stale":  # the frozen status, as the hw station flags it
+                elif port == ports.LWR_STATUS_STALE:  # the frozen status, as the hw station flags it
                     sys = builder.AddNamedSystem(name, ArmStatusStale(f, ARM_STATUS_EXPIRY))
                     builder.Connect(t0, sys.GetInputPort("t0"))
                     outputs[port] = sys.GetOutputPort("value")
@@ -183,17 +184,17 @@ class FaultWiring:
                     sys = builder.AddNamedSystem(name, VectorFault(f, _VECTOR_SIZES[port],
                                                                    self.scenario.plant_config.time_step))
                 builder.Connect(t0, sys.GetInputPort("t0"))
-                if port == "lwr.position":  # a station input: controller → fault → station
+                if port == ports.LWR_POSITION:  # a station input: controller → fault → station
                     builder.Connect(sys.GetOutputPort("value"), station.GetInputPort(port))
                     inputs[port] = sys.GetInputPort("value")
                     continue
                 src = outputs.get(port) or station.GetOutputPort(port)
-                in_name = "body_frames" if port == "kinect.body_frames" else "value"
+                in_name = "body_frames" if port == ports.KINECT_BODY_FRAMES else "value"
                 builder.Connect(src, sys.GetInputPort(in_name))
                 outputs[port] = sys.GetOutputPort(in_name)
-        if "kinect.body_frames" in outputs:
+        if ports.KINECT_BODY_FRAMES in outputs:
             seen = builder.AddNamedSystem("fault.seen_hands", SeenHandRecorder(X_WC, self.seen))
-            builder.Connect(outputs["kinect.body_frames"], seen.get_input_port())
+            builder.Connect(outputs[ports.KINECT_BODY_FRAMES], seen.get_input_port())
         if t0_ports:
             mux = builder.AddNamedSystem("fault.t0_all", Multiplexer([1] * len(t0_ports)))
             for k, p in enumerate(t0_ports):
@@ -213,7 +214,7 @@ class FaultWiring:
     def seen_hands(self) -> tuple[np.ndarray, np.ndarray] | None:
         """(frame times [s], HandRight positions in W [m]) the controller was given, when a
         fault sits on the Kinect stream; None otherwise."""
-        if not any("kinect.body_frames" in FAULT_PORTS[f.kind] for f in self.faults):
+        if not any(ports.KINECT_BODY_FRAMES in FAULT_PORTS[f.kind] for f in self.faults):
             return None
         if not self.seen:
             return np.zeros(0), np.zeros((0, 3))

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from drake_fold import ports
 from drake_fold.config.validation import ConfigError, load_typed
 from drake_fold.faults.judge import ISO_REDUCED_SPEED, Expectation, verdict
 from drake_fold.scenario import Scenario, load_scenario
@@ -161,8 +162,8 @@ def trunk(case: FaultCase, seed: int):
 
     def add_probe(builder, station, parts) -> None:
         probe["lift"] = add_lift_trigger(
-            builder, "trunk.first_lift", station.GetOutputPort("truth.grasp_held"),
-            station.GetOutputPort("truth.ee_W"), scenario.cell.table_top_height)
+            builder, "trunk.first_lift", station.GetOutputPort(ports.TRUTH_GRASP_HELD),
+            station.GetOutputPort(ports.TRUTH_EE_W), scenario.cell.table_top_height)
 
     def lifted(diagram, root) -> bool:
         p = probe["lift"]

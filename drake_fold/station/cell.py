@@ -20,6 +20,7 @@ import numpy as np
 from pydrake.geometry import Meshcat
 from pydrake.systems.primitives import Multiplexer
 
+from drake_fold import ports
 from drake_fold.cell_geometry import kinect_pose
 from drake_fold.plant_models import GRASP_FRAME, GRIPPER_BODY
 from drake_fold.scenario import Scenario
@@ -65,7 +66,7 @@ def add_cell_simulation(parts, scenario: Scenario, meshcat: Meshcat | None = Non
         scenario.ft_sensor, sub_seed(scenario.seed, "ft"), read_period=scenario.control_period,
         compute_on_read=abs(steps - round(steps)) < 1e-9 and round(steps) >= 1))
     b.Connect(ft_phys.get_output_port(), ft.get_input_port())
-    b.ExportOutput(ft.get_output_port(), "ft.wrench_measured")
+    b.ExportOutput(ft.get_output_port(), ports.FT_WRENCH_MEASURED)
 
     # ---- robot grasp point and gripper state.
     grasp_pos = b.AddNamedSystem("robot.grasp_point", FramePositions(plant, [GRASP_FRAME]))
@@ -103,7 +104,7 @@ def add_cell_simulation(parts, scenario: Scenario, meshcat: Meshcat | None = Non
     b.Connect(grasp_pos.get_output_port(), operator.GetInputPort("robot_grasp_point_W"))
     contact = b.AddNamedSystem("gripper.tactile", FingerContactSensor(fabric.K))
     b.Connect(fabric.grasp_held_port, contact.get_input_port())
-    b.ExportOutput(contact.get_output_port(), "gripper.contact")
+    b.ExportOutput(contact.get_output_port(), ports.GRIPPER_CONTACT)
 
     # ---- Kinect body stream.
     occluders = b.AddNamedSystem("kinect.occluders",
@@ -118,7 +119,7 @@ def add_cell_simulation(parts, scenario: Scenario, meshcat: Meshcat | None = Non
     b.Connect(operator.GetOutputPort("body_W"), kinect.GetInputPort("body_W"))
     b.Connect(occluders.get_output_port(), kinect.GetInputPort("occluders_W"))
     b.Connect(fabric.particles_port, kinect.GetInputPort("cloth_particles_W"))
-    b.ExportOutput(kinect.GetOutputPort("body_frames"), "kinect.body_frames")
+    b.ExportOutput(kinect.GetOutputPort("body_frames"), ports.KINECT_BODY_FRAMES)
 
     # ---- the operator's right forearm and hand as geometry: only for a camera or Meshcat
     # (SceneGraph pulls its pose, i.e. the body synthesis, at every plant step).
@@ -133,8 +134,8 @@ def add_cell_simulation(parts, scenario: Scenario, meshcat: Meshcat | None = Non
         from drake_fold.sim.rgbd import add_kinect_rgbd
 
         camera = add_kinect_rgbd(b, parts.scene_graph, kinect_pose(scenario), scenario.camera)
-        b.ExportOutput(camera.color_image_output_port(), "kinect.color_image")
-        b.ExportOutput(camera.depth_image_32F_output_port(), "kinect.depth_image")
+        b.ExportOutput(camera.color_image_output_port(), ports.KINECT_COLOR_IMAGE)
+        b.ExportOutput(camera.depth_image_32F_output_port(), ports.KINECT_DEPTH_IMAGE)
 
     # ---- Meshcat: the cloth (as moving patches when recorded, so that the replay shows it;
     # else a triangle mesh) and the hand.
@@ -149,14 +150,14 @@ def add_cell_simulation(parts, scenario: Scenario, meshcat: Meshcat | None = Non
         b.Connect(kinect.GetOutputPort("body_frames"), marker.GetInputPort("body_frames"))
 
     # ---- ground truth (metrics only).
-    b.ExportOutput(grasp_pos.get_output_port(), "truth.ee_W")
-    b.ExportOutput(operator.GetOutputPort("hand_grasp_point_W"), "truth.hand_W")
-    b.ExportOutput(operator.GetOutputPort("hand_closed"), "truth.hand_closed")
-    b.ExportOutput(operator.GetOutputPort("truth"), "truth.operator")
-    b.ExportOutput(operator.GetOutputPort("body_W"), "truth.operator_body")
-    b.ExportOutput(fabric.corners_port, "truth.cloth_corners")
-    b.ExportOutput(fabric.particles_port, "truth.cloth_particles")
-    b.ExportOutput(fabric.grasp_held_port, "truth.grasp_held")
-    b.ExportOutput(fabric.attachment_forces_port, "truth.attachment_forces")
-    b.ExportOutput(fabric.truth_summary_port, "truth.fabric_summary")
+    b.ExportOutput(grasp_pos.get_output_port(), ports.TRUTH_EE_W)
+    b.ExportOutput(operator.GetOutputPort("hand_grasp_point_W"), ports.TRUTH_HAND_W)
+    b.ExportOutput(operator.GetOutputPort("hand_closed"), ports.TRUTH_HAND_CLOSED)
+    b.ExportOutput(operator.GetOutputPort("truth"), ports.TRUTH_OPERATOR)
+    b.ExportOutput(operator.GetOutputPort("body_W"), ports.TRUTH_OPERATOR_BODY)
+    b.ExportOutput(fabric.corners_port, ports.TRUTH_CLOTH_CORNERS)
+    b.ExportOutput(fabric.particles_port, ports.TRUTH_CLOTH_PARTICLES)
+    b.ExportOutput(fabric.grasp_held_port, ports.TRUTH_GRASP_HELD)
+    b.ExportOutput(fabric.attachment_forces_port, ports.TRUTH_ATTACHMENT_FORCES)
+    b.ExportOutput(fabric.truth_summary_port, ports.TRUTH_FABRIC_SUMMARY)
 

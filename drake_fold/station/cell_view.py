@@ -18,6 +18,7 @@ from pydrake.geometry import (
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
+from drake_fold import ports
 from drake_fold.scenario import Scenario
 
 RENDERER = "vtk"
@@ -74,8 +75,8 @@ def write_cell_view(scenario: Scenario, out: Path, *, png: bool = True,
     sim = Simulator(diagram)
     ctx = sim.get_mutable_context()
     q0 = np.deg2rad(scenario.arm.initial_q_deg)
-    diagram.GetInputPort("lwr.position").FixValue(ctx, q0)
-    diagram.GetInputPort("gripper.command").FixValue(ctx, np.asarray(scenario.gripper.initial_command))
+    diagram.GetInputPort(ports.LWR_POSITION).FixValue(ctx, q0)
+    diagram.GetInputPort(ports.GRIPPER_COMMAND).FixValue(ctx, np.asarray(scenario.gripper.initial_command))
     sim.Initialize()
     diagram.ForcedPublish(ctx)
     files = {}

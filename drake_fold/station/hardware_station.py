@@ -39,6 +39,7 @@ from pydrake.systems.lcm import (
     SerializerInterface,
 )
 
+from drake_fold import ports
 from drake_fold.body import BodyFrame, empty_body_frame
 from drake_fold.config.hardware import HardwareConfig
 from drake_fold.drivers import kinect_protocol as kp
@@ -222,38 +223,38 @@ def make_hardware_station(scenario: Scenario, hardware_config: HardwareConfig | 
         ch.driver_status, lcmt_df_driver_status, lcm,
         serializer=DriverStatusSerializer("kuka")))
     builder.Connect(health_sub.get_output_port(), status.driver_input)
-    builder.ExportOutput(status.GetOutputPort("status_stale"), "lwr.status_stale")
-    builder.ExportOutput(status.GetOutputPort("position_measured"), "lwr.position_measured")
-    builder.ExportOutput(status.GetOutputPort("velocity_estimated"), "lwr.velocity_estimated")
-    builder.ExportOutput(status.GetOutputPort("position_commanded"), "lwr.position_commanded")
-    builder.ExportInput(arm["sender"].get_position_input_port(), "lwr.position")
+    builder.ExportOutput(status.GetOutputPort("status_stale"), ports.LWR_STATUS_STALE)
+    builder.ExportOutput(status.GetOutputPort("position_measured"), ports.LWR_POSITION_MEASURED)
+    builder.ExportOutput(status.GetOutputPort("velocity_estimated"), ports.LWR_VELOCITY_ESTIMATED)
+    builder.ExportOutput(status.GetOutputPort("position_commanded"), ports.LWR_POSITION_COMMANDED)
+    builder.ExportInput(arm["sender"].get_position_input_port(), ports.LWR_POSITION)
 
     ft_sub = builder.AddNamedSystem("ft_subscriber", _subscriber(
         ch.ft, lcmt_force_torque, lcm))
     ft = builder.AddNamedSystem("ft_receiver", WrenchReceiver(hw.expiry.wrench))
     builder.Connect(ft_sub.get_output_port(), ft.msg_input)
-    builder.ExportOutput(ft.get_output_port(), "ft.wrench_measured")
+    builder.ExportOutput(ft.get_output_port(), ports.FT_WRENCH_MEASURED)
 
     g_sub = builder.AddNamedSystem("gripper_status_subscriber", _subscriber(
         ch.gripper_status, lcmt_df_gripper_status, lcm))
     g_state = builder.AddNamedSystem("gripper_status_receiver", GripperStatusReceiver(
         g0, hw.reflex.tactile, hw.expiry.gripper_status))
     builder.Connect(g_sub.get_output_port(), g_state.msg_input)
-    builder.ExportOutput(g_state.GetOutputPort("state"), "gripper.state")
-    builder.ExportOutput(g_state.GetOutputPort("contact"), "gripper.contact")
+    builder.ExportOutput(g_state.GetOutputPort("state"), ports.GRIPPER_STATE)
+    builder.ExportOutput(g_state.GetOutputPort("contact"), ports.GRIPPER_CONTACT)
 
     g_cmd = builder.AddNamedSystem("gripper_command_sender", GripperCommandSender())
     g_pub = builder.AddNamedSystem("gripper_command_publisher", LcmPublisherSystem.Make(
         ch.gripper_command, lcmt_df_gripper_command, lcm,
         publish_period=hw.reflex.command_period))
     builder.Connect(g_cmd.get_output_port(), g_pub.get_input_port())
-    builder.ExportInput(g_cmd.position_input, "gripper.command")
+    builder.ExportInput(g_cmd.position_input, ports.GRIPPER_COMMAND)
 
     k_sub = builder.AddNamedSystem("kinect_subscriber", _subscriber(
         ch.kinect, lcmt_df_kinect_bodies, lcm))
     bodies = builder.AddNamedSystem("kinect_receiver", BodyFrameReceiver())
     builder.Connect(k_sub.get_output_port(), bodies.msg_input)
-    builder.ExportOutput(bodies.get_output_port(), "kinect.body_frames")
+    builder.ExportOutput(bodies.get_output_port(), ports.KINECT_BODY_FRAMES)
 
     diagram = builder.Build()
     diagram.set_name("hardware_station")

@@ -17,6 +17,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
+from drake_fold import ports
 from drake_fold.cell_geometry import kinect_pose
 from drake_fold.scenario import Scenario
 from drake_fold.sim.fabric import fabric_from_scenario
@@ -78,21 +79,21 @@ def build_scripted_cell(scenario: Scenario, log_period: float = 0.05,
     station = builder.AddNamedSystem("station", make_sim_station(scenario))
     arm = builder.AddNamedSystem("robot.joint_path", TrajectorySource(
         PiecewisePolynomial.FirstOrderHold(times, q_path.T)))
-    builder.Connect(arm.get_output_port(), station.GetInputPort("lwr.position"))
+    builder.Connect(arm.get_output_port(), station.GetInputPort(ports.LWR_POSITION))
     switch_t = [t for t, _ in folds.robot.gripper] + [max(times[-1], folds.end_time) + 1.0]
     cmds = np.array([c for _, c in folds.robot.gripper] + [folds.robot.gripper[-1][1]]).T
     grip = builder.AddNamedSystem("robot.gripper_schedule", TrajectorySource(
         PiecewisePolynomial.ZeroOrderHold(switch_t, cmds)))
-    builder.Connect(grip.get_output_port(), station.GetInputPort("gripper.command"))
-    sources = {"particles": ("truth.cloth_particles", particle_log_period),
-               "corners": ("truth.cloth_corners", log_period),
-               "grasp_held": ("truth.grasp_held", log_period),
-               "attachment_forces": ("truth.attachment_forces", log_period),
-               "operator": ("truth.operator", log_period),
-               "summary": ("truth.fabric_summary", log_period),
-               "wrench": ("ft.wrench_measured", log_period),
-               "ee": ("truth.ee_W", log_period),
-               "q": ("lwr.position_measured", log_period)}
+    builder.Connect(grip.get_output_port(), station.GetInputPort(ports.GRIPPER_COMMAND))
+    sources = {"particles": (ports.TRUTH_CLOTH_PARTICLES, particle_log_period),
+               "corners": (ports.TRUTH_CLOTH_CORNERS, log_period),
+               "grasp_held": (ports.TRUTH_GRASP_HELD, log_period),
+               "attachment_forces": (ports.TRUTH_ATTACHMENT_FORCES, log_period),
+               "operator": (ports.TRUTH_OPERATOR, log_period),
+               "summary": (ports.TRUTH_FABRIC_SUMMARY, log_period),
+               "wrench": (ports.FT_WRENCH_MEASURED, log_period),
+               "ee": (ports.TRUTH_EE_W, log_period),
+               "q": (ports.LWR_POSITION_MEASURED, log_period)}
     loggers = {name: LogVectorOutput(station.GetOutputPort(port), builder, period)
                for name, (port, period) in sources.items()}
     if extend is not None:

@@ -35,6 +35,7 @@ from pydrake.systems.primitives import (
 )
 from pydrake.visualization import ApplyVisualizationConfig
 
+from drake_fold import ports
 from drake_fold.plant_models import (
     CellModels,
     add_cell_models,
@@ -144,19 +145,19 @@ def build_sim_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Sim
     else:
         zero = builder.AddSystem(ConstantVectorSource(np.zeros(7)))
         builder.Connect(zero.get_output_port(), plant.get_actuation_input_port(models.arm))
-    builder.ExportInput(cmd_in.get_input_port(), "lwr.position")
-    builder.ExportOutput(cmd, "lwr.position_commanded")
+    builder.ExportInput(cmd_in.get_input_port(), ports.LWR_POSITION)
+    builder.ExportOutput(cmd, ports.LWR_POSITION_COMMANDED)
     # The simulated arm's status is never stale (the hardware station's port, ports.py).
     fresh = builder.AddNamedSystem("lwr.status_fresh", ConstantVectorSource(np.zeros(1)))
-    builder.ExportOutput(fresh.get_output_port(), "lwr.status_stale")
+    builder.ExportOutput(fresh.get_output_port(), ports.LWR_STATUS_STALE)
 
     # ---- arm measurements.
     qsel = builder.AddNamedSystem("lwr.q_select", MatrixGain(np.hstack([np.eye(7), np.zeros((7, 7))])))
     vsel = builder.AddNamedSystem("lwr.v_select", MatrixGain(np.hstack([np.zeros((7, 7)), np.eye(7)])))
     builder.Connect(plant.get_state_output_port(models.arm), qsel.get_input_port())
     builder.Connect(plant.get_state_output_port(models.arm), vsel.get_input_port())
-    builder.ExportOutput(qsel.get_output_port(), "lwr.position_measured")
-    builder.ExportOutput(vsel.get_output_port(), "lwr.velocity_estimated")
+    builder.ExportOutput(qsel.get_output_port(), ports.LWR_POSITION_MEASURED)
+    builder.ExportOutput(vsel.get_output_port(), ports.LWR_VELOCITY_ESTIMATED)
 
     # ---- gripper.
     gcmd = builder.AddNamedSystem("gripper.command_map", MatrixGain(D))
@@ -165,19 +166,19 @@ def build_sim_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Sim
     slew = builder.AddNamedSystem("gripper.motor_speed", RateLimiter(
         5, scenario.gripper.motor_speed, interp_period, g0))
     builder.Connect(slew.get_output_port(), gcmd.get_input_port())
-    builder.ExportInput(slew.get_input_port(), "gripper.command")
+    builder.ExportInput(slew.get_input_port(), ports.GRIPPER_COMMAND)
     nq_g = plant.num_positions(models.gripper)
     S = gripper_state_matrix(plant, models.gripper)
     gstate = builder.AddNamedSystem(
         "gripper.state_map", MatrixGain(np.hstack([S, np.zeros((5, plant.num_velocities(models.gripper)))])))
     assert S.shape[1] == nq_g
     builder.Connect(plant.get_state_output_port(models.gripper), gstate.get_input_port())
-    builder.ExportOutput(gstate.get_output_port(), "gripper.state")
+    builder.ExportOutput(gstate.get_output_port(), ports.GRIPPER_STATE)
 
     # ---- F/T sensor (physical reading; the sensor noise model is applied by the cell sim).
     ft = builder.AddNamedSystem("ft.physical", WeldWrenchSensor(plant, ft_weld_joint_name(plant, models)))
     builder.Connect(plant.get_reaction_forces_output_port(), ft.get_input_port())
-    builder.ExportOutput(ft.get_output_port(), "truth.ft_wrench")
+    builder.ExportOutput(ft.get_output_port(), ports.TRUTH_FT_WRENCH)
 
     if meshcat is not None:
         # Drake's visualizers as the Scenario's VisualizationConfig says; their LCM copy goes
