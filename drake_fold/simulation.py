@@ -12,7 +12,6 @@ import math
 import sys
 import time
 from collections.abc import Callable
-from pathlib import Path
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -428,8 +427,3 @@ def run_simulation(scenario: Scenario, preset: ControllerPreset | None = None, *
 def effective_scenario(scenario: Scenario, preset: ControllerPreset) -> Scenario:
     """The Scenario a run with ``preset`` simulates (its control period is the preset's)."""
     return dataclasses.replace(scenario, control_period=preset.period)
-
-
-def save_logs(result: RunResult, out: Path) -> None:
-    """Write ``log.npz`` (every logged series) into ``out``."""
-    np.savez_compressed(out / "log.npz", **result.logs)

@@ -72,8 +72,3 @@ def segments(mask: np.ndarray) -> list[tuple[int, int]]:
     m = np.asarray(mask, bool).astype(int)
     edges = np.diff(np.concatenate([[0], m, [0]]))
     return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True))
-
-
-def rms_cm(err_m: np.ndarray) -> float:
-    """RMS of an error signal [m] in centimetres (NaN-safe)."""
-    return error_stats_cm(err_m)["rms"]

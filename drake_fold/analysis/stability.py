@@ -24,7 +24,6 @@ import numpy as np
 from scipy.optimize import brentq
 
 from drake_fold.analysis.stability_lti import (
-    Lti,
     negative_feedback_matrix,
     series,
 )
@@ -262,8 +261,3 @@ def delayed_integrator_gain_limit(d: int) -> float:
     if d < 0:
         raise ValueError(f"d must be >= 0, got {d}")
     return 2.0 * math.sin(math.pi / (2.0 * (2 * d + 1)))
-
-
-def law_only_lti(p: LoopParameters) -> Lti:
-    """The force law as a block (exported for the cross-check)."""
-    return force_law_block(p)

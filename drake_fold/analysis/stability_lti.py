@@ -126,8 +126,3 @@ def fractional_delay(samples: float) -> Lti:
 def first_order_lag(alpha: float) -> Lti:
     """``y[k+1] = (1 − α) y[k] + α u[k]``, output ``y[k]`` (strictly proper, unit DC gain)."""
     return Lti.make([[1.0 - alpha]], [alpha], [1.0], 0.0)
-
-
-def discrete_integrator(gain: float) -> Lti:
-    """``s[k+1] = s[k] + g u[k]`` with output ``s[k+1]`` (the updated sum, used at once)."""
-    return Lti.make([[1.0]], [gain], [1.0], gain)

@@ -65,11 +65,6 @@ def smoother_block(gain: float, sample_period: float, period: float) -> Lti:
     return Lti.make([[1.0 - alpha]], [alpha], [1.0 - alpha], alpha)
 
 
-def smoother_lag(gain: float, sample_period: float) -> float:
-    """Low-frequency group delay of the smoother [s]: ``T_ft (1 − K) / K``."""
-    return sample_period * (1.0 - gain) / gain
-
-
 @functools.lru_cache(maxsize=8)
 def _arm_mass_and_jacobian(q0: tuple[float, ...], gripper: bool = True, arm_model: str = "lwr4"):
     from pydrake.multibody.plant import MultibodyPlant

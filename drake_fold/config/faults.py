@@ -95,8 +95,3 @@ class FaultConfig:
         if self.kind == "second_person" and not 0.0 < self.magnitude <= 3.0:
             raise ConfigError(f"magnitude: second_person walk speed must be in (0, 3] m/s, got "
                               f"{self.magnitude}")
-
-
-def faults_of_kind(faults: list, kind: str) -> list:
-    """The faults of one kind in a Scenario's list."""
-    return [f for f in faults if f.kind == kind]

@@ -81,11 +81,6 @@ def yaw_quaternion(yaw: float) -> np.ndarray:
     return np.array([0.0, math.cos(0.5 * yaw), math.sin(0.5 * yaw), 0.0])
 
 
-def yaw_of_rotation(R: np.ndarray) -> float:
-    """Yaw [rad] of a grasp frame (the heading of its x axis in the table plane)."""
-    return math.atan2(R[1, 0], R[0, 0])
-
-
 def wrap_angle(a: float) -> float:
     """Angle wrapped to (−π, π] [rad]."""
     return math.atan2(math.sin(a), math.cos(a))

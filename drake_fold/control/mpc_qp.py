@@ -40,11 +40,6 @@ NORMAL_UPDATE_ANGLE = math.radians(2.0)
 MPC_OK, MPC_INACCURATE, MPC_NO_PLAN, MPC_BAD_INPUT, MPC_SOLVER_FAILED = 0, 1, 2, 3, 4
 
 
-def _add_rows(M: np.ndarray) -> np.ndarray:
-    """Row sums of a 2-D array (``M.sum(axis=1)``, by the ufunc reduce it calls)."""
-    return np.add.reduce(M, axis=1)
-
-
 def stopping_box(p0: list[float], v0: list[float], box_lo: list[float], box_hi: list[float],
                  two_a: float) -> tuple[list[float], list[float]]:
     """The workspace box ``(lo, hi)`` [m] widened, per axis, by the stopping distance

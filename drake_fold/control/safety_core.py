@@ -106,10 +106,6 @@ def _finite(v) -> bool:
     return vec.all_finite(v)
 
 
-def _vec(x) -> np.ndarray | None:
-    return None if x is None else np.asarray(x, dtype=float).reshape(-1)
-
-
 def _as_list(v) -> list:
     """The entries of a vector input as Python floats (same values, for per-joint loops)."""
     return (v if type(v) is np.ndarray else np.asarray(v, dtype=float)).tolist()

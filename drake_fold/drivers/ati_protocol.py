@@ -61,14 +61,6 @@ def counts_to_wrench(counts: np.ndarray, counts_per_force: float,
     return np.concatenate([c[:3] / counts_per_force, c[3:] / counts_per_torque])
 
 
-def wrench_to_counts(wrench: np.ndarray, counts_per_force: float,
-                     counts_per_torque: float) -> np.ndarray:
-    """Six integer counts of a wrench [N, N·m] (the emulator side)."""
-    w = np.asarray(wrench, dtype=float).reshape(6)
-    return np.round(np.concatenate([w[:3] * counts_per_force,
-                                    w[3:] * counts_per_torque])).astype(int)
-
-
 def parse_ascii_record(line: bytes) -> np.ndarray:
     """Six counts from one ASCII record (with or without its CR LF).
 

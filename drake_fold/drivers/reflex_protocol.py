@@ -9,7 +9,6 @@ Topics and services of reflex-ros-pkg (hardware-protocols.md §5): ``/reflex_one
 from __future__ import annotations
 
 import json
-import math
 
 import numpy as np
 
@@ -117,23 +116,3 @@ def parse_rosbridge(text: str | bytes) -> dict:
     if not isinstance(msg, dict) or not isinstance(msg.get("op"), str):
         raise ReflexProtocolError(f"rosbridge frame without an op: {str(msg)[:80]}")
     return msg
-
-
-def publish_op(topic: str, msg: dict) -> str:
-    """rosbridge ``publish`` JSON (server → client for subscriptions)."""
-    return json.dumps({"op": "publish", "topic": topic, "msg": msg}, allow_nan=False)
-
-
-def service_response_op(service: str, call_id: str | None, result: bool,
-                        values: dict | None = None) -> str:
-    """rosbridge ``service_response`` JSON."""
-    out = {"op": "service_response", "service": service, "result": bool(result),
-           "values": values or {}}
-    if call_id is not None:
-        out["id"] = call_id
-    return json.dumps(out)
-
-
-def is_finite_msg(values: list[float]) -> bool:
-    """True when every number is finite (rosbridge JSON cannot carry NaN)."""
-    return all(math.isfinite(v) for v in values)
