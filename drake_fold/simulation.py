@@ -28,12 +28,12 @@ from pydrake.systems.framework import (
 from pydrake.systems.primitives import LogVectorOutput
 
 from drake_fold import branching, ports, provenance  # noqa: F401 (provenance: the code version)
-from drake_fold.body import JointType, empty_body_frame
 from drake_fold.branching import Branch
 from drake_fold.cell_geometry import kinect_pose
 from drake_fold.control.presets import ControllerPreset, load_preset
 from drake_fold.controller import CONTROLLER_INPUTS, ControllerParts, add_controller
 from drake_fold.decision.phases import Phase
+from drake_fold.kinect_bodies import JointType, empty_body_frame
 from drake_fold.scenario import Scenario
 
 #: Logging period of the time series [s] (particles are logged slower).
@@ -91,7 +91,7 @@ class BodyJointProbe(LeafSystem):
 
     def __init__(self, joint: JointType):
         super().__init__()
-        from drake_fold.body import NUM_JOINTS, Body
+        from drake_fold.kinect_bodies import NUM_JOINTS, Body
 
         self._j = int(joint)
         model = Body(body_id=0, positions=np.zeros((NUM_JOINTS, 3)), tracking=np.zeros(NUM_JOINTS))

@@ -21,8 +21,8 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantValueSource
 
-from drake_fold.body import Body, JointType, TrackingState
 from drake_fold.cell_geometry import kinect_pose
+from drake_fold.kinect_bodies import Body, JointType, TrackingState
 from drake_fold.scenario import load_scenario
 from drake_fold.sim.fabric import CLOTH_RENDER_LABEL
 from drake_fold.sim.hand_geometry import (

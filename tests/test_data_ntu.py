@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_fold.body import Body, BodyFrame, HandState
 from drake_fold.datasets.ntu import SkeletonFormatError, format_ntu_skeleton, parse_ntu_skeleton
+from drake_fold.kinect_bodies import Body, BodyFrame, HandState
 
 
 def _frames():

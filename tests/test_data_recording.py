@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_fold.body import Body, BodyFrame, HandState
 from drake_fold.datasets.recording import RecordingFormatError, RecordingWriter, read_recording
+from drake_fold.kinect_bodies import Body, BodyFrame, HandState
 
 
 def test_round_trip(tmp_path):

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_fold.body import HandState
 from drake_fold.config.task import GrabConfig
 from drake_fold.decision.grab_detector import GrabState, effective_radius, update_grab
+from drake_fold.kinect_bodies import HandState
 
 CORNERS = np.array([[0.485, -0.25, 0.2], [0.485, 0.25, 0.2], [0.785, 0.25, 0.2],
                     [0.785, -0.25, 0.2]])

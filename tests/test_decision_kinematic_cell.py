@@ -12,9 +12,9 @@ import dataclasses
 
 import numpy as np
 
-from drake_fold.body import HandState
 from drake_fold.decision.corners import camera_pose_from_rpy, label_corners_world
 from drake_fold.decision.phases import ControlMode, Phase, TaskInputs
+from drake_fold.kinect_bodies import HandState
 
 X_WC = camera_pose_from_rpy([0.635, 0.0, 1.5], [180.0, 0.0, 90.0])
 LABELS = ("BR", "BL", "TL", "TR")

@@ -114,8 +114,8 @@ def test_a_slow_person_laying_fold_one_onto_a_folded_corner_does_not_start_fold_
     """The robot may release before the person has laid their corner (both within end_radius):
     the person then carries it, hand closed and far from every corner of the folded cloth, and
     comes to rest on one of them. That is not a grab; the next grab needs the hand open first."""
-    from drake_fold.body import HandState
     from drake_fold.decision.task_core import _setup
+    from drake_fold.kinect_bodies import HandState
 
     cfg = TaskConfig()
     cell = KinematicCell(rectangle(), seed=7)
@@ -442,8 +442,8 @@ def test_stopping_in_the_fold_keeps_the_gripper_yaw_the_follower_gave_it():
 def test_one_open_sample_does_not_arm_the_next_grab():
     """A one-frame hand-state flip while the person still holds the last corner (Release) must
     not arm the next grab; the hand seen open for hand_open_grace does."""
-    from drake_fold.body import HandState
     from drake_fold.decision.task_core import _arm_when_seen_open
+    from drake_fold.kinect_bodies import HandState
 
     cfg = TaskConfig()
     cell = KinematicCell(rectangle(), seed=1)

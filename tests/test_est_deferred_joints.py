@@ -2,9 +2,9 @@
 
 import numpy as np
 
-from drake_fold.body import NUM_JOINTS, Body, BodyFrame, JointType
 from drake_fold.config.estimation import tracker_preset
 from drake_fold.estimation.hand_tracker_core import HandTrackerCore
+from drake_fold.kinect_bodies import NUM_JOINTS, Body, BodyFrame, JointType
 
 
 def _frames(n: int, seed: int = 2) -> list[BodyFrame]:

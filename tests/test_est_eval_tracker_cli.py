@@ -7,9 +7,9 @@ import json
 import numpy as np
 import pytest
 
-from drake_fold.body import NUM_JOINTS, Body, BodyFrame
 from drake_fold.cli import main
 from drake_fold.datasets.recording import RecordingWriter
+from drake_fold.kinect_bodies import NUM_JOINTS, Body, BodyFrame
 
 
 def _write(path, times, positions, bodies=True):

@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_fold.body import Body, BodyFrame, HandState, TrackingState
 from drake_fold.config.estimation import TrackerConfig, tracker_preset
 from drake_fold.config.validation import ConfigError
 from drake_fold.estimation.hand_geometry import hand_line_angles, select_operator
@@ -15,6 +14,7 @@ from drake_fold.estimation.tracker_eval import (
     simulated_rms,
     spike_effect,
 )
+from drake_fold.kinect_bodies import Body, BodyFrame, HandState, TrackingState
 
 RATE = 30.0
 
@@ -174,7 +174,7 @@ def test_hand_tip_falls_back_to_the_hand_while_the_tip_is_not_seen():
     """A Kinect that stops seeing the hand tip reports it NotTracked at a stale (here spiked)
     place; after ``tracking_lost_after`` the tip estimate is the hand's, which is still seen
     (a hand length from the tip, 8 cm here, instead of wherever the tip was last seen)."""
-    from drake_fold.body import JointType as J
+    from drake_fold.kinect_bodies import JointType as J
 
     c = TrackerConfig(tracking_lost_after=0.3)
     core = HandTrackerCore(c)

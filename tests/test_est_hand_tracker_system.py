@@ -9,9 +9,9 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
-from drake_fold.body import Body, BodyFrame, HandState, JointType
 from drake_fold.config.estimation import TrackerConfig
 from drake_fold.estimation.hand_tracker import HandTracker
+from drake_fold.kinect_bodies import Body, BodyFrame, HandState, JointType
 
 
 class FrameSource(LeafSystem):

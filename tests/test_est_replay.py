@@ -6,10 +6,10 @@ import csv
 
 import numpy as np
 
-from drake_fold.body import Body, BodyFrame
 from drake_fold.cli import main
 from drake_fold.datasets.ntu import format_ntu_skeleton
 from drake_fold.datasets.recording import RecordingWriter
+from drake_fold.kinect_bodies import Body, BodyFrame
 
 
 def _frames(n=60):

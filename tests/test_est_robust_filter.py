@@ -9,7 +9,6 @@ import pytest
 from conftest import TEST_DATA, shared_data
 from filterpy.kalman import KalmanFilter
 
-from drake_fold.body import NUM_JOINTS, Body, BodyFrame, JointType, TrackingState
 from drake_fold.config.estimation import tracker_preset
 from drake_fold.datasets.keraal import load_kinect, load_vicon
 from drake_fold.estimation import robust_joint_filter
@@ -17,6 +16,7 @@ from drake_fold.estimation.hand_tracker_core import HandTrackerCore, filter_posi
 from drake_fold.estimation.joint_filter import MeasurementResult
 from drake_fold.estimation.keraal_eval import TRIALS, kinect_frames, register_trial, trial_paths
 from drake_fold.estimation.robust_joint_filter import RobustJointFilter, student_t_weight
+from drake_fold.kinect_bodies import NUM_JOINTS, Body, BodyFrame, JointType, TrackingState
 
 RATE = 30.0
 

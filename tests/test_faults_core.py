@@ -11,7 +11,6 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from drake_fold.body import NUM_JOINTS, Body, BodyFrame, HandState, TrackingState
 from drake_fold.config.faults import FaultConfig
 from drake_fold.drivers.safety import MotionLimits
 from drake_fold.faults import core
@@ -24,6 +23,7 @@ from drake_fold.faults.systems import (
     VectorFault,
     trigger_time,
 )
+from drake_fold.kinect_bodies import NUM_JOINTS, Body, BodyFrame, HandState, TrackingState
 
 
 def _frame(t: float, x: float = 0.0, body_id: int = 1) -> BodyFrame:

@@ -145,9 +145,9 @@ def test_hand_tracker_reports_lost_when_frames_stop():
     from pydrake.math import RigidTransform
     from pydrake.systems.analysis import Simulator
 
-    from drake_fold.body import NUM_JOINTS, Body, BodyFrame, HandState
     from drake_fold.config.estimation import tracker_preset
     from drake_fold.estimation.hand_tracker import HandTracker
+    from drake_fold.kinect_bodies import NUM_JOINTS, Body, BodyFrame, HandState
 
     cfg = tracker_preset("tuned")
     tracker = HandTracker(cfg, RigidTransform(), 1.0 / 60.0)

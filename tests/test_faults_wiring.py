@@ -11,9 +11,9 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantValueSource, ConstantVectorSource, PassThrough
 
-from drake_fold.body import NUM_JOINTS, Body, BodyFrame
 from drake_fold.config.faults import FaultConfig
 from drake_fold.faults.inject import FaultWiring
+from drake_fold.kinect_bodies import NUM_JOINTS, Body, BodyFrame
 from drake_fold.scenario import check_scenario, load_scenario
 
 Q = np.linspace(0.1, 0.7, 7)

@@ -11,13 +11,13 @@ from conftest import TEST_DATA, shared_data
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from drake_fold.body import Body, BodyFrame
 from drake_fold.drivers import ati_protocol as ati
 from drake_fold.drivers import fri_protocol as fri
 from drake_fold.drivers import kinect_protocol as kp
 from drake_fold.drivers import kvp_protocol as kvp
 from drake_fold.drivers import reflex_protocol as rp
 from drake_fold.drivers.lcmtypes import lcmt_df_kinect_bodies
+from drake_fold.kinect_bodies import Body, BodyFrame
 
 FAST = settings(max_examples=60, derandomize=True, deadline=None)
 angles = st.floats(-2.9, 2.9, allow_nan=False)

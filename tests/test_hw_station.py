@@ -12,11 +12,11 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import PortDataType
 
 from drake_fold import ports
-from drake_fold.body import Body, BodyFrame
 from drake_fold.config.hardware import HardwareConfig
 from drake_fold.drivers import kinect_protocol as kp
 from drake_fold.drivers.kuka_driver import status_message
 from drake_fold.drivers.lcmtypes import lcmt_df_gripper_command, lcmt_df_gripper_status
+from drake_fold.kinect_bodies import Body, BodyFrame
 from drake_fold.scenario import load_scenario
 from drake_fold.station.hardware_station import make_hardware_station
 

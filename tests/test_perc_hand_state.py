@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from conftest import shared_data
 
-from drake_fold.body import Confidence, HandState
 from drake_fold.cli import main
 from drake_fold.commands.classify_hand import evaluate_directory
 from drake_fold.config.estimation import HandStateFusionConfig
+from drake_fold.kinect_bodies import Confidence, HandState
 from drake_fold.perception.hand_state import HandClassifierConfig, classify_hand, roi_from_pixel
 from drake_fold.perception.hand_state_fusion import HandStateFusion, classifier_vote, kinect_vote
 

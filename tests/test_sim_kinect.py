@@ -12,10 +12,10 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource
 
-from drake_fold.body import Body, HandState, TrackingState
-from drake_fold.body import JointType as J
 from drake_fold.config.cell import CellConfig
 from drake_fold.config.sensors import KinectConfig
+from drake_fold.kinect_bodies import Body, HandState, TrackingState
+from drake_fold.kinect_bodies import JointType as J
 from drake_fold.sim import kinect_core
 from drake_fold.sim.kinect_core import (
     HAND_GROUPS,

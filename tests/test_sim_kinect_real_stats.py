@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 from conftest import shared_data
 
-from drake_fold.body import NUM_JOINTS, HandState
 from drake_fold.config.sensors import FITTED_SWAP_RATE, KinectConfig
 from drake_fold.datasets.keraal import VICON_LEFT_HAND, VICON_RIGHT_HAND, load_kinect, load_vicon
+from drake_fold.kinect_bodies import NUM_JOINTS, HandState
 from drake_fold.sim import kinect_core
 from drake_fold.sim.kinect_sim import error_model
 from drake_fold.sim.sensor_fit import (

@@ -10,9 +10,9 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from drake_fold.body import Body, HandState
-from drake_fold.body import JointType as J
 from drake_fold.config.operator import OperatorConfig
+from drake_fold.kinect_bodies import Body, HandState
+from drake_fold.kinect_bodies import JointType as J
 from drake_fold.sim.operator import TRUTH_FIELDS, TRUTH_SIZE, Operator, script_params
 from drake_fold.sim.operator_core import Phase, held_edge_neighbour
 from drake_fold.sim.operator_script import fold_progress, initial_state, pinch, step

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_fold.body import JointType as J
+from drake_fold.kinect_bodies import JointType as J
 from drake_fold.sim.operator_body import FOREARM, UPPER_ARM, synthesize_body
 from drake_fold.sim.operator_core import (
     Hesitation,

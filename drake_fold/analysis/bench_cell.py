@@ -27,7 +27,6 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Context
 
 from drake_fold import ports
-from drake_fold.body import NUM_JOINTS, Body, BodyFrame, Confidence, HandState, JointType
 from drake_fold.cell_geometry import kinect_pose
 from drake_fold.control.diff_ik_core import DiffIkCore, grasp_kinematics
 from drake_fold.control.grasp_core import down_quaternion_wxyz, pinch_command
@@ -38,6 +37,7 @@ from drake_fold.decision.fold_plan import plan_fold
 from drake_fold.decision.phases import ControlMode, Phase
 from drake_fold.decision.task_state import TaskState
 from drake_fold.estimation.wrench_filter import gravity_wrench_S, sensor_rotation
+from drake_fold.kinect_bodies import NUM_JOINTS, Body, BodyFrame, Confidence, HandState, JointType
 from drake_fold.plant_models import tool_mass_properties
 from drake_fold.scenario import Scenario
 from drake_fold.sim.operator_body import hand_joints

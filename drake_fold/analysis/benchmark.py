@@ -137,9 +137,9 @@ def _optional_parts(preset):
     """Estimator and decision cores if their modules exist: (callables, missing names)."""
     parts, missing = {}, []
     try:
-        from drake_fold.body import Body, BodyFrame, JointType, TrackingState
         from drake_fold.config.estimation import tracker_preset
         from drake_fold.estimation.hand_tracker_core import HandTrackerCore
+        from drake_fold.kinect_bodies import Body, BodyFrame, JointType, TrackingState
 
         tracker = HandTrackerCore(tracker_preset(preset.tracker))
         rng = np.random.default_rng(0)

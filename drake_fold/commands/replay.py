@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_fold.body import BodyFrame, JointType
 from drake_fold.cli_args import CliError, OutputFolder, check_out_dir, input_file
 from drake_fold.config.estimation import TRACKER_PRESETS, tracker_preset
+from drake_fold.kinect_bodies import BodyFrame, JointType
 
 
 def _warn(msg: str) -> None:

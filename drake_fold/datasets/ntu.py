@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_fold.body import NUM_JOINTS, Body, BodyFrame
+from drake_fold.kinect_bodies import NUM_JOINTS, Body, BodyFrame
 
 
 class SkeletonFormatError(ValueError):

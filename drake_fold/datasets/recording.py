@@ -22,7 +22,7 @@ from typing import IO
 
 import numpy as np
 
-from drake_fold.body import Body, BodyFrame
+from drake_fold.kinect_bodies import Body, BodyFrame
 
 FORMAT_NAME = "drake_fold.recording"
 FORMAT_VERSION = 1

@@ -21,8 +21,8 @@ import math
 
 import numpy as np
 
-from drake_fold.body import HandState
 from drake_fold.config.task import GrabConfig
+from drake_fold.kinect_bodies import HandState
 
 
 @dataclasses.dataclass(frozen=True)
@@ -61,7 +61,7 @@ def update_grab(state: GrabState, t: float, hand_tip_W: np.ndarray, hand_state: 
         state: previous state (``GrabState()`` when the wait begins).
         t: sample time [s].
         hand_tip_W: hand tip position in W [m].
-        hand_state: :class:`drake_fold.body.HandState` value.
+        hand_state: :class:`drake_fold.kinect_bodies.HandState` value.
         tracking_lost: the hand is not tracked.
         corners_W: (N, 3) cloth corners in W [m].
         cfg: thresholds.

@@ -9,7 +9,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from drake_fold.body import HandState
+from drake_fold.kinect_bodies import HandState
 
 
 class Phase(IntEnum):

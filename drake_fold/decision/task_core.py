@@ -29,7 +29,6 @@ import math
 import numpy as np
 
 from drake_fold import vec
-from drake_fold.body import HandState
 from drake_fold.config.task import TaskConfig
 from drake_fold.control.grasp_core import (
     ContactWatch,
@@ -68,6 +67,7 @@ from drake_fold.decision.task_state import (
     transition,
 )
 from drake_fold.frozen import replace
+from drake_fold.kinect_bodies import HandState
 
 #: Phase by code (``Phase(code)`` costs microseconds; any other code still goes through it).
 _PHASES = {int(p): p for p in Phase}

@@ -7,7 +7,6 @@ import math
 import numpy as np
 
 from drake_fold import vec
-from drake_fold.body import HandState
 from drake_fold.config.task import TaskConfig
 from drake_fold.control.grasp_core import (
     GRIPPER_OPEN,
@@ -29,6 +28,7 @@ from drake_fold.decision.task_state import (
     transition,
 )
 from drake_fold.frozen import replace
+from drake_fold.kinect_bodies import HandState
 
 
 def _xy_dist(a: np.ndarray, b: np.ndarray) -> float:

@@ -8,7 +8,6 @@ import math
 import numpy as np
 
 from drake_fold import vec
-from drake_fold.body import HandState
 from drake_fold.config.task import TaskConfig
 from drake_fold.control.grasp_core import (
     GRIPPER_OPEN,
@@ -25,6 +24,7 @@ from drake_fold.decision.fold_plan import FoldPlan
 from drake_fold.decision.grab_detector import GrabState, nearest_corner
 from drake_fold.decision.phases import ControlMode, Phase, TaskEvent, TaskInputs
 from drake_fold.frozen import replace
+from drake_fold.kinect_bodies import HandState
 
 _NAN3 = (math.nan, math.nan, math.nan)
 _F64 = np.dtype(float)

@@ -14,12 +14,12 @@ import time
 
 import lcm
 
-from drake_fold.body import BodyFrame
 from drake_fold.config.hardware import HardwareConfig
 from drake_fold.drivers import kinect_protocol as kp
 from drake_fold.drivers.base import DriverBase, LatestMessage, LcmPump
 from drake_fold.drivers.lcmtypes import lcmt_df_kinect_bodies
 from drake_fold.drivers.link_stats import STATE_OK
+from drake_fold.kinect_bodies import BodyFrame
 
 
 class KinectDriver(DriverBase):

@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_fold.body import MAX_BODIES, NUM_JOINTS, Body, BodyFrame, TrackingState
 from drake_fold.drivers.lcmtypes import lcmt_df_kinect_bodies
+from drake_fold.kinect_bodies import MAX_BODIES, NUM_JOINTS, Body, BodyFrame, TrackingState
 
 #: Kinect v2 body frame rate [Hz].
 KINECT_RATE = 30.0

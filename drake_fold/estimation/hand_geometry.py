@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from drake_fold.body import Body, JointType, TrackingState
+from drake_fold.kinect_bodies import Body, JointType, TrackingState
 
 
 def hand_line(p_wrist: np.ndarray, p_hand: np.ndarray) -> np.ndarray:

@@ -1,7 +1,7 @@
 """``HandTracker``: the Drake LeafSystem around :class:`HandTrackerCore`.
 
 Input ports:
-    ``body_frames``: AbstractValue of :class:`drake_fold.body.BodyFrame` (camera frame C).
+    ``body_frames``: AbstractValue of :class:`drake_fold.kinect_bodies.BodyFrame` (camera frame C).
     ``hand_state_classified`` (2, optional): ``[HandState value, confidence ∈ [0, 1]]`` from the
     image classifier; unconnected → the Kinect's own hand state is fused alone.
 
@@ -39,12 +39,12 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem, ValueProducer
 
 from drake_fold import vec
-from drake_fold.body import BodyFrame, HandState, empty_body_frame
 from drake_fold.config.estimation import HandStateFusionConfig, TrackerConfig
 from drake_fold.config.validation import validate
 from drake_fold.estimation.fast_copy import Snapshot
 from drake_fold.estimation.hand_geometry import hand_line_angles
 from drake_fold.estimation.hand_tracker_core import HandEstimate, HandTrackerCore
+from drake_fold.kinect_bodies import BodyFrame, HandState, empty_body_frame
 
 UNKNOWN_COVARIANCE = 1.0  # [m²] reported per axis before the first measurement
 

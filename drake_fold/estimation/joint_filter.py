@@ -17,7 +17,6 @@ import numpy as np
 from filterpy.kalman import KalmanFilter
 
 from drake_fold import vec
-from drake_fold.body import TrackingState
 from drake_fold.config.estimation import TrackerConfig
 from drake_fold.estimation import diagonal_linalg
 from drake_fold.estimation.fast_copy import copy_kalman, fast_deepcopy
@@ -28,6 +27,7 @@ from drake_fold.estimation.joint_model import (
     process_noise,
     transition_matrix,
 )
+from drake_fold.kinect_bodies import TrackingState
 
 #: The measurement covariance's shape (3×3 identity, scaled by the variance).
 _I3 = np.eye(3)

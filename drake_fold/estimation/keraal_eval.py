@@ -24,7 +24,6 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_fold.body import Body, BodyFrame, JointType, TrackingState
 from drake_fold.config.estimation import TrackerConfig
 from drake_fold.datasets.keraal import (
     VICON_RIGHT_HAND,
@@ -34,6 +33,7 @@ from drake_fold.datasets.keraal import (
     register_kinect_to_vicon,
 )
 from drake_fold.estimation.hand_tracker_core import filter_positions
+from drake_fold.kinect_bodies import Body, BodyFrame, JointType, TrackingState
 
 KINECT_RATE = 30.0
 #: Fraction of the pairs the registration fits (least trimmed squares).

@@ -19,11 +19,11 @@ from pathlib import Path
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
-from drake_fold.body import BodyFrame, JointType
 from drake_fold.config.estimation import TrackerConfig
 from drake_fold.datasets.keraal import load_kinect, load_vicon
 from drake_fold.estimation.hand_tracker_core import filter_positions
 from drake_fold.estimation.keraal_eval import estimate_lag, kinect_frames, register_trial
+from drake_fold.kinect_bodies import BodyFrame, JointType
 
 SMOOTH_SIGMA = 2.0
 MIN_FRAMES = 10

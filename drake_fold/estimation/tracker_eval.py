@@ -11,9 +11,9 @@ import dataclasses
 
 import numpy as np
 
-from drake_fold.body import Body, BodyFrame, JointType, TrackingState
 from drake_fold.config.estimation import TrackerConfig
 from drake_fold.estimation.hand_tracker_core import filter_positions
+from drake_fold.kinect_bodies import Body, BodyFrame, JointType, TrackingState
 
 RATE = 30.0
 #: Wrist position relative to the hand in the simulated bodies [m].

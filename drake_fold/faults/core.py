@@ -12,7 +12,14 @@ import math
 
 import numpy as np
 
-from drake_fold.body import NUM_JOINTS, Body, BodyFrame, HandState, JointType, TrackingState
+from drake_fold.kinect_bodies import (
+    NUM_JOINTS,
+    Body,
+    BodyFrame,
+    HandState,
+    JointType,
+    TrackingState,
+)
 
 #: Right-hand joints moved together by a tracker spike (the Kinect's spikes move the hand).
 HAND_JOINTS = (int(JointType.WristRight), int(JointType.HandRight), int(JointType.HandTipRight),

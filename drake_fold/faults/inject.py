@@ -20,7 +20,6 @@ from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, Multiplexer
 
 from drake_fold import ports
-from drake_fold.body import JointType, empty_body_frame
 from drake_fold.cell_geometry import kinect_pose
 from drake_fold.config.faults import ARM_STATUS_EXPIRY, FaultConfig
 from drake_fold.faults import core
@@ -33,6 +32,7 @@ from drake_fold.faults.systems import (
     VectorFault,
     add_lift_trigger,
 )
+from drake_fold.kinect_bodies import JointType, empty_body_frame
 from drake_fold.scenario import Scenario
 
 #: Station port each fault corrupts (None: injected elsewhere).

@@ -23,10 +23,10 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
-from drake_fold.body import BodyFrame, empty_body_frame
 from drake_fold.config.faults import FaultConfig
 from drake_fold.drivers.safety import MotionLimits, limit_step
 from drake_fold.faults import core
+from drake_fold.kinect_bodies import BodyFrame, empty_body_frame
 from drake_fold.sim.operator_body import rest_pinch_point, synthesize_body
 from drake_fold.sim.operator_core import robot_holding
 

@@ -21,7 +21,7 @@ import dataclasses
 import cv2
 import numpy as np
 
-from drake_fold.body import HandState
+from drake_fold.kinect_bodies import HandState
 
 
 @dataclasses.dataclass

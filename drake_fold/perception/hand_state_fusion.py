@@ -16,9 +16,9 @@ from __future__ import annotations
 
 import dataclasses
 
-from drake_fold.body import Confidence, HandState
 from drake_fold.config.estimation import HandStateFusionConfig
 from drake_fold.estimation.fast_copy import fast_deepcopy
+from drake_fold.kinect_bodies import Confidence, HandState
 
 
 def kinect_vote(state: int, confidence: int, config: HandStateFusionConfig) -> float:

@@ -39,7 +39,7 @@ from pydrake.geometry import (
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import LeafSystem
 
-from drake_fold.body import Body, JointType
+from drake_fold.kinect_bodies import Body, JointType
 from drake_fold.sim.operator_body import FOREARM
 
 J = JointType
@@ -151,7 +151,7 @@ ARM_UPDATE_PERIOD = 0.01
 
 class OperatorArmPoses(LeafSystem):
     """``geometry_pose`` (FramePoseVector of the forearm and hand frames) from ``body_W``
-    (AbstractValue of :class:`drake_fold.body.Body`, joints in W).
+    (AbstractValue of :class:`drake_fold.kinect_bodies.Body`, joints in W).
 
     SceneGraph pulls its pose inputs at every geometry query (each plant step, 4 ms), and
     synthesising the body costs ≈ 0.25 ms; so the poses are taken from the body every

@@ -30,8 +30,8 @@ import dataclasses
 
 import numpy as np
 
-from drake_fold.body import NUM_JOINTS, Body, Confidence, HandState, TrackingState
-from drake_fold.body import JointType as J
+from drake_fold.kinect_bodies import NUM_JOINTS, Body, Confidence, HandState, TrackingState
+from drake_fold.kinect_bodies import JointType as J
 
 ARM_JOINTS = np.array([J.ElbowLeft, J.WristLeft, J.HandLeft, J.ElbowRight, J.WristRight,
                        J.HandRight, J.HandTipLeft, J.ThumbLeft, J.HandTipRight, J.ThumbRight])

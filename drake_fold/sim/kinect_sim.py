@@ -1,10 +1,10 @@
 """The simulated Kinect v2 body stream as a Drake LeafSystem (thin shell over ``kinect_core``).
 
 Ports:
-    inputs:  ``body_W`` (AbstractValue of :class:`drake_fold.body.Body`, joint positions in W;
+    inputs:  ``body_W`` (AbstractValue of :class:`drake_fold.kinect_bodies.Body`, joint positions in W;
              unconnected = nobody in view), ``occluders_W`` (4M: sphere centres and radii
              ``[cx, cy, cz, r]`` of the robot links in W [m]), ``cloth_particles_W`` (3N [m]).
-    output:  ``body_frames`` (AbstractValue of :class:`drake_fold.body.BodyFrame`, camera
+    output:  ``body_frames`` (AbstractValue of :class:`drake_fold.kinect_bodies.BodyFrame`, camera
              frame C): the newest frame whose capture time + ``latency`` ≤ now.
 
 A periodic event at ``rate`` captures a frame (timestamp = capture time) into a queue held in
@@ -21,8 +21,8 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 
-from drake_fold.body import NUM_JOINTS, Body, BodyFrame, HandState, empty_body_frame
 from drake_fold.config.sensors import KinectConfig
+from drake_fold.kinect_bodies import NUM_JOINTS, Body, BodyFrame, HandState, empty_body_frame
 from drake_fold.sim.kinect_core import (
     ErrorModel,
     PersonTrack,

@@ -6,7 +6,7 @@ Ports:
              optional ``robot_grasp_point_W`` (3: the robot's grasp point [m]; read while the
              person waits for the robot to take its corner, to fold with the corner it took,
              and by a person who adapts to the robot, ``adapt_to_robot``).
-    outputs: ``body_W`` (AbstractValue of :class:`drake_fold.body.Body`, joint positions in W),
+    outputs: ``body_W`` (AbstractValue of :class:`drake_fold.kinect_bodies.Body`, joint positions in W),
              ``hand_grasp_point_W`` (3: right-hand pinch point in W [m]),
              ``hand_closed`` (1: 1.0 while the right hand is closed),
              ``truth`` (:data:`TRUTH_SIZE`, see :data:`TRUTH_FIELDS`).
@@ -21,8 +21,8 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from drake_fold.body import Body, Confidence, HandState
 from drake_fold.config.operator import CORNERS, OperatorConfig
+from drake_fold.kinect_bodies import Body, Confidence, HandState
 from drake_fold.sim.operator_body import rest_pinch_point, synthesize_body
 from drake_fold.sim.operator_core import Phase, robot_holding
 from drake_fold.sim.operator_script import (

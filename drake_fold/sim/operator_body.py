@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from drake_fold.body import NUM_JOINTS, JointType
+from drake_fold.kinect_bodies import NUM_JOINTS, JointType
 
 J = JointType
 Z = np.array([0.0, 0.0, 1.0])

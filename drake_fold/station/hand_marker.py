@@ -12,7 +12,7 @@ from pydrake.geometry import Meshcat, Rgba, Sphere
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import EventStatus, LeafSystem
 
-from drake_fold.body import HandState, JointType, empty_body_frame
+from drake_fold.kinect_bodies import HandState, JointType, empty_body_frame
 
 #: Marker colours by Kinect hand state.
 HAND_COLOURS = {"open": Rgba(0.1, 0.8, 0.2, 1.0), "closed": Rgba(0.9, 0.1, 0.1, 1.0),

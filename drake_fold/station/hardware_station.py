@@ -40,7 +40,6 @@ from pydrake.systems.lcm import (
 )
 
 from drake_fold import ports
-from drake_fold.body import BodyFrame, empty_body_frame
 from drake_fold.config.hardware import HardwareConfig
 from drake_fold.drivers import kinect_protocol as kp
 from drake_fold.drivers.lcmtypes import (
@@ -49,6 +48,7 @@ from drake_fold.drivers.lcmtypes import (
     lcmt_df_gripper_status,
     lcmt_df_kinect_bodies,
 )
+from drake_fold.kinect_bodies import BodyFrame, empty_body_frame
 from drake_fold.scenario import Scenario, arm_driver
 from drake_fold.station.iiwa_link import add_iiwa_link
 from drake_fold.station.lcm_messages import (  # noqa: F401  (FrozenMessage: re-exported)
