@@ -16,12 +16,12 @@ from drake_fold.analysis.stability import (
     passivity,
     spectral_radius,
 )
-from drake_fold.analysis.stability_cloth import cloth_stiffness_range, edge_tension_stiffness
-from drake_fold.analysis.stability_crosscheck import cross_check, mpc_gains_numeric
-from drake_fold.analysis.stability_lti import Lti, fractional_delay, series
-from drake_fold.analysis.stability_models import LoopParameters
-from drake_fold.analysis.stability_mpc import unconstrained_mpc_gains
-from drake_fold.analysis.stability_presets import parameters_from_preset
+from drake_fold.analysis.stability.cloth import cloth_stiffness_range, edge_tension_stiffness
+from drake_fold.analysis.stability.crosscheck import cross_check, mpc_gains_numeric
+from drake_fold.analysis.stability.lti import Lti, fractional_delay, series
+from drake_fold.analysis.stability.models import LoopParameters
+from drake_fold.analysis.stability.mpc import unconstrained_mpc_gains
+from drake_fold.analysis.stability.presets import parameters_from_preset
 from drake_fold.control.presets import list_presets, load_preset
 
 

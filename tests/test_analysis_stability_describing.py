@@ -10,14 +10,14 @@ import numpy as np
 import pytest
 
 from drake_fold.analysis.stability import critical_gain_scale
-from drake_fold.analysis.stability_describing import (
+from drake_fold.analysis.stability.describing import (
     dead_zone_gain,
     describing_function,
     df_critical_gain_scale,
     first_harmonic_gain,
     saturation_gain,
 )
-from drake_fold.analysis.stability_models import LoopParameters
+from drake_fold.analysis.stability.models import LoopParameters
 
 AMPS = np.array([0.5, 1.01, 1.3, 2.0, 5.0, 40.0])
 
@@ -122,7 +122,7 @@ def test_the_follower_acceleration_limit_bounds_the_cycle_amplitude():
     import math
 
     from drake_fold.analysis.stability import critical_gain_scale
-    from drake_fold.analysis.stability_full import probe_loop
+    from drake_fold.analysis.stability.full import probe_loop
     from drake_fold.control.presets import load_preset
     from drake_fold.scenario import load_scenario
 

@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from drake_fold.analysis.stability_full import (
+from drake_fold.analysis.stability.full import (
     DELAY_FACTORS,
     GAIN_FACTORS,
     LINEAR_FACTORS,

@@ -13,15 +13,15 @@ import pytest
 from filterpy.kalman import KalmanFilter
 
 from drake_fold.analysis.stability import spectral_radius
-from drake_fold.analysis.stability_cloth import sim_edge_tension_stiffness
-from drake_fold.analysis.stability_full_runs import (
+from drake_fold.analysis.stability.cloth import sim_edge_tension_stiffness
+from drake_fold.analysis.stability.full_runs import (
     check_gain_scale,
     check_latency,
     probe_scenario,
     scaled_preset,
 )
-from drake_fold.analysis.stability_oscillation import measure
-from drake_fold.analysis.stability_plant import (
+from drake_fold.analysis.stability.oscillation import measure
+from drake_fold.analysis.stability.plant import (
     fold_edges,
     parameters_from_scenario,
     servo_block,
@@ -147,7 +147,7 @@ def test_carry_stiffness_balances_the_force_and_is_the_slope_of_the_edge_pull():
     # Second method: the edge as a vector spring between the two corners, differenced.
     import numpy as np
 
-    from drake_fold.analysis.stability_cloth import carry_stiffness
+    from drake_fold.analysis.stability.cloth import carry_stiffness
 
     k, L0 = 81.0, 0.5
 
@@ -170,7 +170,7 @@ def test_carry_stiffness_balances_the_force_and_is_the_slope_of_the_edge_pull():
 
 
 def test_the_admittance_only_loop_is_modelled_along_the_fold_axis():
-    from drake_fold.analysis.stability_full import probe_loop
+    from drake_fold.analysis.stability.full import probe_loop
     from drake_fold.control.presets import load_preset
     from drake_fold.scenario import load_scenario
 

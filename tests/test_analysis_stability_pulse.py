@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import pytest
 
-from drake_fold.analysis.stability_full import PROBE_SPEED
-from drake_fold.analysis.stability_pulse import pulse_response
+from drake_fold.analysis.stability.full import PROBE_SPEED
+from drake_fold.analysis.stability.pulse import pulse_response
 from drake_fold.control.presets import load_preset
 from drake_fold.scenario import load_scenario
 
@@ -36,7 +36,7 @@ def test_the_cloth_alone_barely_resists_a_carry_offset():
     # Both corners of the held edge at the fold's mid-point, the edge at its rest length: moving
     # the robot's corner ahead along the fold axis (−W x) is resisted (the force on it points
     # back, +x), but the sheet is no spring there: far below the edge's tension stiffness.
-    from drake_fold.analysis.stability_cloth import sim_carry_stiffness, sim_edge_tension_stiffness
+    from drake_fold.analysis.stability.cloth import sim_carry_stiffness, sim_edge_tension_stiffness
 
     sc = load_scenario()
     k = sim_carry_stiffness(sc)

@@ -6,10 +6,10 @@ import json
 
 import numpy as np
 
-from drake_fold.analysis.stability_cloth import cloth_stiffness_range
-from drake_fold.analysis.stability_presets import parameters_from_preset
-from drake_fold.analysis.stability_report import mpc_limits
-from drake_fold.analysis.stability_validation import simulate_points, validate_grid
+from drake_fold.analysis.stability.cloth import cloth_stiffness_range
+from drake_fold.analysis.stability.presets import parameters_from_preset
+from drake_fold.analysis.stability.report import mpc_limits
+from drake_fold.analysis.stability.validation import simulate_points, validate_grid
 from drake_fold.cli import main
 from drake_fold.control.presets import load_preset
 

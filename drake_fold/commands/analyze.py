@@ -86,9 +86,9 @@ def format_full(full: dict) -> str:
 
 def run_stability(args: argparse.Namespace) -> int:
     """Handler of ``drake-fold analyze stability``."""
-    from drake_fold.analysis.stability_full_runs import check_latency
-    from drake_fold.analysis.stability_plots import plot_maps
-    from drake_fold.analysis.stability_report import format_table, stability_report
+    from drake_fold.analysis.stability.full_runs import check_latency
+    from drake_fold.analysis.stability.plots import plot_maps
+    from drake_fold.analysis.stability.report import format_table, stability_report
     from drake_fold.control.presets import list_presets, load_preset
     from drake_fold.scenario import check_scenario, load_scenario
 
@@ -104,7 +104,7 @@ def run_stability(args: argparse.Namespace) -> int:
                               scenario=scenario)
     print(format_table(report))
     if args.validate_full:
-        from drake_fold.analysis.stability_full import validate_full
+        from drake_fold.analysis.stability.full import validate_full
 
         looped = [pr for pr in presets if pr.admittance.law != "off"]
         full = validate_full(scenario, looped, workers=args.workers)

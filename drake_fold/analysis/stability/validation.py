@@ -28,8 +28,8 @@ import math
 import numpy as np
 
 from drake_fold.analysis.stability import spectral_radius
-from drake_fold.analysis.stability_models import LoopParameters
-from drake_fold.analysis.stability_mpc import MpcGains
+from drake_fold.analysis.stability.models import LoopParameters
+from drake_fold.analysis.stability.mpc import MpcGains
 
 
 @dataclasses.dataclass(frozen=True)
@@ -204,7 +204,7 @@ def simulate_points(p: LoopParameters, gain_scales: np.ndarray, delays: np.ndarr
 
 
 class _Bank:
-    """One LTI block (:class:`~drake_fold.analysis.stability_lti.Lti`) per grid point, stepped
+    """One LTI block (:class:`~drake_fold.analysis.stability.lti.Lti`) per grid point, stepped
     together; started at rest at the constant input ``u0``."""
 
     def __init__(self, lti, n_pts: int, u0: float) -> None:

@@ -21,7 +21,7 @@ import dataclasses
 
 import numpy as np
 
-from drake_fold.analysis.stability_models import FollowerModel
+from drake_fold.analysis.stability.models import FollowerModel
 
 
 @dataclasses.dataclass(frozen=True)

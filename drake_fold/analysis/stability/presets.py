@@ -20,8 +20,8 @@ from __future__ import annotations
 
 import dataclasses
 
-from drake_fold.analysis.stability_models import FollowerModel, LoopParameters
-from drake_fold.analysis.stability_mpc import mpc_follower_from_preset
+from drake_fold.analysis.stability.models import FollowerModel, LoopParameters
+from drake_fold.analysis.stability.mpc import mpc_follower_from_preset
 
 
 @dataclasses.dataclass(frozen=True)

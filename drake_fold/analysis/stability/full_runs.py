@@ -111,7 +111,7 @@ def run_probe(scenario, preset, gain_scale: float, added_latency: float,
               probe_speed: float, time_limit: float = 90.0) -> ProbeRun:
     """Run one probe (see the module docstring) and return its logs. The scenario's
     ``faults`` are injected (:mod:`drake_fold.faults`; the pulse probes of
-    :mod:`stability_pulse`)."""
+    :mod:`pulse`)."""
     from pydrake.systems.framework import LeafSystem
 
     from drake_fold.decision.phases import Phase

@@ -63,7 +63,7 @@ def pulse_response(scenario, preset, gain_scale: float, axis: int, speed: float,
         magnitude, duration, start: the pulse [N, s, s].
         window: how long after the pulse start to keep [s].
     """
-    from drake_fold.analysis.stability_full_runs import run_probe
+    from drake_fold.analysis.stability.full_runs import run_probe
     from drake_fold.config.faults import FaultConfig
 
     pulse = FaultConfig(kind="ft_spike", trigger="grasped", start=float(start),

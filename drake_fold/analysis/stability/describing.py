@@ -26,7 +26,7 @@ for some ``E``. With a dead zone ``G`` is 0 for small ``E``; it falls again wher
 bind. The first crossing is the amplitude an excitation must reach to start a cycle, the last
 the cycle's amplitude ``E_c``. The loop is *DF-unstable* iff a cycle exists whose edge-force
 amplitude reaches :data:`CYCLE_AMPLITUDE_MIN` (0.5 N, the amplitude the full-loop measurement
-resolves, :mod:`stability_oscillation`): a smaller one, bounded by the follower's acceleration
+resolves, :mod:`oscillation`): a smaller one, bounded by the follower's acceleration
 limit, is reported (``cycle_amplitude_n``) but counted as stable. With the acceleration cap the
 cycle's amplitude stops growing with the gain at about ``(4/π) k a / ω²`` (``k`` the loop's
 cloth stiffness, ``a`` the limit, ``ω`` the cycle's frequency). Without dead zone and caps
@@ -45,7 +45,7 @@ the linear boundary.
 
 This is the standard first-harmonic approximation (each nonlinearity's gain taken at the
 amplitude the linear path hands it); it is checked against the full closed loop by
-``--validate-full`` (:mod:`stability_full`).
+``--validate-full`` (:mod:`full`).
 """
 
 from __future__ import annotations
@@ -56,7 +56,7 @@ import math
 import numpy as np
 
 from drake_fold.analysis.stability import loop_response, margins
-from drake_fold.analysis.stability_models import (
+from drake_fold.analysis.stability.models import (
     LoopParameters,
     force_filter_block,
     force_law_block,

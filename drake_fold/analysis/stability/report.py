@@ -13,13 +13,13 @@ import math
 import numpy as np
 
 from drake_fold.analysis.stability import analyze, margins
-from drake_fold.analysis.stability_cloth import cloth_stiffness_range
-from drake_fold.analysis.stability_crosscheck import cross_check
-from drake_fold.analysis.stability_describing import df_critical_gain_scale
-from drake_fold.analysis.stability_models import LoopParameters
-from drake_fold.analysis.stability_mpc import unconstrained_mpc_gains
-from drake_fold.analysis.stability_presets import loop_period, parameters_from_preset
-from drake_fold.analysis.stability_validation import MpcLimits, validate_grid
+from drake_fold.analysis.stability.cloth import cloth_stiffness_range
+from drake_fold.analysis.stability.crosscheck import cross_check
+from drake_fold.analysis.stability.describing import df_critical_gain_scale
+from drake_fold.analysis.stability.models import LoopParameters
+from drake_fold.analysis.stability.mpc import unconstrained_mpc_gains
+from drake_fold.analysis.stability.presets import loop_period, parameters_from_preset
+from drake_fold.analysis.stability.validation import MpcLimits, validate_grid
 
 
 def mpc_limits(preset) -> MpcLimits | None:
@@ -120,12 +120,12 @@ def stability_report(presets: list, cloth_stiffness: float | None = None,
         validation_points_per_axis: grid size per axis (points = its square per preset).
         maps: also compute the stability maps.
         scenario: the :class:`~drake_fold.scenario.Scenario` whose plant is analysed
-            (:mod:`stability_plant`); None = the default cloth and the assumed delay budget.
+            (:mod:`plant`); None = the default cloth and the assumed delay budget.
     """
     cloth = cloth_stiffness_range()
     edges = []
     if scenario is not None:
-        from drake_fold.analysis.stability_plant import fold_edges, parameters_from_scenario
+        from drake_fold.analysis.stability.plant import fold_edges, parameters_from_scenario
 
         edges = fold_edges(scenario)
         worst = max(edges, key=lambda e: e.stiffness)

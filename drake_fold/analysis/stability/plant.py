@@ -1,6 +1,6 @@
 """The force loop's plant read from a Scenario and a preset (no constants of the analysis').
 
-What the loop model of :mod:`stability_models` needs, each from where the running cell takes it:
+What the loop model of :mod:`models` needs, each from where the running cell takes it:
 
 * command period: the preset's tick (the original: ``1 / original.command_rate``);
 * transport delay: the F/T sample-and-hold (half a sample period on average, ``ft_sensor.rate``)
@@ -18,7 +18,7 @@ What the loop model of :mod:`stability_models` needs, each from where the runnin
   compensated, linearised at rest): ``M q̈ = K_p (q_d − q) + K_d (v_d − q̇)``, ``q_d = J⁺ e u``
   held over the tick, ``v_d`` the command's difference over the tick; the output is
   ``eᵀ J q`` along the held edge ``e``. Zero-order-hold discretised at the command period;
-* cloth: the held edge's tension stiffness of the scenario's cloth (:mod:`stability_cloth`):
+* cloth: the held edge's tension stiffness of the scenario's cloth (:mod:`cloth`):
   fold 1 single layer, fold 2 the doubled half sheet at its real edge length;
 * axis: the held edge, except for the admittance-only follower, which moves along the fold axis
   only (its admittance velocity is projected on it): its loop closes along the fold axis, through
@@ -26,7 +26,7 @@ What the loop model of :mod:`stability_models` needs, each from where the runnin
   its mass–damper runs on while the person carries at ``operator.fold_speed`` ``v``:
   ``F₀ + δ_dz + D v / s``;
 * the follower's acceleration limit (``mpc.max_acceleration``): a cap of the describing
-  function (:mod:`stability_describing`).
+  function (:mod:`describing`).
 
 The original follower commands a blocking move per 1.125 Hz tick that ends well inside the
 tick; its robot is a one-tick lag (the station's servo settles in ~0.1 s).
@@ -41,11 +41,11 @@ import math
 import numpy as np
 from scipy.linalg import expm
 
-from drake_fold.analysis.stability_cloth import carry_stiffness
-from drake_fold.analysis.stability_lti import Lti
-from drake_fold.analysis.stability_models import FollowerModel, LoopParameters
-from drake_fold.analysis.stability_mpc import mpc_follower_from_preset
-from drake_fold.analysis.stability_presets import loop_period
+from drake_fold.analysis.stability.cloth import carry_stiffness
+from drake_fold.analysis.stability.lti import Lti
+from drake_fold.analysis.stability.models import FollowerModel, LoopParameters
+from drake_fold.analysis.stability.mpc import mpc_follower_from_preset
+from drake_fold.analysis.stability.presets import loop_period
 
 #: The station's arm settles a blocking move of the original follower within ~3 of this [s].
 ORIGINAL_SERVO_LAG = 0.1
@@ -155,7 +155,7 @@ def fold_edges(scenario) -> list[FoldEdge]:
     candidates for each fold. Fold 2 holds the sheet doubled by fold 1 (its extent across
     fold 1's edge halved, two layers in parallel) by its other edge.
     """
-    from drake_fold.analysis.stability_cloth import sim_edge_tension_stiffness
+    from drake_fold.analysis.stability.cloth import sim_edge_tension_stiffness
 
     fab = scenario.fabric
     yaw = math.radians(scenario.cell.fabric_yaw_deg)

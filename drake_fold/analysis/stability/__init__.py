@@ -1,6 +1,6 @@
 """Stability figures of the force loop: poles, gain/phase/delay margins, passivity.
 
-All figures come from :func:`~drake_fold.analysis.stability_models.open_loop` (the linear
+All figures come from :func:`~drake_fold.analysis.stability.models.open_loop` (the linear
 discrete-time loop at the command period). Conventions:
 
 * **spectral radius**: the largest |eigenvalue| of the closed loop (stable iff < 1);
@@ -23,11 +23,11 @@ import math
 import numpy as np
 from scipy.optimize import brentq
 
-from drake_fold.analysis.stability_lti import (
+from drake_fold.analysis.stability.lti import (
     negative_feedback_matrix,
     series,
 )
-from drake_fold.analysis.stability_models import (
+from drake_fold.analysis.stability.models import (
     LoopParameters,
     force_filter_block,
     force_law_block,

@@ -1,11 +1,11 @@
 """Validation of the stability analysis against the full closed loop (``--validate-full``).
 
-Per preset, a grid of probes (:mod:`stability_full_runs`) is placed around the boundaries the
+Per preset, a grid of probes (:mod:`full_runs`) is placed around the boundaries the
 analysis predicts for the probe's plant (the scenario with fold 1's held edge along W y):
 
 * gain line, no added latency: ``gain_scale = f · s*`` for ``f`` in :data:`GAIN_FACTORS`
   (``s*``: the linear analysis' critical gain scale), and ``f · s_DF`` for ``f`` in
-  :data:`DF_FACTORS` where the describing function (:mod:`stability_describing`: the law's
+  :data:`DF_FACTORS` where the describing function (:mod:`describing`: the law's
   dead zone and caps) puts a finite boundary ``s_DF`` within :data:`DF_LINE_MAX` · s* that
   is not s* itself (more than :data:`DF_DISTINCT` from it);
 * delay line, at ``gain_scale = DELAY_LINE_GAIN · s*``: ``added latency = f · d*`` for ``f``
@@ -39,16 +39,16 @@ import time
 import numpy as np
 
 from drake_fold.analysis.stability import critical_gain_scale, spectral_radius
-from drake_fold.analysis.stability_describing import describing_function, df_critical_gain_scale
-from drake_fold.analysis.stability_full_runs import (
+from drake_fold.analysis.stability.describing import describing_function, df_critical_gain_scale
+from drake_fold.analysis.stability.full_runs import (
     check_gain_scale,
     check_latency,
     linearised_preset,
     probe_scenario,
     run_probe,
 )
-from drake_fold.analysis.stability_oscillation import measure
-from drake_fold.analysis.stability_plant import fold_edges, parameters_from_scenario
+from drake_fold.analysis.stability.oscillation import measure
+from drake_fold.analysis.stability.plant import fold_edges, parameters_from_scenario
 
 GAIN_FACTORS = (0.4, 0.7, 1.4, 2.0)
 DELAY_FACTORS = (0.4, 0.7, 1.4, 2.0)

@@ -20,19 +20,19 @@ import dataclasses
 
 import numpy as np
 
-from drake_fold.analysis.stability_lti import (
+from drake_fold.analysis.stability.lti import (
     Lti,
     fractional_delay,
     negative_feedback_matrix,
     series,
 )
-from drake_fold.analysis.stability_models import (
+from drake_fold.analysis.stability.models import (
     LoopParameters,
     force_filter_block,
     open_loop,
     robot_block,
 )
-from drake_fold.analysis.stability_mpc import MpcGains, mpc_follower
+from drake_fold.analysis.stability.mpc import MpcGains, mpc_follower
 
 
 @dataclasses.dataclass(frozen=True)
@@ -162,7 +162,7 @@ def cross_check(preset, p: LoopParameters) -> CrossCheck:
         if p.sensor_filter is not None:  # the wrench smoother before the admittance
             chain.insert(0, p.sensor_filter)
     if preset.follower == "mpc":
-        from drake_fold.analysis.stability_mpc import unconstrained_mpc_gains
+        from drake_fold.analysis.stability.mpc import unconstrained_mpc_gains
 
         m = preset.mpc
         g_num = mpc_gains_numeric(m)

@@ -13,7 +13,7 @@ edge, positive from the robot towards the person, or the edge tension):
 * force filter: first-order low-pass (the admittance's ``filter_cutoff``);
 * force law: mass–damper(–spring) admittance ``M a'' + D a' + K a = F − F₀`` (semi-implicit
   Euler) or the original proportional law ``a += kp (F − F₀)`` once per command;
-* follower: the MPC's unconstrained linear feedback (:mod:`stability_mpc`), or a unit gain;
+* follower: the MPC's unconstrained linear feedback (:mod:`mpc`), or a unit gain;
 * robot: ``r[k+1] = β r[k] + (1 − β) u[k]`` (ZOH first-order lag, ``β = exp(−T/τ)``), which
   also carries the one-sample compute-then-act delay of any sampled loop;
 * delays: F/T sampling/transport, the link to the robot and the KRC's interpolation dead time
@@ -32,7 +32,7 @@ import math
 
 import numpy as np
 
-from drake_fold.analysis.stability_lti import (
+from drake_fold.analysis.stability.lti import (
     Lti,
     first_order_lag,
     fractional_delay,
