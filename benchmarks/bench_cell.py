@@ -24,7 +24,7 @@ from pydrake.systems.framework import EventStatus, LeafSystem
 from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
 
 from drake_fold.scenario import load_scenario
-from drake_fold.sim.operator_core import Phase
+from drake_fold.sim.operator.core import Phase
 from drake_fold.station.scripted_cell import build_scripted_cell
 
 

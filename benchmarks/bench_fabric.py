@@ -1,6 +1,6 @@
 """Wall time of the cloth simulation: 20 s of cell time, camera off and on.
 
-The scripted two-fold grasps (``drake_fold.sim.fabric_script``) drive both grasps for the
+The scripted two-fold grasps (``drake_fold.sim.cloth.script``) drive both grasps for the
 first 12.5 s (both folds); the rest is the folded cloth at rest. "camera on" adds a SceneGraph
 with the table, the cloth's deformable render geometry and the Kinect RGB-D camera rendering
 colour + depth at ``--rate`` Hz (RgbdSensor + ZeroOrderHolds, VTK, headless).
@@ -20,9 +20,9 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from drake_fold.scenario import Scenario
-from drake_fold.sim.cloth_geometry import default_kinect_pose
-from drake_fold.sim.fabric import add_fabric
-from drake_fold.sim.fabric_script import ScriptedGrasps, two_fold_plans
+from drake_fold.sim.cloth.fabric import add_fabric
+from drake_fold.sim.cloth.geometry import default_kinect_pose
+from drake_fold.sim.cloth.script import ScriptedGrasps, two_fold_plans
 from drake_fold.sim.rgbd import add_kinect_rgbd_discrete, kinect_camera_config
 
 

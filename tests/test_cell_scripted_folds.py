@@ -20,8 +20,8 @@ import pytest
 from pydrake.systems.analysis import Simulator
 
 from drake_fold.scenario import load_scenario
-from drake_fold.sim.operator import TRUTH_FIELDS
-from drake_fold.sim.operator_core import Phase
+from drake_fold.sim.operator.core import Phase
+from drake_fold.sim.operator.system import TRUTH_FIELDS
 from drake_fold.station.scripted_cell import build_scripted_cell
 from drake_fold.station.scripted_robot import first_entry
 

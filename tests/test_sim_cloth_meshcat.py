@@ -12,10 +12,10 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from drake_fold.scenario import Scenario
-from drake_fold.sim.cloth_geometry import make_cloth_grid, patch_poses, patch_sizes
-from drake_fold.sim.cloth_meshcat import add_cloth_meshcat
-from drake_fold.sim.fabric import fabric_from_scenario
-from drake_fold.sim.fabric_script import ScriptedGrasps, two_fold_plans
+from drake_fold.sim.cloth.fabric import fabric_from_scenario
+from drake_fold.sim.cloth.geometry import make_cloth_grid, patch_poses, patch_sizes
+from drake_fold.sim.cloth.meshcat import add_cloth_meshcat
+from drake_fold.sim.cloth.script import ScriptedGrasps, two_fold_plans
 
 
 def _animations(html: str) -> dict:

@@ -11,16 +11,16 @@ from pydrake.systems.framework import DiagramBuilder
 from drake_fold.config.fabric import FabricConfig
 from drake_fold.config.validation import ConfigError
 from drake_fold.scenario import Scenario, scenario_from_text
-from drake_fold.sim.cloth_geometry import (
+from drake_fold.sim.cloth.core import Attachments, ClothParams, ClothSolver
+from drake_fold.sim.cloth.fabric import TRUTH_SUMMARY_NAMES, fabric_from_scenario
+from drake_fold.sim.cloth.geometry import (
     CORNER_NAMES,
     default_kinect_pose,
     label_corners,
     make_cloth_grid,
     rest_positions_world,
 )
-from drake_fold.sim.fabric import TRUTH_SUMMARY_NAMES, fabric_from_scenario
-from drake_fold.sim.fabric_core import Attachments, ClothParams, ClothSolver
-from drake_fold.sim.fabric_script import GraspPlan, ScriptedGrasps, hold, line, two_fold_plans
+from drake_fold.sim.cloth.script import GraspPlan, ScriptedGrasps, hold, line, two_fold_plans
 
 G = 9.81
 
@@ -207,7 +207,7 @@ def test_add_fabric_applies_the_grasp_force_to_the_gripper_body():
     from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
     from pydrake.multibody.tree import SpatialInertia, UnitInertia
 
-    from drake_fold.sim.fabric import add_fabric
+    from drake_fold.sim.cloth.fabric import add_fabric
 
     sc = Scenario()
     builder = DiagramBuilder()
@@ -263,7 +263,7 @@ def test_resting_cloth_sleeps_exactly_and_wakes_on_a_grasp():
 
 
 def test_pinch_slips_above_the_max_force():
-    from drake_fold.sim.fabric_grasp import slip_offsets
+    from drake_fold.sim.cloth.grasp import slip_offsets
 
     held = np.array([[5, -1]])
     offsets = np.zeros((1, 2, 3))
@@ -282,7 +282,7 @@ def test_pinch_slips_above_the_max_force():
 ], ids=["operator_faster", "operator_late"])
 def test_unsynchronised_grasps_stay_bounded(scales, delays, offsets):
     """Grasps out of step (cases that once tangled and blew up): the cloth stays bounded."""
-    from drake_fold.sim.fabric_script import WarpedPlan
+    from drake_fold.sim.cloth.script import WarpedPlan
 
     sc = Scenario()
     plans, _ = two_fold_plans(tuple(sc.cell.fabric_center_xy), tuple(sc.fabric.size),

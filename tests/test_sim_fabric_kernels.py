@@ -7,9 +7,9 @@ import pytest
 import scipy.sparse as sp
 
 from drake_fold.config.fabric import FabricConfig
-from drake_fold.sim.cloth_geometry import make_cloth_grid, vertex_normals
-from drake_fold.sim.fabric_core import ClothParams, ClothSolver
-from drake_fold.sim.fabric_kernels import (
+from drake_fold.sim.cloth.core import ClothParams, ClothSolver
+from drake_fold.sim.cloth.geometry import make_cloth_grid, vertex_normals
+from drake_fold.sim.cloth.kernels import (
     banded_cholesky_solve_into,
     spring_energy_change,
     spring_projection_solve,
@@ -95,7 +95,7 @@ def test_vertex_normals_of_a_tilted_plane_are_its_normal():
 def test_banded_factor_matches_lapack_and_refuses_an_indefinite_matrix():
     import scipy.linalg
 
-    from drake_fold.sim.fabric_kernels import banded_cholesky_factor
+    from drake_fold.sim.cloth.kernels import banded_cholesky_factor
 
     rng = np.random.default_rng(4)
     n, bw = 40, 5

@@ -16,10 +16,10 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from drake_fold.scenario import Scenario
-from drake_fold.sim.fabric import fabric_from_scenario
-from drake_fold.sim.fabric_script import GraspPlan, ScriptedGrasps, hold
-from drake_fold.sim.operator_core import FoldPlan, fold_path, min_jerk
-from drake_fold.sim.operator_script import second_outline
+from drake_fold.sim.cloth.fabric import fabric_from_scenario
+from drake_fold.sim.cloth.script import GraspPlan, ScriptedGrasps, hold
+from drake_fold.sim.operator.core import FoldPlan, fold_path, min_jerk
+from drake_fold.sim.operator.script import second_outline
 
 INSET = 0.008  # pinch point inside the corner [m]
 LIFT = 0.15  # the operator's least lift (lift_height; it lifts this 25 cm flap 0.25 m) [m]

@@ -26,7 +26,7 @@ from drake_fold.sim.kinect_core import (
     table_blocked,
 )
 from drake_fold.sim.kinect_sim import SimulatedKinect, error_model
-from drake_fold.sim.operator_body import synthesize_body
+from drake_fold.sim.operator.body import synthesize_body
 
 FEET = np.array([1.35, 0.0, -0.70])
 HAND_AT = np.array([0.78, 0.2, 0.25])

@@ -13,9 +13,9 @@ from pydrake.systems.primitives import ConstantVectorSource
 from drake_fold.config.operator import OperatorConfig
 from drake_fold.kinect_bodies import Body, HandState
 from drake_fold.kinect_bodies import JointType as J
-from drake_fold.sim.operator import TRUTH_FIELDS, TRUTH_SIZE, Operator, script_params
-from drake_fold.sim.operator_core import Phase, held_edge_neighbour
-from drake_fold.sim.operator_script import fold_progress, initial_state, pinch, step
+from drake_fold.sim.operator.core import Phase, held_edge_neighbour
+from drake_fold.sim.operator.script import fold_progress, initial_state, pinch, step
+from drake_fold.sim.operator.system import TRUTH_FIELDS, TRUTH_SIZE, Operator, script_params
 
 CORNERS = np.array([[0.485, 0.25, 0.2], [0.485, -0.25, 0.2], [0.785, -0.25, 0.2],
                     [0.785, 0.25, 0.2]])
@@ -155,8 +155,8 @@ def test_operator_config_rejects_bad_standing():
 def test_person_folds_with_the_corner_the_robot_took():
     """A robot holding the person's other neighbour (a re-planned fold): the person carries
     toward the corner the robot did not take, i.e. plan_fold with that neighbour."""
-    from drake_fold.sim.operator_core import neighbours, plan_fold
-    from drake_fold.sim.operator_script import lay_goal, plan_for_robot_corner
+    from drake_fold.sim.operator.core import neighbours, plan_fold
+    from drake_fold.sim.operator.script import lay_goal, plan_for_robot_corner
 
     plan = plan_fold(CORNERS, 2, 3)  # person at TL (2), robot planned at TR (3)
     other = next(n for n in neighbours(2) if n != 3)  # BL (1)
@@ -190,8 +190,8 @@ def test_waiting_person_reads_the_robot_corner_when_it_takes_hold():
 def test_grab_never_puts_the_hand_inside_the_table():
     """A corner computed from corners that hang over the table edge (z below the top) is
     grabbed at the table top, not inside the table; a corner on the table keeps its height."""
-    from drake_fold.sim.operator_core import plan_fold
-    from drake_fold.sim.operator_script import grasp_goal
+    from drake_fold.sim.operator.core import plan_fold
+    from drake_fold.sim.operator.script import grasp_goal
 
     low = CORNERS.copy()
     low[2, 2] = 0.17  # TL 3 cm below the 0.20 m table top

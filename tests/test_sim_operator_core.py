@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from drake_fold.kinect_bodies import JointType as J
-from drake_fold.sim.operator_body import FOREARM, UPPER_ARM, synthesize_body
-from drake_fold.sim.operator_core import (
+from drake_fold.sim.operator.body import FOREARM, UPPER_ARM, synthesize_body
+from drake_fold.sim.operator.core import (
     Hesitation,
     choose_fold,
     held_edge_neighbour,

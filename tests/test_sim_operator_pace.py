@@ -10,9 +10,8 @@ import pytest
 from drake_fold.config.operator import OperatorConfig
 from drake_fold.config.validation import ConfigError
 from drake_fold.scenario import load_scenario, scenario_from_text
-from drake_fold.sim.operator import script_params
-from drake_fold.sim.operator_core import Phase, min_jerk
-from drake_fold.sim.operator_script import (
+from drake_fold.sim.operator.core import Phase, min_jerk
+from drake_fold.sim.operator.script import (
     adapted_rate,
     fold_lift,
     fold_progress,
@@ -20,6 +19,7 @@ from drake_fold.sim.operator_script import (
     pinch,
     step,
 )
+from drake_fold.sim.operator.system import script_params
 
 CORNERS = np.array([[0.485, 0.25, 0.2], [0.485, -0.25, 0.2], [0.785, -0.25, 0.2],
                     [0.785, 0.25, 0.2]]).reshape(-1)

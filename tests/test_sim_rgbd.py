@@ -23,8 +23,8 @@ from pydrake.systems.framework import DiagramBuilder
 from drake_fold.cell_geometry import camera_info
 from drake_fold.config.sensors import CameraConfig
 from drake_fold.scenario import Scenario
-from drake_fold.sim.cloth_geometry import default_kinect_pose
-from drake_fold.sim.fabric import add_fabric
+from drake_fold.sim.cloth.fabric import add_fabric
+from drake_fold.sim.cloth.geometry import default_kinect_pose
 from drake_fold.sim.rgbd import (
     add_kinect_rgbd,
     drake_camera_pose,

@@ -10,10 +10,10 @@ from pydrake.systems.primitives import ConstantVectorSource
 
 from drake_fold.kinematics import grasp_point_pose
 from drake_fold.scenario import load_scenario
-from drake_fold.sim.fabric import fabric_from_scenario
-from drake_fold.sim.operator import Operator, script_params
-from drake_fold.sim.operator_core import Phase, neighbours
-from drake_fold.sim.operator_script import pinch
+from drake_fold.sim.cloth.fabric import fabric_from_scenario
+from drake_fold.sim.operator.core import Phase, neighbours
+from drake_fold.sim.operator.script import pinch
+from drake_fold.sim.operator.system import Operator, script_params
 from drake_fold.station.scripted_cell import plan_for_scenario
 from drake_fold.station.scripted_robot import (
     PINCH_COMMAND,

@@ -32,7 +32,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from drake_fold.plant_models import tool_mass_properties
 from drake_fold.scenario import load_scenario
-from drake_fold.sim.fabric import fabric_from_scenario
+from drake_fold.sim.cloth.fabric import fabric_from_scenario
 from drake_fold.sim.ft_sim import run_bias
 from drake_fold.station.cell import sub_seed
 from drake_fold.station.scripted_robot import (

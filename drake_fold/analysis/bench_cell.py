@@ -40,7 +40,7 @@ from drake_fold.estimation.wrench_filter import gravity_wrench_S, sensor_rotatio
 from drake_fold.kinect_bodies import NUM_JOINTS, Body, BodyFrame, Confidence, HandState, JointType
 from drake_fold.plant_models import tool_mass_properties
 from drake_fold.scenario import Scenario
-from drake_fold.sim.operator_body import hand_joints
+from drake_fold.sim.operator.body import hand_joints
 
 #: Period of the operator's back-and-forth carry [s].
 HAND_PERIOD = 6.0

@@ -38,7 +38,7 @@ def _run(scenario_name: str, duration: float, profile: cProfile.Profile | None):
 
 
 def _system_of(filename: str) -> str:
-    """``.../drake_fold/sim/fabric.py`` → ``sim.fabric``; anything else → its file name."""
+    """``.../drake_fold/sim/cloth/fabric.py`` → ``sim.fabric``; anything else → its file name."""
     marker = "drake_fold/"
     if marker in filename:
         return filename.split(marker, 1)[1].removesuffix(".py").replace("/", ".")

@@ -27,8 +27,8 @@ from drake_fold.config.faults import FaultConfig
 from drake_fold.drivers.safety import MotionLimits, limit_step
 from drake_fold.faults import core
 from drake_fold.kinect_bodies import BodyFrame, empty_body_frame
-from drake_fold.sim.operator_body import rest_pinch_point, synthesize_body
-from drake_fold.sim.operator_core import robot_holding
+from drake_fold.sim.operator.body import rest_pinch_point, synthesize_body
+from drake_fold.sim.operator.core import robot_holding
 
 #: Update period of the frame-delivery injector [s] (frames come at 30 Hz).
 DELIVERY_PERIOD = 1.0 / 240.0

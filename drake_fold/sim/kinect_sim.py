@@ -32,7 +32,7 @@ from drake_fold.sim.kinect_core import (
     segments_blocked,
     table_blocked,
 )
-from drake_fold.sim.operator_body import rest_pinch_point, synthesize_body
+from drake_fold.sim.operator.body import rest_pinch_point, synthesize_body
 
 SECOND_PERSON_ID = 2
 

@@ -12,8 +12,8 @@ Intrinsics: the Kinect v2 colour camera calibration shipped in
 1920×1080 camera before undistortion; the simulated image has no lens distortion); they are
 ``CameraConfig``'s defaults. The scene is whatever SceneGraph holds with the perception role:
 in the cell, the plant (table, arm, gripper), the cloth's deformable mesh
-(:func:`drake_fold.sim.fabric.register_cloth_geometry`) and the operator's forearm and hand
-(:mod:`drake_fold.sim.hand_geometry`).
+(:func:`drake_fold.sim.cloth.fabric.register_cloth_geometry`) and the operator's forearm and hand
+(:mod:`drake_fold.sim.operator.hand_geometry`).
 """
 
 from __future__ import annotations

@@ -4,10 +4,10 @@
 :mod:`drake_fold.station.sim_station`):
 
 - ``ft.wrench_measured``: the weld reading through the ATI noise/bias/quantisation model;
-- the cloth (``drake_fold.sim.fabric``) with two grasps — 0: the robot's pinch point, closed
+- the cloth (``drake_fold.sim.cloth.fabric``) with two grasps — 0: the robot's pinch point, closed
   when the gripper's fingers are flexed; 1: the operator's hand — and its force on the palm;
 - ``gripper.contact``: the fingers' tactile flags, set while the robot's grasp holds the cloth;
-- the scripted operator (``drake_fold.sim.operator``), who waits for the robot to hold its corner;
+- the scripted operator (``drake_fold.sim.operator.system``), who waits for the robot to hold its corner;
 - ``kinect.body_frames``: the operator's body through the Kinect model (latency, jitter, spikes,
   occlusion by the robot and the cloth);
 - with ``camera.enabled``: ``kinect.color_image`` / ``kinect.depth_image`` from the VTK renderer;
@@ -47,10 +47,10 @@ def add_cell_simulation(parts, scenario: Scenario, meshcat: Meshcat | None = Non
 
     ``meshcat_recording``: draw the cloth as recordable patches (else the live mesh).
     """
-    from drake_fold.sim.fabric import add_fabric
+    from drake_fold.sim.cloth.fabric import add_fabric
     from drake_fold.sim.ft_sim import SimulatedFtSensor
     from drake_fold.sim.kinect_sim import SimulatedKinect
-    from drake_fold.sim.operator import Operator, RobotHoldingFlag
+    from drake_fold.sim.operator.system import Operator, RobotHoldingFlag
 
     b, plant = parts.builder, parts.plant
     cell = scenario.cell
@@ -124,7 +124,7 @@ def add_cell_simulation(parts, scenario: Scenario, meshcat: Meshcat | None = Non
     # ---- the operator's right forearm and hand as geometry: only for a camera or Meshcat
     # (SceneGraph pulls its pose, i.e. the body synthesis, at every plant step).
     if scenario.camera.enabled or meshcat is not None:
-        from drake_fold.sim.hand_geometry import add_operator_arm_geometry
+        from drake_fold.sim.operator.hand_geometry import add_operator_arm_geometry
 
         add_operator_arm_geometry(b, parts.scene_graph, operator.GetOutputPort("body_W"),
                                   scenario.operator.height, illustration=meshcat is not None)
@@ -140,7 +140,7 @@ def add_cell_simulation(parts, scenario: Scenario, meshcat: Meshcat | None = Non
     # ---- Meshcat: the cloth (as moving patches when recorded, so that the replay shows it;
     # else a triangle mesh) and the hand.
     if meshcat is not None:
-        from drake_fold.sim.cloth_meshcat import add_cloth_meshcat
+        from drake_fold.sim.cloth.meshcat import add_cloth_meshcat
         from drake_fold.station.hand_marker import HandStateMarker
 
         add_cloth_meshcat(b, fabric, meshcat, for_recording=meshcat_recording,

@@ -20,8 +20,8 @@ from pydrake.trajectories import PiecewisePolynomial
 from drake_fold import ports
 from drake_fold.cell_geometry import kinect_pose
 from drake_fold.scenario import Scenario
-from drake_fold.sim.fabric import fabric_from_scenario
-from drake_fold.sim.operator import script_params
+from drake_fold.sim.cloth.fabric import fabric_from_scenario
+from drake_fold.sim.operator.system import script_params
 from drake_fold.station.cell import sub_seed
 from drake_fold.station.scripted_robot import ScriptedFolds, joint_path, plan_scripted_folds
 

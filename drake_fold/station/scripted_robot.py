@@ -1,7 +1,7 @@
 """A pre-computed robot for the simulated cell: corner paths that mirror the scripted operator.
 
 No controller: everything is computed before the run from the Scenario. The operator's script
-(:mod:`drake_fold.sim.operator_script`) is a pure function of its seed, the cloth corners it
+(:mod:`drake_fold.sim.operator.script`) is a pure function of its seed, the cloth corners it
 sees and whether the robot holds a corner, so it can be replayed offline
 (:func:`replay_operator`) with the corners the fold geometry predicts and with the robot's own
 (planned) holding signal. The robot's corner for each fold comes from the decision model
@@ -26,14 +26,14 @@ from drake_fold.decision.fold_plan import FoldPlan as DecisionPlan
 from drake_fold.decision.fold_plan import folded_corners, second_fold_plan
 from drake_fold.decision.fold_plan import plan_fold as decision_plan_fold
 from drake_fold.kinematics import Q_MAX, Q_MIN, grasp_point_jacobian, grasp_point_pose
-from drake_fold.sim.operator_core import (
+from drake_fold.sim.operator.core import (
     ROBOT_LIFT_SEEN,
     Phase,
     fold_path,
     min_jerk,
     progress_with_pause,
 )
-from drake_fold.sim.operator_script import (
+from drake_fold.sim.operator.script import (
     ScriptParams,
     ScriptState,
     fold_lift,
@@ -60,7 +60,7 @@ CLOSE_WAIT = 0.8  # from the close command until the pinch is certainly closed [
 LIFT_TIME = 0.5
 READY_MARGIN = 0.3  # robot lifted this long before the person waits for it [s]
 RELEASE_WAIT = 0.6  # from the open command until the fingers are clear [s]
-#: Operator script update period (drake_fold.sim.operator.Operator default) [s].
+#: Operator script update period (drake_fold.sim.operator.system.Operator default) [s].
 OPERATOR_PERIOD = 0.01
 
 

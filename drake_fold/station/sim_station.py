@@ -194,7 +194,7 @@ def make_sim_station(scenario: Scenario, meshcat: Meshcat | None = None, *,
 
     ``meshcat_recording``: the cloth is drawn so that a Meshcat recording replays it (moving
     patches); False draws the live view's cheaper triangle mesh (see
-    :mod:`drake_fold.sim.cloth_meshcat`).
+    :mod:`drake_fold.sim.cloth.meshcat`).
     """
     parts = build_sim_station(scenario, meshcat)
     from drake_fold.station.cell import add_cell_simulation

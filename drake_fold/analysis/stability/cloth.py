@@ -125,14 +125,14 @@ def _edge_stiffness_cached(sx: float, sy: float, nx: int, ny: int, k_stretch: fl
 
 
 def sim_edge_tension_stiffness(fabric: FabricConfig, along: str) -> float:
-    """Held-edge stiffness of the simulated cloth (``drake_fold.sim.cloth_geometry``) [N/m].
+    """Held-edge stiffness of the simulated cloth (``drake_fold.sim.cloth.geometry``) [N/m].
 
     Uses the simulation's own spring network (per-spring stiffness = weight × the membrane
     stretch/shear stiffness, resolution independent; bending acts out of plane and carries no
     in-plane load), then adds the two grasp attachment springs in series:
     ``1/k = 1/k_cloth + 2/k_grasp``.
     """
-    from drake_fold.sim.cloth_geometry import make_cloth_grid
+    from drake_fold.sim.cloth.geometry import make_cloth_grid
 
     grid = make_cloth_grid(tuple(fabric.size), tuple(fabric.resolution), fabric.areal_density)
     n = grid.num_particles
@@ -187,7 +187,7 @@ def cloth_stiffness_range(fabric: FabricConfig | None = None) -> ClothStiffnessR
 def sim_carry_stiffness(scenario, lift: float = 0.15, progress: float = 0.5,
                         step: float = 0.01, settle: float = 3.0) -> np.ndarray:
     """Force on the robot's corner per metre it moves along the fold axis, from the simulated
-    cloth alone (:class:`~drake_fold.sim.fabric.Fabric` driven by scripted grasps) [N/m].
+    cloth alone (:class:`~drake_fold.sim.cloth.fabric.Fabric` driven by scripted grasps) [N/m].
 
     Fold 1 along the cloth's y edge: both corners of the far edge (x = centre + size/2) are
     carried along the operator's fold path (``lift`` [m]) to ``progress`` of the fold and held
@@ -199,9 +199,9 @@ def sim_carry_stiffness(scenario, lift: float = 0.15, progress: float = 0.5,
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
 
-    from drake_fold.sim.fabric import fabric_from_scenario
-    from drake_fold.sim.fabric_script import GraspPlan, ScriptedGrasps, hold
-    from drake_fold.sim.operator_core import fold_path, min_jerk
+    from drake_fold.sim.cloth.fabric import fabric_from_scenario
+    from drake_fold.sim.cloth.script import GraspPlan, ScriptedGrasps, hold
+    from drake_fold.sim.operator.core import fold_path, min_jerk
 
     inset = 0.008  # pinch point inside the corner [m]
     z = scenario.cell.table_top_height + 0.5 * scenario.fabric.thickness

@@ -1,7 +1,7 @@
 """Grasp bookkeeping of the cloth: which particles each grasp holds, and their targets.
 
 Pure numpy. A grasp that closes (open → closed) holds the particles chosen by
-:func:`~drake_fold.sim.fabric_core.select_held` (the nearest within the radius plus the
+:func:`~drake_fold.sim.cloth.core.select_held` (the nearest within the radius plus the
 particles of other stacked layers under/over it); each is pinned to the grasp point plus its
 offset at the moment of closing, so closing causes no jump. Opening releases everything.
 """
@@ -12,8 +12,8 @@ import dataclasses
 
 import numpy as np
 
-from drake_fold.sim.cloth_geometry import ClothGrid
-from drake_fold.sim.fabric_core import Attachments, select_held
+from drake_fold.sim.cloth.core import Attachments, select_held
+from drake_fold.sim.cloth.geometry import ClothGrid
 
 
 @dataclasses.dataclass

@@ -1,4 +1,4 @@
-"""The cloth as a Drake LeafSystem (thin shell over :mod:`drake_fold.sim.fabric_core`).
+"""The cloth as a Drake LeafSystem (thin shell over :mod:`drake_fold.sim.cloth.core`).
 
 Ports (K = number of grasps, default 2: 0 = robot gripper pinch point, 1 = operator hand;
 N = number of particles):
@@ -13,7 +13,7 @@ outputs
     ``attachment_forces`` (3K: force the cloth exerts on each grasp point, W, N),
     ``grasp_held`` (K: index of the nearest held particle, −1 if none),
     ``gripper_spatial_forces`` (abstract ``list[ExternallyAppliedSpatialForce_[float]]``),
-    ``truth_summary`` (5, see :func:`~drake_fold.sim.fabric_core.cloth_summary`),
+    ``truth_summary`` (5, see :func:`~drake_fold.sim.cloth.core.cloth_summary`),
     ``geometry_configuration`` (abstract ``GeometryConfigurationVector`` for SceneGraph).
 
 State: discrete groups (x, v, grasp memory, held particles, held offsets, forces), advanced by
@@ -45,7 +45,8 @@ from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 from scipy.spatial import cKDTree
 
 from drake_fold.config.fabric import FabricConfig
-from drake_fold.sim.cloth_geometry import (
+from drake_fold.sim.cloth.core import Attachments, ClothParams, ClothSolver, cloth_summary
+from drake_fold.sim.cloth.geometry import (
     default_kinect_pose,
     label_corners,
     make_cloth_grid,
@@ -54,8 +55,7 @@ from drake_fold.sim.cloth_geometry import (
     slab_vertices,
     tet_mesh_vtk_text,
 )
-from drake_fold.sim.fabric_core import Attachments, ClothParams, ClothSolver, cloth_summary
-from drake_fold.sim.fabric_grasp import (
+from drake_fold.sim.cloth.grasp import (
     GraspMemory,
     attachments_for_step,
     slip_offsets,

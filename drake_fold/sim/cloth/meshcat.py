@@ -20,7 +20,7 @@ from pydrake.geometry import Box, Meshcat, Rgba, Sphere
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import LeafSystem
 
-from drake_fold.sim.cloth_geometry import CORNER_NAMES, ClothGrid, patch_poses, patch_sizes
+from drake_fold.sim.cloth.geometry import CORNER_NAMES, ClothGrid, patch_poses, patch_sizes
 
 #: Colours of the corner markers in [BR, BL, TL, TR] order.
 CORNER_RGBA = ((0.9, 0.1, 0.1, 1.0), (0.1, 0.8, 0.1, 1.0), (0.1, 0.3, 0.95, 1.0),

@@ -2,7 +2,7 @@
 
 All randomness comes from ``numpy.random.default_rng([seed, entries])`` drawn when a phase is
 entered, so a run is a function of the seed and the inputs only. Positions in W [m], times [s].
-See :mod:`drake_fold.sim.operator_core` for the fold geometry and the phases.
+See :mod:`drake_fold.sim.operator.core` for the fold geometry and the phases.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from drake_fold.sim.operator_core import (
+from drake_fold.sim.operator.core import (
     FoldPlan,
     Hesitation,
     Phase,

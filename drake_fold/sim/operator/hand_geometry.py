@@ -1,6 +1,6 @@
 """Render geometry of the simulated operator's right forearm and hand, posed from the body.
 
-The operator (:mod:`drake_fold.sim.operator`) is a skeleton of 25 joint positions; the camera
+The operator (:mod:`drake_fold.sim.operator.system`) is a skeleton of 25 joint positions; the camera
 needs something to draw. Two rigid shapes stand for the right arm below the elbow:
 
 - the **forearm**: a capsule of radius ``forearm_radius`` whose axis runs from ``ElbowRight``
@@ -40,7 +40,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import LeafSystem
 
 from drake_fold.kinect_bodies import Body, JointType
-from drake_fold.sim.operator_body import FOREARM
+from drake_fold.sim.operator.body import FOREARM
 
 J = JointType
 #: Diffuse colour of the operator's skin (RGBA): light and warm, unlike the brown table

@@ -4,7 +4,7 @@ Both work on the positions at the end of a step ``x`` given the positions at its
 ``x_n``; friction limits the tangential displacement of a contact over the step by
 ``μ × (normal correction)``, which is Coulomb friction for an impulse-based step (the normal
 correction is the normal impulse divided by m/h). The loops are compiled
-(:mod:`drake_fold.sim.fabric_kernels`).
+(:mod:`drake_fold.sim.cloth.kernels`).
 """
 
 from __future__ import annotations
@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 from drake_fold.compiled import as_f64
-from drake_fold.sim.cloth_geometry import ClothGrid
-from drake_fold.sim.fabric_kernels import (
+from drake_fold.sim.cloth.geometry import ClothGrid
+from drake_fold.sim.cloth.kernels import (
     flat_layer_pairs,
     separate_layers_into,
     table_contact_into,

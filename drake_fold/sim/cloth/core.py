@@ -25,9 +25,9 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from drake_fold.compiled import as_f64
-from drake_fold.sim.cloth_geometry import ClothGrid
-from drake_fold.sim.fabric_contact import separate_layers, table_contact
-from drake_fold.sim.fabric_kernels import (
+from drake_fold.sim.cloth.contact import separate_layers, table_contact
+from drake_fold.sim.cloth.geometry import ClothGrid
+from drake_fold.sim.cloth.kernels import (
     banded_cholesky_factor,
     spring_energy_change,
     spring_projection_solve,

@@ -1,10 +1,10 @@
-"""Compiled inner loops of the cloth solver (numba; see :mod:`drake_fold.sim.fabric_core`).
+"""Compiled inner loops of the cloth solver (numba; see :mod:`drake_fold.sim.cloth.core`).
 
 One cloth step on the default 13 × 21 grid is a few thousand floating-point operations per
 stage, spread over dozens of NumPy and SciPy calls whose dispatch cost (microseconds each)
 was most of the step. These kernels do each stage in one compiled loop over particles, edges
-or contact pairs, with the model of :mod:`drake_fold.sim.fabric_core` and
-:mod:`drake_fold.sim.fabric_contact` unchanged (their docstrings give the equations):
+or contact pairs, with the model of :mod:`drake_fold.sim.cloth.core` and
+:mod:`drake_fold.sim.cloth.contact` unchanged (their docstrings give the equations):
 
 * :func:`spring_projection_solve`: the projective-dynamics local/global iterations, the global
   system solved with a banded Cholesky factor (:func:`banded_cholesky_factor`, in reverse
@@ -171,7 +171,7 @@ def friction_xy(dx: float, dy: float, normal_correction: float, mu: float
 def table_contact_into(x: np.ndarray, x_n: np.ndarray, table_height: float, thickness: float,
                        lo_x: float, lo_y: float, hi_x: float, hi_y: float, mu: float,
                        extra_normal: np.ndarray, out: np.ndarray, hit: np.ndarray) -> None:
-    """The table projection of :func:`drake_fold.sim.fabric_contact.table_contact` (an empty
+    """The table projection of :func:`drake_fold.sim.cloth.contact.table_contact` (an empty
     ``extra_normal`` means none) into ``out`` (N, 3) and ``hit`` (N,)."""
     z_min = table_height + 0.5 * thickness
     has_extra = extra_normal.shape[0] > 0
@@ -262,7 +262,7 @@ def separate_layers_into(x: np.ndarray, x_n: np.ndarray, v_free: np.ndarray, pai
                          pair_n: np.ndarray, thickness: float, mu: float, r2: float,
                          proper_gap: float, old_overlap_rate: float, passes: int,
                          out: np.ndarray, v: np.ndarray, load: np.ndarray) -> None:
-    """The layer projection of :func:`drake_fold.sim.fabric_contact.separate_layers` for the
+    """The layer projection of :func:`drake_fold.sim.cloth.contact.separate_layers` for the
     flat pairs found by :func:`flat_layer_pairs`.
 
     ``out`` and ``v`` come in as copies of ``x`` and of the support velocities and are updated

@@ -18,7 +18,7 @@ import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
 
 from drake_fold.compiled import as_f64
-from drake_fold.sim.fabric_kernels import vertex_normals_into
+from drake_fold.sim.cloth.kernels import vertex_normals_into
 
 #: Names of the corner order used everywhere.
 CORNER_NAMES = ("BR", "BL", "TL", "TR")

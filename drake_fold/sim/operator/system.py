@@ -1,4 +1,4 @@
-"""The scripted operator as a Drake LeafSystem (thin shell over ``operator_script``).
+"""The scripted operator as a Drake LeafSystem (thin shell over :mod:`.script`).
 
 Ports:
     inputs:  ``cloth_corners`` (12: [BR, BL, TL, TR] corner positions in W [m]),
@@ -23,9 +23,9 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from drake_fold.config.operator import CORNERS, OperatorConfig
 from drake_fold.kinect_bodies import Body, Confidence, HandState
-from drake_fold.sim.operator_body import rest_pinch_point, synthesize_body
-from drake_fold.sim.operator_core import Phase, robot_holding
-from drake_fold.sim.operator_script import (
+from drake_fold.sim.operator.body import rest_pinch_point, synthesize_body
+from drake_fold.sim.operator.core import Phase, robot_holding
+from drake_fold.sim.operator.script import (
     ScriptParams,
     ScriptState,
     fold_progress,
@@ -36,7 +36,7 @@ from drake_fold.sim.operator_script import (
 )
 
 #: Names of the ``truth`` entries, in order. Corner positions in W [m]; A/D the human's start
-#: and target, B/C the robot's (see operator_core); NaN before the first plan.
+#: and target, B/C the robot's (see :mod:`.core`); NaN before the first plan.
 TRUTH_FIELDS = (
     "phase", "fold", "hand_closed", "released_early",
     "A_x", "A_y", "A_z", "D_x", "D_y", "D_z", "B_x", "B_y", "B_z", "C_x", "C_y", "C_z",
@@ -51,7 +51,7 @@ def script_params(config: OperatorConfig, seed: int, table_height: float) -> Scr
     """The fixed script parameters of a run.
 
     ``table_height`` [m]: the person's shoulders must be above it, and the pinch point of a grab
-    never goes below it (:func:`~drake_fold.sim.operator_script.grasp_goal`).
+    never goes below it (:func:`~drake_fold.sim.operator.script.grasp_goal`).
     """
     feet = np.asarray(config.standing_position, float)
     if 0.818 * config.height + feet[2] <= table_height:

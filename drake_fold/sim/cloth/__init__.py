@@ -1,0 +1,1 @@
+"""The cloth: a projective-dynamics particle sheet on a table, grasped by the robot and the person."""
