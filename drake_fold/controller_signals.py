@@ -20,10 +20,10 @@ from pydrake.systems.framework import (
 )
 from pydrake.systems.primitives import ConstantVectorSource, PortSwitch
 
-from drake_fold import vec
 from drake_fold.control.diff_ik_core import grasp_kinematics_view
 from drake_fold.kinect_bodies import empty_body_frame
 from drake_fold.kinematics import LWR4, ArmSpec
+from drake_fold.numerics import vec
 from drake_fold.scenario import Scenario
 
 #: ``control_mode`` codes of the TaskManager.

@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from drake_fold import compiled as _compiled
+from drake_fold.numerics import compiled as _compiled
 
 NUM_JOINTS = 7
 
@@ -232,7 +232,7 @@ def memoized(memo: dict, size: int, q, compute):
 def _scalar_chain(q, arm: ArmSpec = LWR4
                   ) -> tuple[tuple[float, ...], tuple[float, float, float], tuple[tuple, ...]]:
     """:func:`scalar_chain` without the memo (the compiled chain,
-    :func:`drake_fold.compiled.chain_arrays`, as tuples)."""
+    :func:`drake_fold.numerics.compiled.chain_arrays`, as tuples)."""
     R, p, axes = chain_arrays(q, arm)
     return tuple(R.ravel().tolist()), tuple(p.tolist()), tuple(map(tuple, axes.tolist()))
 
@@ -289,7 +289,7 @@ GRASP_OFFSET = np.ascontiguousarray(P_F_GRASP, dtype=float)
 
 
 def chain_arrays(q: np.ndarray, arm: ArmSpec = LWR4) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The compiled DH chain of ``arm`` (:func:`drake_fold.compiled.chain_arrays`).
+    """The compiled DH chain of ``arm`` (:func:`drake_fold.numerics.compiled.chain_arrays`).
 
     Returns:
         ``(R (3×3) flange rotation, p (3) flange origin [m], axes (7×6))``; row i of ``axes``

@@ -7,11 +7,11 @@ import copy
 import numpy as np
 
 from drake_fold.config.estimation import WrenchFilterConfig, tracker_preset
-from drake_fold.estimation.fast_copy import Snapshot
 from drake_fold.estimation.hand_tracker_core import HandTrackerCore
 from drake_fold.estimation.joint_filter import MeasurementResult
 from drake_fold.estimation.wrench_filter import WrenchFilterCore
 from drake_fold.kinect_bodies import NUM_JOINTS, Body, BodyFrame
+from drake_fold.numerics.fast_copy import Snapshot
 
 
 def _frame(k: int, rng) -> BodyFrame:

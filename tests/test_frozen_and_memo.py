@@ -10,7 +10,7 @@ from drake_fold import kinematics as kin
 from drake_fold.control.diff_ik_core import _grasp_kinematics, grasp_kinematics
 from drake_fold.control.mpc_core import FollowerState
 from drake_fold.decision.task_state import TaskState
-from drake_fold.frozen import replace
+from drake_fold.numerics.frozen import replace
 
 
 @pytest.mark.parametrize("state, changes", [

@@ -16,10 +16,11 @@ from drake_fold.control import safety_core as sc
 from drake_fold.control.diff_ik_core import grasp_kinematics
 from drake_fold.control.presets import load_preset
 from drake_fold.decision.phases import TaskInputs
-from drake_fold.decision.task_state import all_finite, float_tuple
+from drake_fold.decision.task_state import float_tuple
 from drake_fold.estimation import hand_tracker_core, joint_filter
 from drake_fold.estimation.hand_tracker_core import HandTrackerCore
 from drake_fold.kinect_bodies import NUM_JOINTS, Body, BodyFrame
+from drake_fold.numerics.vec import all_finite
 
 NASTY = [np.nan, np.inf, -np.inf, 1e308, -1e308, 1.7e308, 0.0, -0.0, 1.0]
 

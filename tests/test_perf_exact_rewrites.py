@@ -25,13 +25,13 @@ from drake_fold.controller_signals import (
     select_target,
     selected_source,
 )
-from drake_fold.estimation import diagonal_linalg
 from drake_fold.estimation.wrench_filter import (
     WrenchFilterCore,
     _within,
     cross3,
     gravity_wrench_S,
 )
+from drake_fold.numerics import diagonal_linalg
 
 
 def _gravity_reference(R_WS, masses, g):
@@ -234,12 +234,12 @@ def test_stopping_box_is_the_array_expression_bit_for_bit():
 
 
 def test_float_min_max_propagate_nan_like_numpy():
-    from drake_fold import vec
+    from drake_fold.numerics import compiled
 
     values = [-1.0, 0.0, 2.5, np.inf, -np.inf, np.nan]
     for a in values:
         for b in values:
-            for fast, ref in ((vec.fmin, np.minimum), (vec.fmax, np.maximum)):
+            for fast, ref in ((compiled.fmin, np.minimum), (compiled.fmax, np.maximum)):
                 got, want = fast(a, b), float(ref(a, b))
                 assert (math.isnan(got) and math.isnan(want)) or got == want
 

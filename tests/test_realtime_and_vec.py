@@ -8,7 +8,7 @@ import os
 import numpy as np
 import pytest
 
-from drake_fold import vec
+from drake_fold.numerics import vec
 from drake_fold.realtime import SlackCollector
 
 

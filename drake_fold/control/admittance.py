@@ -25,9 +25,9 @@ import math
 
 import numpy as np
 
-from drake_fold import vec
-from drake_fold.compiled import as_f64
 from drake_fold.control.follower_kernels import mass_damper_into
+from drake_fold.numerics import vec
+from drake_fold.numerics.compiled import as_f64
 
 
 @dataclasses.dataclass(frozen=True)

@@ -20,9 +20,9 @@ import math
 import numpy as np
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
-from drake_fold import vec
 from drake_fold.control.diff_ik_core import STATUS_BAD_INPUT, DiffIkCore
 from drake_fold.kinematics import LWR4, ArmSpec
+from drake_fold.numerics import vec
 from drake_fold.port_read import eval_or
 
 # State: [started, q_cmd (7), v_cmd (7), status, q_cmd of the previous tick (7)].

@@ -31,9 +31,9 @@ import osqp
 import scipy.sparse as sp
 
 from drake_fold import kinematics as kin
-from drake_fold import vec
-from drake_fold.compiled import as_f64
 from drake_fold.control import diff_ik_kernels as ik_kernels
+from drake_fold.numerics import vec
+from drake_fold.numerics.compiled import as_f64
 
 #: A turn about the tool axis must leave joint 7 this far inside its (margined) limits [rad].
 WRIST_TURN_MARGIN = math.radians(7.0)

@@ -1,4 +1,4 @@
-"""Compiled per-tick numerics of the differential IK (numba; see :mod:`drake_fold.compiled`).
+"""Compiled per-tick numerics of the differential IK (numba; see :mod:`drake_fold.numerics.compiled`).
 
 :class:`~drake_fold.control.diff_ik_core.DiffIkCore` keeps the QP, its settings and its
 buffers; these kernels fill the buffers with one tick's data: the desired twist
@@ -25,10 +25,10 @@ import math
 import numpy as np
 from numba import njit
 
-from drake_fold.compiled import JIT, _grasp
-from drake_fold.compiled import fmax as _fmax
-from drake_fold.compiled import fmin as _fmin
 from drake_fold.control.wrist_yaw import joint_aware_rotation_error_into
+from drake_fold.numerics.compiled import JIT, _grasp
+from drake_fold.numerics.compiled import fmax as _fmax
+from drake_fold.numerics.compiled import fmin as _fmin
 
 #: Status codes of the kernels.
 KERNEL_OK, KERNEL_BAD_QUATERNION = 0, 1

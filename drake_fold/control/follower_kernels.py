@@ -1,4 +1,4 @@
-"""Compiled per-tick numerics of the followers (numba; see :mod:`drake_fold.compiled`).
+"""Compiled per-tick numerics of the followers (numba; see :mod:`drake_fold.numerics.compiled`).
 
 The collaborative MPC's QP data (:func:`qp_vectors_into`), its reference over the horizon
 (:func:`reference_into`) and the admittance's mass–damper (:func:`mass_damper_into`).
@@ -21,9 +21,9 @@ import math
 import numpy as np
 from numba import njit
 
-from drake_fold.compiled import JIT
-from drake_fold.compiled import fmax as _fmax
-from drake_fold.compiled import fmin as _fmin
+from drake_fold.numerics.compiled import JIT
+from drake_fold.numerics.compiled import fmax as _fmax
+from drake_fold.numerics.compiled import fmin as _fmin
 
 _SIG = ("b1(f8[::1], f8[::1], f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[::1], b1, f8[:, ::1], "
         "f8[::1], f8[::1], i8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1])")

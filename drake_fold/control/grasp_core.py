@@ -32,9 +32,9 @@ from enum import IntEnum
 
 import numpy as np
 
-from drake_fold import vec
 from drake_fold.config.task import GraspConfig
-from drake_fold.frozen import replace
+from drake_fold.numerics import vec
+from drake_fold.numerics.frozen import replace
 
 #: Reflex One presets [f1, f2, f3, preshape1, preshape2] [rad] (the original's shell helpers).
 GRIPPER_OPEN = np.zeros(5)

@@ -29,8 +29,6 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
-from drake_fold import vec
-from drake_fold.compiled import as_f64
 from drake_fold.control import follower_kernels
 from drake_fold.control.admittance import AdmittanceCore, AdmittanceFollowerCore, AdmittanceState
 from drake_fold.control.mpc_core import (
@@ -54,7 +52,9 @@ from drake_fold.control.mpc_qp import (
     CollaborativeMpcCore,
 )
 from drake_fold.decision.phases import ControlMode
-from drake_fold.frozen import replace
+from drake_fold.numerics import vec
+from drake_fold.numerics.compiled import as_f64, fmax, fmin
+from drake_fold.numerics.frozen import replace
 from drake_fold.port_read import eval_or
 
 
@@ -154,7 +154,7 @@ class MpcFollowerCore:
         # v⁺ = v + clip((v_plan[0] − v)·frac, ±a h), p⁺ = p + h/2 (v + v⁺)
         half_h, v_l, v_new_l, p_new_l = 0.5 * self.h, state.v.tolist(), [], []
         for vp, v, p in zip(v_plan[0].tolist(), v_l, state.p.tolist(), strict=True):
-            vn = v + vec.fmin(vec.fmax((vp - v) * frac, -a_h), a_h)
+            vn = v + fmin(fmax((vp - v) * frac, -a_h), a_h)
             v_new_l.append(vn)
             p_new_l.append(p + half_h * (v + vn))
         v_new, p_new = np.array(v_new_l), np.array(p_new_l)

@@ -16,12 +16,12 @@ import math
 
 import numpy as np
 
-from drake_fold import vec
-from drake_fold.compiled import as_f64
 from drake_fold.control.follower_kernels import predict_hand_into
 from drake_fold.control.grasp_core import quat_multiply
 from drake_fold.control.mpc_qp import MPC_NO_PLAN
-from drake_fold.frozen import replace
+from drake_fold.numerics import vec
+from drake_fold.numerics.compiled import as_f64
+from drake_fold.numerics.frozen import replace
 
 
 @dataclasses.dataclass(frozen=True)

@@ -28,10 +28,10 @@ import math
 import numpy as np
 import scipy.sparse as sp
 
-from drake_fold import vec
-from drake_fold.compiled import as_f64
 from drake_fold.control import follower_kernels
 from drake_fold.control.diff_ik_core import INACCURATE, MAX_ITER, OSQP_INF, SOLVED, OsqpWorkspace
+from drake_fold.numerics import vec
+from drake_fold.numerics.compiled import as_f64, fmax, fmin
 
 #: Edge-constraint directions are refreshed when one turned by more than this [rad].
 NORMAL_UPDATE_ANGLE = math.radians(2.0)
@@ -49,8 +49,8 @@ def stopping_box(p0: list[float], v0: list[float], box_lo: list[float], box_hi: 
     lo, hi = [], []
     for p, v, bl, bh in zip(p0, v0, box_lo, box_hi, strict=True):
         d_stop = v * v / two_a
-        lo.append(vec.fmin(bl, p - (d_stop if v < 0.0 else 0.0)))
-        hi.append(vec.fmax(bh, p + (d_stop if v > 0.0 else 0.0)))
+        lo.append(fmin(bl, p - (d_stop if v < 0.0 else 0.0)))
+        hi.append(fmax(bh, p + (d_stop if v > 0.0 else 0.0)))
     return lo, hi
 
 

@@ -49,8 +49,8 @@ import math
 import numpy as np
 
 from drake_fold import kinematics as kin
-from drake_fold import vec
 from drake_fold.control.diff_ik_core import grasp_kinematics_view
+from drake_fold.numerics import vec
 
 STATUS_OK, STATUS_HOLD, STATUS_ABORT = 0, 1, 2
 CAUSES = ("nan", "joint_position", "joint_velocity", "joint_step", "ee_speed", "workspace",
@@ -102,7 +102,7 @@ _INPUT_NAMES = ("q_command", "q_measured", "v_estimated", "wrench_measured", "fo
 
 
 def _finite(v) -> bool:
-    """A scalar or array has only finite values (:func:`drake_fold.vec.all_finite`)."""
+    """A scalar or array has only finite values (:func:`drake_fold.numerics.vec.all_finite`)."""
     return vec.all_finite(v)
 
 

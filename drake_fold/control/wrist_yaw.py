@@ -17,7 +17,7 @@ import math
 import numpy as np
 from numba import njit
 
-from drake_fold.compiled import JIT, as_f64
+from drake_fold.numerics.compiled import JIT, as_f64
 
 
 @njit("f8(f8, f8, f8, f8, f8)", **JIT)

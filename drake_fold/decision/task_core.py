@@ -28,7 +28,6 @@ import math
 
 import numpy as np
 
-from drake_fold import vec
 from drake_fold.config.task import TaskConfig
 from drake_fold.control.grasp_core import (
     ContactWatch,
@@ -57,7 +56,6 @@ from drake_fold.decision.task_state import (
     TRACKING_LOST,
     TaskState,
     abort,
-    all_finite,
     enter_hold,
     float_tuple,
     labelled_corners,
@@ -66,8 +64,9 @@ from drake_fold.decision.task_state import (
     start_approach,
     transition,
 )
-from drake_fold.frozen import replace
 from drake_fold.kinect_bodies import HandState
+from drake_fold.numerics import vec
+from drake_fold.numerics.frozen import replace
 
 #: Phase by code (``Phase(code)`` costs microseconds; any other code still goes through it).
 _PHASES = {int(p): p for p in Phase}
@@ -185,7 +184,7 @@ def _approach(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig) -> TaskSt
 def held_down_load(g: GraspState) -> float:
     """The grasp's load check as a signed load [N]: the mean force change over the check,
     downwards (a held corner's weight pulls the gripper down); NaN without a check."""
-    if g.force_n <= 0 or not all_finite(g.baseline_W):
+    if g.force_n <= 0 or not vec.all_finite(g.baseline_W):
         return math.nan
     return -(g.force_sum[2] / g.force_n - g.baseline_W[2])
 
@@ -233,7 +232,7 @@ def _hold(s: TaskState, u: TaskInputs, cfg: TaskConfig) -> TaskState:
     t = u.t
     if t - s.since > cfg.hold_timeout:
         return abort(s, u, f"held for more than {cfg.hold_timeout} s ({s.hold_reason})")
-    good = u.safety_status == SafetyStatus.OK and all_finite(u.ee_position_W)
+    good = u.safety_status == SafetyStatus.OK and vec.all_finite(u.ee_position_W)
     came_from = Phase(s.hold_from)
     if s.refused:  # the robot never moved: wait for the person to let go, then a new grab
         if u.tracking_lost or u.hand_state != HandState.Open:
@@ -250,7 +249,7 @@ def _hold(s: TaskState, u: TaskInputs, cfg: TaskConfig) -> TaskState:
         # Before the fold the arm may hide the hand (see task_step): resume unless it is seen
         # open.
         good = good and (u.tracking_lost or u.hand_state == HandState.Closed)
-    if came_from == Phase.Collaborate and all_finite(s.hand_anchor_W):
+    if came_from == Phase.Collaborate and vec.all_finite(s.hand_anchor_W):
         near = vec.norm(u.hand_tip_W - np.asarray(s.hand_anchor_W)) <= cfg.resume_radius
         if not near and not u.tracking_lost and not s.left_anchor:
             # The hand went away: coming back later is a new grab (e.g. of the next corner),
@@ -306,9 +305,9 @@ def task_step(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig, X_WC: obj
         phase = Phase(s.phase)
     if phase in (Phase.Done, Phase.Abort):
         return s
-    if not all_finite(s.target_W) and all_finite(u.ee_position_W):
+    if not vec.all_finite(s.target_W) and vec.all_finite(u.ee_position_W):
         s = replace(s, target_W=float_tuple(u.ee_position_W))
-    if not all_finite(s.home_W) and all_finite(u.ee_position_W):
+    if not vec.all_finite(s.home_W) and vec.all_finite(u.ee_position_W):
         park = cfg.park_position or u.ee_position_W
         s = replace(s, home_W=float_tuple(park))
     if u.safety_status == SafetyStatus.ABORT:
@@ -317,7 +316,7 @@ def task_step(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig, X_WC: obj
         return _hold(s, u, cfg)
     if u.safety_status != SafetyStatus.OK:
         return enter_hold(s, u, "safety supervisor: hold")
-    if not all_finite(u.ee_position_W):
+    if not vec.all_finite(u.ee_position_W):
         return enter_hold(s, u, "end-effector position not finite")
     if phase in HOLDING_PHASES:
         s, problem = operator_problem(s, u, cfg)

@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 
-from drake_fold import vec
 from drake_fold.config.task import TaskConfig
 from drake_fold.control.grasp_core import (
     GRIPPER_OPEN,
@@ -21,14 +20,14 @@ from drake_fold.decision.phases import ControlMode, Phase, TaskInputs
 from drake_fold.decision.task_state import (
     TaskState,
     abort,
-    all_finite,
     enter_hold,
     float_tuple,
     retry_or_abort,
     transition,
 )
-from drake_fold.frozen import replace
 from drake_fold.kinect_bodies import HandState
+from drake_fold.numerics import vec
+from drake_fold.numerics.frozen import replace
 
 
 def _xy_dist(a: np.ndarray, b: np.ndarray) -> float:
@@ -159,7 +158,7 @@ def release_step(s: TaskState, u: TaskInputs, dt: float, cfg: TaskConfig) -> Tas
         return s
     if s.release_step == 0:
         return replace(s, release_step=1, end_since=t, gripper=tuple(GRIPPER_OPEN))
-    if s.release_step == 2 and cfg.park_after_release and all_finite(s.home_W):
+    if s.release_step == 2 and cfg.park_after_release and vec.all_finite(s.home_W):
         # The park is a move of its own (its length depends on the layout: own timeout) and
         # the tool goes there straight down at its yaw (the fold's tilt is the fold's).
         park = {"quat_wxyz": tuple(float(v) for v in down_quaternion_wxyz(u.ee_yaw_W))} \

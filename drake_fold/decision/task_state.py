@@ -7,7 +7,6 @@ import math
 
 import numpy as np
 
-from drake_fold import vec
 from drake_fold.config.task import TaskConfig
 from drake_fold.control.grasp_core import (
     GRIPPER_OPEN,
@@ -23,8 +22,9 @@ from drake_fold.decision.corners import cloth_corner_problem, label_corners_worl
 from drake_fold.decision.fold_plan import FoldPlan
 from drake_fold.decision.grab_detector import GrabState, nearest_corner
 from drake_fold.decision.phases import ControlMode, Phase, TaskEvent, TaskInputs
-from drake_fold.frozen import replace
 from drake_fold.kinect_bodies import HandState
+from drake_fold.numerics import vec
+from drake_fold.numerics.frozen import replace
 
 _NAN3 = (math.nan, math.nan, math.nan)
 _F64 = np.dtype(float)
@@ -85,12 +85,6 @@ class TaskState:
         return self
 
 
-def all_finite(v) -> bool:
-    """``bool(np.all(np.isfinite(v)))`` (:func:`drake_fold.vec.all_finite`: cheaper for the
-    task's tuples and vectors)."""
-    return vec.all_finite(v)
-
-
 def float_tuple(v) -> tuple[float, ...]:
     """``tuple(float(x) for x in v)``; for a float vector ``tuple(v.tolist())`` (the same
     Python floats, without a generator)."""
@@ -113,7 +107,7 @@ def _stop_pose(s: TaskState, u: TaskInputs, keep_yaw: bool) -> dict:
     quaternion is stale there and holding it would swing the wrist back while stopping; in the
     other phases it is the approach/grasp goal a resume needs, so it stays."""
     ee = u.ee_position_W
-    out = {"target_W": float_tuple(ee) if all_finite(ee) else s.target_W}
+    out = {"target_W": float_tuple(ee) if vec.all_finite(ee) else s.target_W}
     if keep_yaw and math.isfinite(u.ee_yaw_W):
         q = down_quaternion_wxyz(u.ee_yaw_W)
         if s.plan is not None:  # the fold's tool tilt stays
@@ -165,7 +159,7 @@ def operator_problem(s: TaskState, u: TaskInputs, cfg: TaskConfig) -> tuple[Task
 def start_approach(s: TaskState, u: TaskInputs, cfg: TaskConfig, reason: str,
                    grasp_W: np.ndarray) -> TaskState:
     wps = approach_waypoints(u.ee_position_W, grasp_W, cfg.grasp)
-    start = s.target_W if all_finite(s.target_W) else tuple(u.ee_position_W)
+    start = s.target_W if vec.all_finite(s.target_W) else tuple(u.ee_position_W)
     return transition(s, u.t, Phase.RobotApproach, reason, waypoints=tuple(map(tuple, wps)),
                       waypoint=0, grasp=None, grasp_W=tuple(float(x) for x in grasp_W),
                       gripper=tuple(GRIPPER_OPEN), mode=int(ControlMode.POSE),

@@ -17,7 +17,7 @@ Before the first measurement the vectors are zero, the covariance is 1 m²·I an
 ``tracking_lost`` is 1. The filter state lives in the Context (abstract state) and is advanced
 by a periodic unrestricted-update event; each new frame (by timestamp) is processed once.
 
-The abstract state is a :class:`~drake_fold.estimation.fast_copy.Snapshot` of the core: Drake
+The abstract state is a :class:`~drake_fold.numerics.fast_copy.Snapshot` of the core: Drake
 copies the state around every unrestricted update (also on the polls that find no new frame,
 half of them at 60 Hz for 30 Hz frames); a snapshot's copy is itself, and the update copies
 the core once, only when it processes a frame (copy on write).
@@ -38,13 +38,13 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem, ValueProducer
 
-from drake_fold import vec
 from drake_fold.config.estimation import HandStateFusionConfig, TrackerConfig
 from drake_fold.config.validation import validate
-from drake_fold.estimation.fast_copy import Snapshot
 from drake_fold.estimation.hand_geometry import hand_line_angles
 from drake_fold.estimation.hand_tracker_core import HandEstimate, HandTrackerCore
 from drake_fold.kinect_bodies import BodyFrame, HandState, empty_body_frame
+from drake_fold.numerics import vec
+from drake_fold.numerics.fast_copy import Snapshot
 
 UNKNOWN_COVARIANCE = 1.0  # [m²] reported per axis before the first measurement
 

@@ -10,13 +10,13 @@ import dataclasses
 
 import numpy as np
 
-from drake_fold import vec
 from drake_fold.config.estimation import HandStateFusionConfig, TrackerConfig
-from drake_fold.estimation.fast_copy import fast_deepcopy
 from drake_fold.estimation.hand_geometry import hand_line, select_operator
 from drake_fold.estimation.joint_filter import JointFilter, MeasurementResult
 from drake_fold.estimation.robust_joint_filter import RobustJointFilter
 from drake_fold.kinect_bodies import BodyFrame, HandState, JointType, TrackingState
+from drake_fold.numerics import vec
+from drake_fold.numerics.fast_copy import fast_deepcopy
 from drake_fold.perception.hand_state_fusion import HandStateFusion, classifier_vote, kinect_vote
 
 #: The joints filtered, in output order.

@@ -16,10 +16,7 @@ from enum import IntEnum
 import numpy as np
 from filterpy.kalman import KalmanFilter
 
-from drake_fold import vec
 from drake_fold.config.estimation import TrackerConfig
-from drake_fold.estimation import diagonal_linalg
-from drake_fold.estimation.fast_copy import copy_kalman, fast_deepcopy
 from drake_fold.estimation.joint_model import (
     gate_threshold,
     input_matrix,
@@ -28,6 +25,8 @@ from drake_fold.estimation.joint_model import (
     transition_matrix,
 )
 from drake_fold.kinect_bodies import TrackingState
+from drake_fold.numerics import diagonal_linalg, vec
+from drake_fold.numerics.fast_copy import copy_kalman, fast_deepcopy
 
 #: The measurement covariance's shape (3×3 identity, scaled by the variance).
 _I3 = np.eye(3)

@@ -37,13 +37,12 @@ import dataclasses
 import numpy as np
 from filterpy.kalman import KalmanFilter
 
-from drake_fold import vec
 from drake_fold.config.estimation import TrackerConfig
-from drake_fold.estimation import diagonal_linalg
-from drake_fold.estimation.fast_copy import copy_kalman, fast_deepcopy
 from drake_fold.estimation.joint_filter import MeasurementResult
 from drake_fold.estimation.joint_model import gate_threshold, motion_model, process_noise
 from drake_fold.kinect_bodies import TrackingState
+from drake_fold.numerics import diagonal_linalg, vec
+from drake_fold.numerics.fast_copy import copy_kalman, fast_deepcopy
 
 _I3 = np.eye(3)
 _H = np.hstack([np.eye(3), np.zeros((3, 3))])

@@ -28,11 +28,11 @@ from filterpy.kalman import KalmanFilter
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
-from drake_fold import kinematics, vec
+from drake_fold import kinematics
 from drake_fold.config.estimation import WrenchFilterConfig
 from drake_fold.config.validation import validate
-from drake_fold.estimation import diagonal_linalg
-from drake_fold.estimation.fast_copy import Snapshot, copy_kalman
+from drake_fold.numerics import diagonal_linalg, vec
+from drake_fold.numerics.fast_copy import Snapshot, copy_kalman
 from drake_fold.port_read import eval_or
 
 

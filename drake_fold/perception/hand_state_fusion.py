@@ -17,8 +17,8 @@ from __future__ import annotations
 import dataclasses
 
 from drake_fold.config.estimation import HandStateFusionConfig
-from drake_fold.estimation.fast_copy import fast_deepcopy
 from drake_fold.kinect_bodies import Confidence, HandState
+from drake_fold.numerics.fast_copy import fast_deepcopy
 
 
 def kinect_vote(state: int, confidence: int, config: HandStateFusionConfig) -> float:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from drake_fold.compiled import as_f64
+from drake_fold.numerics.compiled import as_f64
 from drake_fold.sim.cloth.geometry import ClothGrid
 from drake_fold.sim.cloth.kernels import (
     flat_layer_pairs,

@@ -24,7 +24,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
-from drake_fold.compiled import as_f64
+from drake_fold.numerics.compiled import as_f64
 from drake_fold.sim.cloth.contact import separate_layers, table_contact
 from drake_fold.sim.cloth.geometry import ClothGrid
 from drake_fold.sim.cloth.kernels import (

@@ -17,7 +17,7 @@ import dataclasses
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
 
-from drake_fold.compiled import as_f64
+from drake_fold.numerics.compiled import as_f64
 from drake_fold.sim.cloth.kernels import vertex_normals_into
 
 #: Names of the corner order used everywhere.

@@ -23,7 +23,7 @@ import math
 import numpy as np
 from numba import njit
 
-from drake_fold.compiled import JIT
+from drake_fold.numerics.compiled import JIT
 
 _F2 = "float64[:, ::1]"
 _F1 = "float64[::1]"

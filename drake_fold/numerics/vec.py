@@ -46,13 +46,3 @@ def all_finite(v) -> bool:
         except TypeError:
             pass
     return bool(np.isfinite(v).all())
-
-
-def fmin(a: float, b: float) -> float:
-    """``np.minimum`` of two Python floats: the smaller, NaN when either is NaN."""
-    return a if (a < b or a != a) else b
-
-
-def fmax(a: float, b: float) -> float:
-    """``np.maximum`` of two Python floats: the larger, NaN when either is NaN."""
-    return a if (a > b or a != a) else b

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from drake_fold import vec
+from drake_fold.numerics import vec
 
 
 def _plain_diagonal(S: np.ndarray) -> np.ndarray | None:
