@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
 from drake_fold import kinematics as kin
+from drake_fold.control.diff_ik import largest_difference
 from drake_fold.control.diff_ik_core import (
     STATUS_BAD_INPUT,
     STATUS_OK,
@@ -174,3 +177,66 @@ def _quat_from_rotation(R):
                          (R[1, 0] - R[0, 1]) / (4 * w)])
     from pydrake.math import RotationMatrix
     return RotationMatrix(R).ToQuaternion().wxyz()
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_largest_difference_is_the_array_maximum(seed):
+    rng = np.random.default_rng(seed)
+    for _ in range(2000):
+        a, b = rng.normal(size=7), rng.normal(size=7)
+        if rng.random() < 0.2:
+            a[rng.integers(7)] = rng.choice([np.nan, np.inf, -np.inf])
+        expected = np.abs(a - b).max()
+        got = largest_difference(a.tolist(), b.tolist())
+        assert (math.isnan(got) and math.isnan(expected)) or got == expected
+
+
+def _velocity_box_reference(core, q, v_prev):
+    """The array expression DiffIkCore.velocity_box replaced."""
+    from drake_fold.control.diff_ik_core import braking_velocity_bound
+
+    room = np.concatenate((core.q_max - q, q - core.q_min))
+    brake = braking_velocity_bound(room, np.r_[core.a_max, core.a_max], core.h)
+    hi = np.minimum(np.minimum(core.v_max, v_prev + core._a_h), brake[:7])
+    lo = np.maximum(np.maximum(-core.v_max, v_prev - core._a_h), -brake[7:])
+    bad = lo > hi
+    if bad.any():
+        mid = np.clip(v_prev, -core.v_max, core.v_max)
+        lo = np.where(bad, np.minimum(mid, hi), lo)
+        hi = np.where(bad, np.maximum(mid, lo), hi)
+    return lo, hi
+
+
+def test_velocity_box_is_the_array_expression_bit_for_bit():
+    from drake_fold.control.diff_ik_core import DiffIkCore
+    from drake_fold.control.presets import load_preset
+
+    preset = load_preset("default")
+    core = DiffIkCore(preset.diff_ik, preset.period)
+    rng = np.random.default_rng(13)
+    span = core.q_max - core.q_min
+    for k in range(3000):
+        # inside, near and beyond the (margined) limits; fast and slow previous velocities
+        q = core.q_min + rng.uniform(-0.05, 1.05, 7) * span
+        v = rng.normal(0.0, 1.0, 7) * rng.choice([0.01, 1.0, 3.0])
+        if k % 50 == 0:
+            v[rng.integers(7)] = np.nan
+        with np.errstate(invalid="ignore"):
+            want = _velocity_box_reference(core, q, v)
+        got = core.velocity_box(q, v)
+        for g, w in zip(got, want, strict=True):
+            np.testing.assert_array_equal(g, w)
+
+
+def test_kinematics_view_is_read_only_and_equal_to_the_copies():
+    from drake_fold.control.diff_ik_core import grasp_kinematics, grasp_kinematics_view
+
+    q = np.deg2rad([5.0, -25.0, 10.0, 75.0, -5.0, -70.0, 30.0])
+    views, copies = grasp_kinematics_view(q), grasp_kinematics(q)
+    for view, copy in zip(views, copies, strict=True):
+        np.testing.assert_array_equal(view, copy)
+        assert not view.flags.writeable and copy.flags.writeable
+        with pytest.raises(ValueError):
+            view[0] = 1.0
+    copies[0][0, 0] = 42.0  # a caller's copy is its own
+    assert grasp_kinematics_view(q)[0][0, 0] != 42.0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import types
 
 import numpy as np
@@ -152,7 +153,6 @@ def test_follower_system_ports():
 
 def test_grip_offset_turns_with_the_hand_line():
     import dataclasses
-    import math
 
     from drake_fold.control.mpc_core import FollowerState, grip_offset, heading
 
@@ -208,3 +208,21 @@ def test_estimate_age_is_bounded_and_zero_when_unknown():
     assert estimate_age(2.0, np.array([2.5]), 0.4) == 0.0
     assert estimate_age(2.0, None, 0.4) == 0.0
 
+
+def test_stopping_box_is_the_array_expression_bit_for_bit():
+    from drake_fold.control.mpc_qp import stopping_box
+
+    rng = np.random.default_rng(17)
+    box_lo, box_hi = np.array([0.3, -0.45, 0.215]), np.array([0.95, 0.45, 0.7])
+    two_a = 3.0
+    for k in range(3000):
+        p0 = rng.uniform(0.0, 1.0, 3) * (box_hi - box_lo) * 1.4 + box_lo - 0.2 * (box_hi - box_lo)
+        v0 = rng.normal(0.0, 0.3, 3)
+        if k % 40 == 0:
+            p0[rng.integers(3)] = np.nan
+        d_stop = v0 * v0 / two_a
+        want_lo = np.minimum(box_lo, p0 - np.where(v0 < 0.0, d_stop, 0.0))
+        want_hi = np.maximum(box_hi, p0 + np.where(v0 > 0.0, d_stop, 0.0))
+        lo, hi = stopping_box(p0.tolist(), v0.tolist(), box_lo.tolist(), box_hi.tolist(), two_a)
+        np.testing.assert_array_equal(np.array(lo), want_lo)
+        np.testing.assert_array_equal(np.array(hi), want_hi)

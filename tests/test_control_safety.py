@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
 
 from drake_fold import kinematics as kin
+from drake_fold.control import safety_core as sc
+from drake_fold.control.diff_ik_core import grasp_kinematics
 from drake_fold.control.presets import load_preset
 from drake_fold.control.safety_core import (
     STATUS_ABORT,
@@ -231,3 +234,25 @@ def test_tracking_check_allows_the_declared_arm_lag_and_no_more():
 def test_arm_lag_must_be_finite_and_non_negative(bad):
     with pytest.raises(ValueError, match="arm_lag"):
         SafetyCore(load_preset("default").safety, H, arm_lag=bad)
+
+
+def test_safety_state_fast_constructor_sets_every_field():
+    names = [f.name for f in dataclasses.fields(sc.SafetyState)]
+    values = dict(started=True, q_out=np.ones(7), v_out=np.zeros(7), status=sc.STATUS_OK,
+                  active=frozenset({"tension"}), hold_since=1.0, clear_since=math.nan,
+                  events=((0.0, "tension", ""),))
+    assert list(values) == names
+    fast = sc.new_state(**values)
+    assert vars(fast).keys() == vars(sc.SafetyState(**values)).keys()
+    assert all(getattr(fast, k) is v for k, v in values.items())
+
+
+def test_grasp_position_and_outside_equal_the_kinematics():
+    core = sc.SafetyCore(load_preset("default").safety, 0.004)
+    rng = np.random.default_rng(1)
+    for _ in range(50):
+        q = rng.uniform(-2.0, 2.0, 7)
+        p, out = core._grasp_position(q)
+        _, want, _ = grasp_kinematics(q)
+        assert p.tobytes() == want.tobytes()
+        assert out == max(0.0, float(np.maximum(core.box_lo - want, want - core.box_hi).max()))

@@ -511,3 +511,18 @@ def test_a_corner_out_of_reach_both_ways_is_refused_at_once_and_the_robot_stays(
     t_wait = next(e.t for e in final.events if e.phase_to == Phase.Decide)
     assert decided[0].t - t_wait <= 0.011  # on the Decide tick itself
     assert not any(e.phase_to in (Phase.RobotApproach, Phase.Grasp) for e in final.events)
+
+
+def test_task_inputs_from_vectors_equals_the_dataclass():
+    rng = np.random.default_rng(2)
+    for tip in (rng.normal(size=3), np.array([np.nan, 0.0, 0.0]), [0.1, 0.2, 0.3]):
+        args = (rng.normal(size=12), tip, rng.normal(size=3), np.array([3.0]), np.array([0.0]),
+                rng.normal(size=3), rng.normal(size=3), np.array([0.5]), np.zeros(5),
+                np.array([np.nan]), np.array([0.3]), np.ones(3))
+        u = TaskInputs.from_vectors(1.5, *args)
+        ref = TaskInputs(**vars(u))
+        assert vars(ref).keys() == vars(u).keys()
+        assert u.tracking_lost == (not np.all(np.isfinite(tip)))
+        assert u.safety_status == 1 and u.hand_state == 3
+    with pytest.raises(ValueError):
+        TaskInputs.from_vectors(0.0, *((np.zeros(12), np.zeros(4)) + args[2:]))

@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import copy
+import dataclasses
+
 import numpy as np
 import pytest
 
 from drake_fold.config.estimation import TrackerConfig, tracker_preset
 from drake_fold.config.validation import ConfigError
+from drake_fold.estimation import hand_tracker_core, joint_filter
 from drake_fold.estimation.hand_geometry import hand_line_angles, select_operator
 from drake_fold.estimation.hand_tracker_core import HandTrackerCore
 from drake_fold.estimation.joint_filter import JointFilter, MeasurementResult, process_noise
@@ -14,7 +18,7 @@ from drake_fold.estimation.tracker_eval import (
     simulated_rms,
     spike_effect,
 )
-from drake_fold.kinect_bodies import Body, BodyFrame, HandState, TrackingState
+from drake_fold.kinect_bodies import NUM_JOINTS, Body, BodyFrame, HandState, TrackingState
 
 RATE = 30.0
 
@@ -198,3 +202,67 @@ def test_hand_tip_falls_back_to_the_hand_while_the_tip_is_not_seen():
     for k in range(40, 50):  # seen again: the tip's own estimate comes back
         core.process(BodyFrame(k / 30.0, [Body(4, pos, tracked)]))
     assert np.linalg.norm(core.estimate().hand_tip - [0.0, 0.08, 1.5]) < 0.02
+
+
+def test_motion_model_memo_is_the_builders_and_read_only():
+    from drake_fold.estimation.joint_model import (
+        input_matrix,
+        motion_model,
+        process_noise,
+        transition_matrix,
+    )
+
+    for dt, sa in ((1 / 30, 2.0), (0.0334, 2.0), (1 / 30, 8.0), (1 / 30, 2.0)):
+        F, Q, B = motion_model(dt, sa)
+        np.testing.assert_array_equal(F, transition_matrix(dt))
+        np.testing.assert_array_equal(Q, process_noise(dt, sa))
+        np.testing.assert_array_equal(B, input_matrix(dt))
+        for a in (F, Q, B):
+            assert not a.flags.writeable
+    assert motion_model(1 / 30, 2.0)[0] is motion_model(1 / 30, 2.0)[0]  # remembered
+
+
+def _frame(k: int, rng) -> BodyFrame:
+    pos = (np.tile([0.1, 0.2, 1.2], (NUM_JOINTS, 1)) + 0.01 * rng.standard_normal((NUM_JOINTS, 3))
+           + [0.002 * k, 0.0, 0.0])
+    if k in (40, 41):
+        pos[:, 0] += 0.5  # a spike: a pending gated run, the anchor and the output shift
+    return BodyFrame(timestamp=k / 30, bodies=[Body(1, pos, np.full(NUM_JOINTS, 2.0), 3, 3)])
+
+
+def test_tracker_copy_fields_are_all_listed():
+    core = HandTrackerCore(tracker_preset("gated"))
+    core.process(_frame(0, np.random.default_rng(0)), defer=True)
+    assert set(vars(core)) == set(hand_tracker_core.COPY_FIELDS)
+    for f in core.filters.values():
+        assert set(vars(f)) == set(joint_filter.COPY_FIELDS)
+    assert {f.name for f in dataclasses.fields(joint_filter.JointFilter)} == set(
+        joint_filter.COPY_FIELDS)
+
+
+def _vector(core: HandTrackerCore) -> np.ndarray:
+    e = core.estimate()
+    return np.r_[e.position, e.velocity, e.covariance.ravel(), e.hand_tip, e.wrist, e.thumb,
+                 e.prediction, e.hand_state, e.tracking_lost]
+
+
+def test_tracker_copy_continues_like_a_deep_copy_and_independently():
+    rng = np.random.default_rng(3)
+    frames = [_frame(k, rng) for k in range(90)]
+    core = HandTrackerCore(tracker_preset("gated"))
+    for f in frames[:42]:
+        core.process(f, defer=True)
+    assert any(f._pending for f in core.filters.values())  # a gated run is going on
+    twin, deep = core.copy(), copy.deepcopy(core)
+    assert twin.fusion is not core.fusion and twin.filters is not core.filters
+    for a, b in zip(core.filters.values(), twin.filters.values(), strict=True):
+        assert a is not b and a.kf is not b.kf and a._pending is not b._pending
+    before = _vector(core)
+    for f in frames[42:]:
+        twin.process(f, defer=True)
+        deep.process(f, defer=True)
+        np.testing.assert_array_equal(_vector(twin), _vector(deep))
+    twin.process_deferred()
+    deep.process_deferred()
+    np.testing.assert_array_equal(_vector(twin), _vector(deep))
+    np.testing.assert_array_equal(_vector(core), before)  # the original did not move

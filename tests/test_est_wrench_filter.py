@@ -13,6 +13,7 @@ from drake_fold.estimation.wrench_filter import (
     PointAccelerationEstimator,
     WrenchFilter,
     WrenchFilterCore,
+    _within,
     cross3,
     gravity_wrench_S,
     inertial_wrench_S,
@@ -246,3 +247,81 @@ def test_steady_state_filter_equals_the_full_filter_and_leaves_it_after_a_gap(mo
     full, b = _filter_run(samples, times, Q_A)
     assert np.isnan(full._steady_dt)
     np.testing.assert_allclose(a, b, rtol=0.0, atol=1e-9)
+
+
+def _gravity_reference(R_WS, masses, g):
+    """The NumPy expression gravity_wrench_S replaced."""
+    g_S = -g * R_WS[2]
+    w = np.zeros(6)
+    for m, c in masses:
+        f = m * g_S
+        w[:3] += f
+        w[3:] += cross3(c, f)
+    return w
+
+
+def _random_rotation(rng):
+    q, r = np.linalg.qr(rng.normal(size=(3, 3)))
+    return q * np.sign(np.diag(r))
+
+
+def test_gravity_wrench_is_the_numpy_expression_bit_for_bit():
+    rng = np.random.default_rng(7)
+    for _ in range(2000):
+        R = _random_rotation(rng)
+        masses = [(float(rng.uniform(0.1, 3.0)), rng.normal(0.0, 0.1, 3))]
+        if rng.random() < 0.5:
+            masses.append((float(rng.uniform(0.0, 1.0)), rng.normal(0.0, 0.2, 3)))
+        g = float(rng.uniform(9.7, 9.9))
+        np.testing.assert_array_equal(gravity_wrench_S(R, masses, g),
+                                      _gravity_reference(R, masses, g))
+
+
+def test_range_check_agrees_with_the_array_comparison():
+    cfg = WrenchFilterConfig()
+    rng = np.random.default_rng(5)
+    cases = [rng.normal(0.0, 1.0, 6) * rng.choice([1.0, cfg.max_abs_force, 2 * cfg.max_abs_force])
+             for _ in range(3000)]
+    cases += [np.r_[cfg.max_abs_force, 0, 0, 0, 0, cfg.max_abs_torque],  # on the limits: inside
+              np.r_[0, -np.nextafter(cfg.max_abs_force, np.inf), 0, 0, 0, 0]]
+    for w in cases:
+        expected = not (np.abs(w[:3]) > cfg.max_abs_force).any() and not (
+            np.abs(w[3:]) > cfg.max_abs_torque).any()
+        assert _within(w, cfg) == expected
+
+
+def test_force_output_is_the_wrench_outputs_force():
+    core = WrenchFilterCore(WrenchFilterConfig())
+    rng = np.random.default_rng(11)
+    q = np.deg2rad([10.0, -30.0, 5.0, 70.0, 0.0, -80.0, 20.0])
+    np.testing.assert_array_equal(core.force_W(), np.zeros(3))  # before the tare
+    for k in range(core.config.tare_samples + 40):
+        core.step(0.004 * (k + 1), rng.normal(0.0, 0.3, 6) + [0, 0, -9.0, 0, 0, 0], q)
+        np.testing.assert_array_equal(core.force_W(), core.wrench_W()[:3])
+
+
+def test_acceleration_estimator_is_the_array_recursion_bit_for_bit():
+    from drake_fold.estimation.wrench_filter import PointAccelerationEstimator, second_difference
+
+    rng = np.random.default_rng(23)
+    est = PointAccelerationEstimator(cutoff_hz=8.0, max_accel=50.0)
+    t, samples = 0.0, []
+    stage1, accel = np.zeros(3), np.zeros(3)
+    for k in range(3000):
+        t += 0.004 if k % 97 else 0.006  # mostly one period, now and then a late sample
+        p = np.array([0.5, 0.1, 0.3]) + 0.05 * np.sin(np.array([1.0, 1.3, 0.7]) * t) \
+            + rng.normal(0.0, 1e-6, 3)
+        if k == 1500:
+            p = p + 0.5  # a jump: a raw value beyond max_accel is held, not fed in
+        got = est.update(t, p)
+        samples = (samples + [(t, p.copy())])[-3:]
+        if len(samples) == 3:
+            (t0, p0), (t1, p1), (t2, p2) = samples
+            raw = second_difference(p0, p1, p2, t1 - t0, t2 - t1)
+            np.testing.assert_array_equal(est.raw, raw)
+            if np.linalg.norm(raw) <= 50.0:
+                alpha = 1.0 - np.exp(-2.0 * np.pi * 8.0 * (t2 - t1))
+                stage1 = stage1 + alpha * (raw - stage1)
+                accel = accel + alpha * (stage1 - accel)
+        np.testing.assert_array_equal(got, accel)
+    assert est.held > 0

@@ -50,7 +50,7 @@ def copy_kalman(kf: KalmanFilter) -> KalmanFilter:
 
     filterpy's ``predict`` and ``update`` never write into an array: they bind new ones
     (``self.x = ...``, ``self.P = ...``), and no drake_fold code writes into a filter's array
-    either (tested in ``tests/test_est_fast_copy.py``), so the copy and the original diverge
+    either (tested in ``tests/test_numerics.py``), so the copy and the original diverge
     safely while costing one dict copy instead of about twenty array copies.
     """
     new = object.__new__(KalmanFilter)

@@ -1,38 +1,13 @@
-"""The slack collector (garbage collection between loop steps) and the small-vector helpers."""
+"""drake_fold.realtime (garbage-collection slack, SCHED_FIFO thread) and port_read.eval_or."""
 
 from __future__ import annotations
 
 import gc
 import os
 
-import numpy as np
 import pytest
 
-from drake_fold.numerics import vec
 from drake_fold.realtime import SlackCollector
-
-
-def test_norm_and_clip_equal_numpy_bit_for_bit():
-    rng = np.random.default_rng(11)
-    for n in (2, 3, 6, 7):
-        for _ in range(200):
-            v = rng.normal(0.0, 10.0 ** rng.uniform(-6, 3), n)
-            assert vec.norm(v) == float(np.linalg.norm(v))
-            lo, hi = -abs(rng.normal()), abs(rng.normal())
-            np.testing.assert_array_equal(vec.clip(v, lo, hi), np.clip(v, lo, hi))
-    assert vec.norm([3.0, 4.0]) == 5.0  # a sequence works too
-    assert np.isnan(vec.norm(np.array([1.0, np.nan])))
-    assert np.isnan(vec.clip(np.array([np.nan]), -1.0, 1.0)[0])
-
-
-def test_all_finite_equals_numpy_on_every_kind_of_input():
-    cases = [np.random.default_rng(2).normal(size=7), np.array([1.0, np.nan]), np.array([np.inf]),
-             np.array([1e308, 1e308]), np.array([np.inf, -np.inf]), np.array([]), np.eye(3),
-             np.array([[1.0, np.nan]]), np.array(2.0), np.array([1, 2]), (1.0, 2.0),
-             (1e308, 1e308), (np.float64(1.0), np.nan), [1.0, float("nan")], [[1.0, np.inf]],
-             (), 3.0, float("inf"), 3, np.float64(np.nan)]
-    for v in cases:
-        assert vec.all_finite(v) == bool(np.isfinite(v).all()), v
 
 
 def test_slack_collector_turns_automatic_collection_off_and_collects_cycles():
