@@ -2,7 +2,7 @@
 
 The cell is the sim station (MultibodyPlant with the arm, F/T sensor, gripper and table; the
 cloth; the scripted operator; the simulated Kinect body stream; the F/T model) with the robot on
-its pre-computed corner path (``drake_fold.station.scripted_cell``): in the first 20 s the person and
+its pre-computed corner path (``drake_fold.station.scripted_station``): in the first 20 s the person and
 the robot do both folds, so the cloth, the operator and the Kinect are busy the whole time.
 "camera on" enables the RGB-D camera and pulls colour + depth at ``camera.rate`` (a consumer
 evaluates both image ports every frame, as a perception system would; the station's camera
@@ -25,7 +25,7 @@ from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
 
 from drake_fold.scenario import load_scenario
 from drake_fold.sim.operator.core import Phase
-from drake_fold.station.scripted_cell import build_scripted_cell
+from drake_fold.station.scripted_station import build_scripted_station
 
 
 class ImagePuller(LeafSystem):
@@ -64,7 +64,7 @@ def run(camera: bool, duration: float, rate: float, scale: float) -> dict:
             builder.Connect(station.GetOutputPort("kinect.depth_image"), puller.get_input_port(1))
 
     w0 = time.perf_counter()
-    cell = build_scripted_cell(sc, extend=extend)
+    cell = build_scripted_station(sc, extend=extend)
     build = time.perf_counter() - w0
     sim = Simulator(cell.diagram)
     sim.Initialize()

@@ -1,6 +1,6 @@
 """SHA-256 of the controller's command trace on the bench cell: a behaviour fingerprint.
 
-Runs the real controller Diagram on the synthetic bench cell (``drake_fold.analysis.bench_cell``,
+Runs the real controller Diagram on the synthetic bench cell (``drake_fold.analysis.bench_rig``,
 seeded, kinematic) for ``--ticks`` control periods from the start of Collaborate and hashes the
 joint commands (``lwr.position``) and gripper commands of every tick as float64 bytes. Two
 checkouts that print the same hash drove the arm with bit-identical commands. Used to show that
@@ -16,7 +16,7 @@ import hashlib
 
 import numpy as np
 
-from drake_fold.analysis.bench_cell import make_bench_cell, step
+from drake_fold.analysis.bench_rig import make_bench_rig, step
 from drake_fold.control.presets import load_preset
 from drake_fold.scenario import load_scenario
 
@@ -24,7 +24,7 @@ from drake_fold.scenario import load_scenario
 def trace_hash(ticks: int, preset_name: str) -> tuple[str, np.ndarray]:
     """(hex digest, last joint command [rad]) of ``ticks`` bench-cell periods."""
     preset = load_preset(preset_name)
-    cell = make_bench_cell(load_scenario(), preset)
+    cell = make_bench_rig(load_scenario(), preset)
     h = hashlib.sha256()
     out = cell.parts.diagram
     for _ in range(ticks):

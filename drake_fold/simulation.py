@@ -30,8 +30,8 @@ from pydrake.systems.primitives import LogVectorOutput
 from drake_fold import branching, ports, provenance  # noqa: F401 (provenance: the code version)
 from drake_fold.branching import Branch
 from drake_fold.cell_geometry import kinect_pose
+from drake_fold.control.diagram import CONTROLLER_INPUTS, ControllerParts, add_controller
 from drake_fold.control.presets import ControllerPreset, load_preset
-from drake_fold.controller import CONTROLLER_INPUTS, ControllerParts, add_controller
 from drake_fold.decision.phases import Phase
 from drake_fold.kinect_bodies import JointType, empty_body_frame
 from drake_fold.scenario import Scenario

@@ -25,7 +25,7 @@ from drake_fold.scenario import load_scenario
 from drake_fold.sim.cloth.fabric import CLOTH_RENDER_LABEL
 from drake_fold.sim.operator.hand_geometry import OPERATOR_ARM_RENDER_LABEL
 from drake_fold.sim.rgbd import project_points
-from drake_fold.station.scripted_cell import build_scripted_cell
+from drake_fold.station.scripted_station import build_scripted_station
 
 
 def _images(station, ctx):
@@ -66,7 +66,7 @@ def cell():
     sc = load_scenario("two_folds")
     sc.operator.standing_position = [1.22, 0.08, -0.70]  # as tests/test_cell_scripted_folds.py
     sc.camera.enabled = True
-    return sc, build_scripted_cell(sc)
+    return sc, build_scripted_station(sc)
 
 
 @pytest.mark.slow

@@ -38,8 +38,8 @@ from drake_fold.sim.operator.hand_geometry import (
 )
 from drake_fold.sim.operator.system import FORWARD
 from drake_fold.sim.rgbd import drake_camera_pose, project_points
-from drake_fold.station.scripted_cell import build_scripted_cell
 from drake_fold.station.scripted_robot import OPEN_COMMAND
+from drake_fold.station.scripted_station import build_scripted_station
 from drake_fold.station.sim_station import make_sim_station
 
 J = JointType
@@ -154,7 +154,7 @@ def carrying():
     sc = load_scenario("two_folds")
     sc.operator.standing_position = [1.22, 0.08, -0.70]  # as tests/test_cell_rgbd.py
     sc.camera.enabled = True
-    cell = build_scripted_cell(sc)
+    cell = build_scripted_station(sc)
     t_lift = next(t for t, s in cell.folds.operator_events if s.phase == Phase.LIFT)
     sim = Simulator(cell.diagram)
     sim.AdvanceTo(t_lift + T_CARRY)

@@ -22,8 +22,8 @@ from pydrake.systems.analysis import Simulator
 from drake_fold.scenario import load_scenario
 from drake_fold.sim.operator.core import Phase
 from drake_fold.sim.operator.system import TRUTH_FIELDS
-from drake_fold.station.scripted_cell import build_scripted_cell
 from drake_fold.station.scripted_robot import first_entry
+from drake_fold.station.scripted_station import build_scripted_station
 
 TOLERANCE = 0.03  # moved corners within this of their targets [m]
 
@@ -32,7 +32,7 @@ TOLERANCE = 0.03  # moved corners within this of their targets [m]
 def run():
     sc = load_scenario("two_folds")
     sc.operator.standing_position = [1.22, 0.08, -0.70]
-    cell = build_scripted_cell(sc)
+    cell = build_scripted_station(sc)
     sim = Simulator(cell.diagram)
     sim.AdvanceTo(cell.folds.end_time)
     ctx = sim.get_context()

@@ -1,7 +1,7 @@
 """The controller Diagram: its port names, and that it follows the operator mid-fold.
 
 The second test drives the very Diagram the simulation runs with the benchmark's synthetic cell
-(:mod:`drake_fold.analysis.bench_cell`), so ``drake-fold bench`` times a controller that works.
+(:mod:`drake_fold.analysis.bench_rig`), so ``drake-fold bench`` times a controller that works.
 """
 
 from __future__ import annotations
@@ -9,14 +9,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_fold.analysis import bench_cell
-from drake_fold.control.presets import load_preset
-from drake_fold.controller import (
+from drake_fold.analysis import bench_rig
+from drake_fold.control.diagram import (
     CONTROLLER_INPUTS,
     CONTROLLER_OUTPUTS,
     DIAGNOSTIC_OUTPUTS,
     make_controller,
 )
+from drake_fold.control.presets import load_preset
 from drake_fold.decision.phases import Phase
 from drake_fold.scenario import load_scenario
 
@@ -35,12 +35,12 @@ def _eval(system, port, cell):
 
 @pytest.mark.parametrize("preset_name", ["default"])
 def test_bench_cell_diagram_follows_the_hand_mid_fold(preset_name):
-    cell = bench_cell.make_bench_cell(load_scenario("two_folds"), load_preset(preset_name))
+    cell = bench_rig.make_bench_rig(load_scenario("two_folds"), load_preset(preset_name))
     parts = cell.parts
     x0 = _eval(parts.ee, "ee_position_W", cell)
     for _ in range(400):  # 1.6 s: the hand reaches its far point (0.18 m along −x) at 1.5 s
-        bench_cell.step(cell)
-        assert bench_cell.phase(cell) == int(Phase.Collaborate)
+        bench_rig.step(cell)
+        assert bench_rig.phase(cell) == int(Phase.Collaborate)
     ee = _eval(parts.ee, "ee_position_W", cell)
     assert _eval(parts.follower, "mpc_status", cell)[0] == 0
     assert _eval(parts.safety, "safety_status", cell)[0] == 0

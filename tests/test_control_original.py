@@ -34,16 +34,16 @@ def test_tick_is_the_seed_rate_whatever_the_controller_period():
 def test_tick_inside_the_full_controller_diagram():
     """Stepped at the 4 ms control period inside the whole controller Diagram (the benchmark's
     synthetic cell, mid-fold), the follower's target changes once per 1/1.125 s."""
-    from drake_fold.analysis import bench_cell
+    from drake_fold.analysis import bench_rig
     from drake_fold.scenario import load_scenario
 
     preset = load_preset("original")
-    cell = bench_cell.make_bench_cell(load_scenario("two_folds"), preset)
+    cell = bench_rig.make_bench_rig(load_scenario("two_folds"), preset)
     follower = cell.parts.follower
     ctx = follower.GetMyContextFromRoot(cell.context)
     changes, last = [], follower.follower_state(ctx)
     for _ in range(int(3.0 / preset.period)):
-        bench_cell.step(cell)
+        bench_rig.step(cell)
         st = follower.follower_state(ctx)
         if st is not last:
             changes.append(cell.context.get_time())

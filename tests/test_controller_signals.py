@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from pydrake.systems.framework import InputPortIndex
 
-from drake_fold.controller_signals import (
+from drake_fold.control.signals import (
     FOLLOWER_SOURCE,
     MODE_COLLABORATE,
     MODE_DONE,

@@ -9,8 +9,8 @@ import numpy as np
 from drake_fold.config.task import GraspConfig
 from drake_fold.control.grasp_core import ContactWatch, GraspStep, watch_contact
 from drake_fold.drivers.lcmtypes import lcmt_df_gripper_status
-from drake_fold.station.cell_signals import finger_contact
 from drake_fold.station.hardware_station import gripper_contact_vector
+from drake_fold.station.sim_signals import finger_contact
 
 CFG = GraspConfig()
 ON, OFF, NONE = np.ones(3), np.zeros(3), np.full(3, np.nan)

@@ -161,8 +161,8 @@ def test_system_outputs_nan_until_first_valid_then_holds_it():
 
 def test_controller_reads_images_only_with_corners_from_camera():
     from drake_fold.config.validation import ConfigError
+    from drake_fold.control.diagram import CAMERA_INPUTS, CONTROLLER_INPUTS, make_controller
     from drake_fold.control.presets import load_preset
-    from drake_fold.controller import CAMERA_INPUTS, CONTROLLER_INPUTS, make_controller
     from drake_fold.scenario import load_scenario
 
     sc = load_scenario("two_folds_camera")

@@ -14,7 +14,6 @@ from drake_fold.sim.cloth.fabric import fabric_from_scenario
 from drake_fold.sim.operator.core import Phase, neighbours
 from drake_fold.sim.operator.script import pinch
 from drake_fold.sim.operator.system import Operator, script_params
-from drake_fold.station.scripted_cell import plan_for_scenario
 from drake_fold.station.scripted_robot import (
     PINCH_COMMAND,
     RobotScript,
@@ -25,6 +24,7 @@ from drake_fold.station.scripted_robot import (
     replay_operator,
     solve_ik,
 )
+from drake_fold.station.scripted_station import plan_for_scenario
 
 Q0 = np.deg2rad([0.0, -16.1, 0.0, 70.0, 0.0, -93.9, 0.0])
 

@@ -34,13 +34,13 @@ from drake_fold.plant_models import tool_mass_properties
 from drake_fold.scenario import load_scenario
 from drake_fold.sim.cloth.fabric import fabric_from_scenario
 from drake_fold.sim.ft_sim import run_bias
-from drake_fold.station.cell import sub_seed
 from drake_fold.station.scripted_robot import (
     GRASP_HEIGHT,
     OPEN_COMMAND,
     PINCH_COMMAND,
     joint_path,
 )
+from drake_fold.station.sim_scene import sub_seed
 from drake_fold.station.sim_station import make_sim_station
 
 G = 9.81

@@ -256,16 +256,16 @@ def bench_diagram_tick(preset, ticks: int, scenario_name: str = "two_folds"
         ``(durations [s], info)``; ``info["preempted"]`` flags the periods with an involuntary
         context switch.
 
-    The Diagram is :func:`drake_fold.controller.make_controller`'s (the one the simulation and
-    the hardware station run); :mod:`drake_fold.analysis.bench_cell` feeds it a kinematic arm,
+    The Diagram is :func:`drake_fold.control.diagram.make_controller`'s (the one the simulation and
+    the hardware station run); :mod:`drake_fold.analysis.bench_rig` feeds it a kinematic arm,
     30 Hz Kinect frames of a hand carrying the corner, and F/T samples. One sample is one
     ``Simulator.AdvanceTo`` over a period: every event due in it (the 250 Hz chain, and the
     100 Hz task manager and 60 Hz tracker when they fall in that period).
     """
-    from drake_fold.analysis import bench_cell
+    from drake_fold.analysis import bench_rig
     from drake_fold.scenario import load_scenario
 
-    cell = bench_cell.make_bench_cell(load_scenario(scenario_name), preset)
+    cell = bench_rig.make_bench_rig(load_scenario(scenario_name), preset)
     out, preempted, phases, reference = [], [], set(), []
     with SlackCollector() as collector:  # as `drake-fold hardware run` does
         for i in range(ticks):
@@ -273,11 +273,11 @@ def bench_diagram_tick(preset, ticks: int, scenario_name: str = "two_folds"
                 reference.append(host_reference())
             n0 = involuntary_switches()
             t0 = time.perf_counter()
-            bench_cell.advance(cell)
+            bench_rig.advance(cell)
             out.append(time.perf_counter() - t0)
             preempted.append(involuntary_switches() > n0)
-            bench_cell.follow(cell)
-            phases.add(bench_cell.phase(cell))
+            bench_rig.follow(cell)
+            phases.add(bench_rig.phase(cell))
             collector.after_step()
             _rest()
     status = cell.parts.follower.GetOutputPort("mpc_status").Eval(

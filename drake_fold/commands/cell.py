@@ -25,7 +25,7 @@ def register(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     from drake_fold.cli_args import OutputFolder, check_out_dir
     from drake_fold.scenario import load_scenario
-    from drake_fold.station.cell_view import write_cell_view
+    from drake_fold.station.scene_view import write_cell_view
 
     check_out_dir(args.out, force=args.force)
     scenario = load_scenario(args.scenario)

@@ -21,7 +21,7 @@ def register(subparsers) -> None:
     r.add_argument("--config", required=True, help="hardware YAML (see hw/*.yaml)")
     r.add_argument("--scenario", default="two_folds", help="scenario name or YAML path")
     r.add_argument("--controller", default="full", choices=("full", "sway"),
-                   help="full = drake_fold.controller.add_controller; sway = link exercise")
+                   help="full = drake_fold.control.diagram.add_controller; sway = link exercise")
     r.add_argument("--duration", type=float, default=None, help="[s] (default: the scenario's)")
     r.add_argument("--realtime", action="store_true",
                    help="pin the control loop to one CPU under SCHED_FIFO priority 50 (needs "
@@ -40,14 +40,14 @@ def register(subparsers) -> None:
 
 def controller_fn(name: str, scenario):
     """The ControllerFn for ``name``: 'sway' (link exercise) or 'full' (the task controller,
-    :func:`drake_fold.controller.add_controller` with the scenario's preset)."""
+    :func:`drake_fold.control.diagram.add_controller` with the scenario's preset)."""
     from drake_fold.drivers.selftest import add_sway_controller
 
     if name == "sway":
         return add_sway_controller
     try:
+        from drake_fold.control.diagram import add_controller
         from drake_fold.control.presets import load_preset
-        from drake_fold.controller import add_controller
     except ImportError as e:
         raise SystemExit(
             f"the task controller is not available ({e}); use --controller sway") from None

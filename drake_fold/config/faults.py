@@ -44,7 +44,7 @@ robot_link_lost    arm status frozen and arm commands not delivered       —
 solver_failure     the collaborative MPC's QP reports failure            —
 =================  ====================================================  =====================
 
-``gripper_slip`` is applied inside the sim station (:mod:`drake_fold.station.cell`);
+``gripper_slip`` is applied inside the sim station (:mod:`drake_fold.station.sim_scene`);
 ``solver_failure`` inside the follower (only ``trigger: time`` windows: the controller never sees
 ground truth). Everything else sits between the station and the controller.
 """

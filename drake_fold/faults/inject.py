@@ -3,7 +3,7 @@
 :class:`FaultWiring` gives :func:`drake_fold.simulation.run_simulation` its ``interpose``
 callback: for every fault in ``scenario.faults`` an injector is put on the station port it
 corrupts, and the controller is connected to the injector instead (by the station's port
-names). ``gripper_slip`` is injected inside the sim station (:mod:`drake_fold.station.cell`) and
+names). ``gripper_slip`` is injected inside the sim station (:mod:`drake_fold.station.sim_scene`) and
 ``solver_failure`` inside the follower; their windows are still recorded here.
 
 A :class:`FaultRecorder` writes the trigger time of every fault into :attr:`FaultWiring.record`

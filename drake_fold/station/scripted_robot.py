@@ -40,7 +40,7 @@ from drake_fold.sim.operator.script import (
     initial_state,
     step,
 )
-from drake_fold.station.cell_signals import GRIPPER_CLOSED_MOTOR_ANGLE
+from drake_fold.station.sim_signals import GRIPPER_CLOSED_MOTOR_ANGLE
 
 #: Gripper command that pinches a corner [f1, f2, f3, preshape1, preshape2] [rad].
 PINCH_COMMAND = np.array([2.0, 2.0, 2.0, 0.0, 0.0])

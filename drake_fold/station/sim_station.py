@@ -197,7 +197,7 @@ def make_sim_station(scenario: Scenario, meshcat: Meshcat | None = None, *,
     :mod:`drake_fold.sim.cloth.meshcat`).
     """
     parts = build_sim_station(scenario, meshcat)
-    from drake_fold.station.cell import add_cell_simulation
+    from drake_fold.station.sim_scene import add_cell_simulation
 
     add_cell_simulation(parts, scenario, meshcat, meshcat_recording=meshcat_recording)
     diagram = parts.builder.Build()

@@ -251,7 +251,7 @@ def parameters_from_scenario(scenario, preset, edge: FoldEdge | None = None,
 
 def _wrench_filter_config(preset):
     """The wrench filter configuration the controller builds for this preset (as
-    :func:`drake_fold.controller.add_controller` picks it)."""
+    :func:`drake_fold.control.diagram.add_controller` picks it)."""
     from drake_fold.config.estimation import wrench_preset
 
     return wrench_preset("original" if preset.tracker == "original" else "tuned")

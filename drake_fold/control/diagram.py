@@ -30,7 +30,7 @@ from drake_fold.control.mpc import AdmittanceFollower, CollaborativeMpc
 from drake_fold.control.original import OriginalFollower, command_period
 from drake_fold.control.presets import ControllerPreset
 from drake_fold.control.safety import SafetySupervisor
-from drake_fold.controller_signals import (
+from drake_fold.control.signals import (
     EePose,
     FrameTimestamp,
     SampleClock,
@@ -225,7 +225,7 @@ def _wire(builder: DiagramBuilder, station: _StationPorts, scenario: Scenario,
     station.connect_output(ports.LWR_POSITION_MEASURED, ee.get_input_port())
 
     corners, detector = _add_corner_source(builder, station, scenario, X_WC)
-    from drake_fold.controller_signals import ee_pose_from_q
+    from drake_fold.control.signals import ee_pose_from_q
 
     p0, yaw0 = ee_pose_from_q(q0, arm)
     reach = None

@@ -1,6 +1,6 @@
 """The full simulated cell driven by the pre-computed robot of :mod:`drake_fold.station.scripted_robot`.
 
-:func:`build_scripted_cell` builds the sim station (plant, cloth, operator, Kinect, F/T and,
+:func:`build_scripted_station` builds the sim station (plant, cloth, operator, Kinect, F/T and,
 with ``camera.enabled``, the RGB-D camera), plans both folds offline, solves the IK of the
 robot's grasp point path and feeds the joint trajectory to ``lwr.position`` and the gripper
 schedule to ``gripper.command`` — no controller. Loggers record what the tests and the
@@ -22,8 +22,8 @@ from drake_fold.cell_geometry import kinect_pose
 from drake_fold.scenario import Scenario
 from drake_fold.sim.cloth.fabric import fabric_from_scenario
 from drake_fold.sim.operator.system import script_params
-from drake_fold.station.cell import sub_seed
 from drake_fold.station.scripted_robot import ScriptedFolds, joint_path, plan_scripted_folds
+from drake_fold.station.sim_scene import sub_seed
 
 #: Sample period of the robot's grasp-point path for the IK [s].
 IK_PERIOD = 0.01
@@ -57,7 +57,7 @@ def plan_for_scenario(scenario: Scenario) -> ScriptedFolds:
         np.deg2rad(scenario.arm.initial_q_deg), scenario.gripper.motor_speed)
 
 
-def build_scripted_cell(scenario: Scenario, log_period: float = 0.05,
+def build_scripted_station(scenario: Scenario, log_period: float = 0.05,
                         particle_log_period: float = 0.1,
                         extend: Callable | None = None) -> ScriptedCell:
     """Build the station with the pre-computed robot and loggers.

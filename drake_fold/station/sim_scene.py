@@ -24,7 +24,7 @@ from drake_fold import ports
 from drake_fold.cell_geometry import kinect_pose
 from drake_fold.plant_models import GRASP_FRAME, GRIPPER_BODY
 from drake_fold.scenario import Scenario
-from drake_fold.station.cell_signals import (
+from drake_fold.station.sim_signals import (
     FingerContactSensor,
     FramePositions,
     GripperClosedFlag,

@@ -50,7 +50,7 @@ def write_cell_view(scenario: Scenario, out: Path, *, png: bool = True,
     """
     from pydrake.systems.analysis import Simulator
 
-    from drake_fold.station.cell import add_cell_simulation
+    from drake_fold.station.sim_scene import add_cell_simulation
     from drake_fold.station.sim_station import build_sim_station
 
     out.mkdir(parents=True, exist_ok=True)

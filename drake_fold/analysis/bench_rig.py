@@ -1,7 +1,7 @@
 """A light synthetic cell that drives the real controller Diagram mid-fold, for timing it.
 
 ``drake-fold bench`` times one control period of the controller Diagram
-(:func:`drake_fold.controller.make_controller`, the very Diagram the simulation and the hardware
+(:func:`drake_fold.control.diagram.make_controller`, the very Diagram the simulation and the hardware
 station run) while it follows an operator through the Collaborate phase. The cell is
 kinematic and cheap, so the timing is the controller's alone:
 
@@ -28,11 +28,11 @@ from pydrake.systems.framework import Context
 
 from drake_fold import ports
 from drake_fold.cell_geometry import kinect_pose
+from drake_fold.control.diagram import ControllerParts, make_controller
 from drake_fold.control.diff_ik_core import DiffIkCore, grasp_kinematics
 from drake_fold.control.grasp_core import down_quaternion_wxyz, pinch_command
 from drake_fold.control.mpc_core import FollowerState
-from drake_fold.controller import ControllerParts, make_controller
-from drake_fold.controller_signals import layout_corners_W
+from drake_fold.control.signals import layout_corners_W
 from drake_fold.decision.fold_plan import plan_fold
 from drake_fold.decision.phases import ControlMode, Phase
 from drake_fold.decision.task_state import TaskState
@@ -55,7 +55,7 @@ WARM_UP = 1.0
 
 
 @dataclasses.dataclass
-class BenchCell:
+class BenchRig:
     """The controller Diagram with a Simulator on its own Context, driven by the synthetic cell."""
 
     scenario: Scenario
@@ -110,7 +110,7 @@ def _settle_ik(preset, q0: np.ndarray, target: np.ndarray, steps: int = 2500) ->
     return q
 
 
-def make_bench_cell(scenario: Scenario, preset, seed: int = 0) -> BenchCell:
+def make_bench_rig(scenario: Scenario, preset, seed: int = 0) -> BenchRig:
     """Build the controller Diagram, warm it up (:data:`WARM_UP`) and start the fold."""
     scenario = dataclasses.replace(scenario, control_period=preset.period)
     diagram, parts = make_controller(scenario, preset)
@@ -135,7 +135,7 @@ def make_bench_cell(scenario: Scenario, preset, seed: int = 0) -> BenchCell:
     parts.safety.GetMyContextFromRoot(ctx).get_mutable_abstract_state(0).set_value(
         parts.safety.core.start(q))
     mass, com = tool_mass_properties(scenario)
-    cell = BenchCell(scenario, parts, sim, preset.period, q, np.zeros(7), plan,
+    cell = BenchRig(scenario, parts, sim, preset.period, q, np.zeros(7), plan,
                      np.random.default_rng(seed), np.linalg.inv(kinect_pose(scenario).GetAsMatrix4()),
                      (float(mass), np.asarray(com, float)))
     fix_inputs(cell)
@@ -155,14 +155,14 @@ def set_task_state(parts: ControllerParts, root: Context, state: TaskState) -> N
     parts.task.GetMyContextFromRoot(root).get_mutable_abstract_state(0).set_value(state)
 
 
-def step(cell: BenchCell) -> None:
+def step(cell: BenchRig) -> None:
     """One control period and the cell's response."""
     advance(cell)
     follow(cell)
     return cell
 
 
-def fix_inputs(cell: BenchCell) -> None:
+def fix_inputs(cell: BenchRig) -> None:
     """Set the controller's inputs to the cell's measurements at the current tick."""
     t = cell.tick * cell.period
     sc, diagram, ctx = cell.scenario, cell.parts.diagram, cell.context
@@ -192,12 +192,12 @@ def plan_y(plan) -> float:
     return float(plan.human_corner_W[1])
 
 
-def advance(cell: BenchCell) -> None:
+def advance(cell: BenchRig) -> None:
     """The controller's work of one control period: every event due at this tick."""
     cell.simulator.AdvanceTo((cell.tick + 0.5) * cell.period)
 
 
-def follow(cell: BenchCell) -> None:
+def follow(cell: BenchRig) -> None:
     """The cell after a tick: the arm takes the command; the next tick's measurements."""
     q_cmd = np.array(cell.parts.diagram.GetOutputPort(ports.LWR_POSITION).Eval(cell.context))
     cell.v = (q_cmd - cell.q) / cell.period
@@ -206,7 +206,7 @@ def follow(cell: BenchCell) -> None:
     fix_inputs(cell)
 
 
-def phase(cell: BenchCell) -> int:
+def phase(cell: BenchRig) -> int:
     """The task manager's current phase code."""
     ctx = cell.parts.task.GetMyContextFromRoot(cell.context)
     return int(cell.parts.task.GetOutputPort("phase").Eval(ctx)[0])
