@@ -185,36 +185,6 @@ def forward_kinematics(q: np.ndarray, arm: ArmSpec = LWR4) -> np.ndarray:
     return link_frames(q, arm)[-1]
 
 
-
-
-#: The last few results of :func:`scalar_chain` per arm, by joint bytes: one control period
-#: asks for the chain of the same two or three joint vectors (measured, commanded) from several
-#: systems (pose output, F/T compensation, IK, safety). A memo of a pure function, not state.
-_CHAIN_MEMO: dict[str, dict[bytes, tuple]] = {}
-_CHAIN_MEMO_SIZE = 4
-
-
-def scalar_chain(q, arm: ArmSpec = LWR4
-                 ) -> tuple[tuple[float, ...], tuple[float, float, float], tuple[tuple, ...]]:
-    """The DH chain with scalar math, compiled (~100× faster than :func:`link_frames` for one q).
-
-    Uses that every ``a_i`` is zero and every ``alpha_i`` a multiple of π/2. The results for
-    the last :data:`_CHAIN_MEMO_SIZE` joint vectors of each arm are remembered (all immutable
-    tuples).
-
-    Args:
-        q: joint angles (7) [rad].
-        arm: the arm.
-
-    Returns:
-        ``(R, p, axes)``: the flange rotation row-major (9 floats), the flange origin (3) [m],
-        and for each joint i the base-frame ``(z_i, o_i)`` of DH frame i (6 floats: its z axis
-        and origin [m]), as the Jacobian needs them.
-    """
-    memo = _CHAIN_MEMO.setdefault(arm.name, {})
-    return memoized(memo, _CHAIN_MEMO_SIZE, q, lambda q_: _scalar_chain(q_, arm))
-
-
 def memoized(memo: dict, size: int, q, compute):
     """``compute(q)`` for joints ``q`` (or any short tuple of numbers), from ``memo`` (keyed by
     the bytes of ``q`` as a float array) when there; the memo keeps the last ``size`` results
@@ -229,17 +199,9 @@ def memoized(memo: dict, size: int, q, compute):
     return hit
 
 
-def _scalar_chain(q, arm: ArmSpec = LWR4
-                  ) -> tuple[tuple[float, ...], tuple[float, float, float], tuple[tuple, ...]]:
-    """:func:`scalar_chain` without the memo (the compiled chain,
-    :func:`drake_fold.numerics.compiled.chain_arrays`, as tuples)."""
-    R, p, axes = chain_arrays(q, arm)
-    return tuple(R.ravel().tolist()), tuple(p.tolist()), tuple(map(tuple, axes.tolist()))
-
-
 def flange_pose(q, arm: ArmSpec = LWR4) -> tuple[np.ndarray, np.ndarray]:
     """Flange rotation R_0F (3×3) and origin p_0F (3) [m] for joints q [rad] (the compiled
-    scalar chain; equal to :func:`forward_kinematics`); new arrays."""
+    chain; equal to :func:`forward_kinematics`); new arrays."""
     R, p, _ = chain_arrays(q, arm)
     return R, p
 

@@ -23,7 +23,7 @@ from drake_fold.kinematics import LWR4
 from drake_fold.plant_models import FT_MODEL, GRIPPER_MODEL
 from drake_fold.scenario import load_scenario
 from drake_fold.sim.cloth.fabric import CLOTH_RENDER_LABEL
-from drake_fold.sim.operator.hand_geometry import OPERATOR_ARM_RENDER_LABEL
+from drake_fold.sim.operator.arm_geometry import OPERATOR_ARM_RENDER_LABEL
 from drake_fold.sim.rgbd import project_points
 from drake_fold.station.scripted_station import build_scripted_station
 

@@ -6,7 +6,7 @@ open, so the person reaches a corner, closes the hand on it and waits for the ro
 hand on the cloth. The depth at the hand's pixel must be the camera's distance to the hand's
 surface (a ray–ellipsoid intersection with the registered shape) within 2 cm, and the colour
 there skin, not denim. With the person standing back, out of the camera's view, no pixel is
-skin-coloured. The shapes themselves (:mod:`drake_fold.sim.operator.hand_geometry`) follow the body's
+skin-coloured. The shapes themselves (:mod:`drake_fold.sim.operator.arm_geometry`) follow the body's
 joints.
 """
 
@@ -25,9 +25,7 @@ from drake_fold.cell_geometry import kinect_pose
 from drake_fold.kinect_bodies import Body, JointType, TrackingState
 from drake_fold.scenario import load_scenario
 from drake_fold.sim.cloth.fabric import CLOTH_RENDER_LABEL
-from drake_fold.sim.operator.body import synthesize_body
-from drake_fold.sim.operator.core import Phase
-from drake_fold.sim.operator.hand_geometry import (
+from drake_fold.sim.operator.arm_geometry import (
     OPERATOR_ARM_RENDER_LABEL,
     SKIN_RGBA,
     ArmShape,
@@ -36,6 +34,8 @@ from drake_fold.sim.operator.hand_geometry import (
     poses_to_vector,
     vector_to_poses,
 )
+from drake_fold.sim.operator.body import synthesize_body
+from drake_fold.sim.operator.core import Phase
 from drake_fold.sim.operator.system import FORWARD
 from drake_fold.sim.rgbd import drake_camera_pose, project_points
 from drake_fold.station.scripted_robot import OPEN_COMMAND

@@ -19,14 +19,18 @@ from drake_fold.control.presets import load_preset
 from drake_fold.control.wrist_yaw import joint_aware_rotation_error, tool_axis_turn
 
 
-def test_chain_is_the_scalar_python_chain_bit_for_bit():
+def test_chain_is_the_dh_matrix_product():
+    # second method: the 4×4 DH transforms multiplied out (kinematics.link_frames)
     rng = np.random.default_rng(11)
-    for q in rng.uniform(-3.2, 3.2, (300, 7)):
-        R, p, axes = kin.chain_arrays(q)
-        R0, p0, axes0 = kin._scalar_chain(q)
-        assert R.ravel().tolist() == list(R0)
-        assert p.tolist() == list(p0)
-        assert axes.tolist() == [list(a) for a in axes0]
+    for arm in kin.ARMS.values():
+        for q in rng.uniform(-3.2, 3.2, (100, 7)):
+            R, p, axes = kin.chain_arrays(q, arm)
+            frames = kin.link_frames(q, arm)
+            np.testing.assert_allclose(R, frames[-1][:3, :3], atol=1e-12)
+            np.testing.assert_allclose(p, frames[-1][:3, 3], atol=1e-12)
+            for i in range(7):
+                np.testing.assert_allclose(axes[i, :3], frames[i][:3, 2], atol=1e-12)
+                np.testing.assert_allclose(axes[i, 3:], frames[i][:3, 3], atol=1e-12)
 
 
 def test_grasp_kinematics_match_the_reference_dh_chain():

@@ -10,7 +10,6 @@ import math
 import numpy as np
 import pytest
 
-from drake_fold import kinematics as kin
 from drake_fold.config.estimation import WrenchFilterConfig, tracker_preset
 from drake_fold.control import safety_core as sc
 from drake_fold.control.diff_ik_core import _grasp_kinematics, grasp_kinematics
@@ -245,14 +244,15 @@ def test_kinematics_memos_match_the_uncached_results_and_stay_small():
     rng = np.random.default_rng(7)
     qs = rng.uniform(-2.0, 2.0, (12, 7))
     for q in np.vstack([qs, qs[::-1]]):
-        assert kin.scalar_chain(q) == kin._scalar_chain(q)
         R, p, J = grasp_kinematics(q)
         R0, p0, J0 = _grasp_kinematics(q)
         np.testing.assert_array_equal(R, R0)
         np.testing.assert_array_equal(J, J0)
         p[:] = 0.0  # a caller writing into its copy does not reach the memo
         np.testing.assert_array_equal(grasp_kinematics(q)[1], p0)
-    assert len(kin._CHAIN_MEMO) <= kin._CHAIN_MEMO_SIZE
+    from drake_fold.control.diff_ik_core import _KINEMATICS_MEMO, _KINEMATICS_MEMO_SIZE
+
+    assert all(len(memo) <= _KINEMATICS_MEMO_SIZE for memo in _KINEMATICS_MEMO.values())
 
 
 def test_norm_and_clip_equal_numpy_bit_for_bit():

@@ -89,7 +89,7 @@ def grasp_kinematics_view(q: np.ndarray, arm: kin.ArmSpec = kin.LWR4
 def _grasp_kinematics(q: np.ndarray, arm: kin.ArmSpec = kin.LWR4
                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """:func:`grasp_kinematics` without the memo (compiled: the scalar DH chain of
-    :func:`drake_fold.kinematics.scalar_chain`, the same floats)."""
+    :func:`drake_fold.kinematics.grasp_kinematics_arrays`, the same floats)."""
     R, p, J = kin.grasp_kinematics_arrays(q, arm)
     for a in (R, p, J):  # remembered and shared: never written (grasp_kinematics_view)
         a.flags.writeable = False

@@ -13,7 +13,7 @@ Intrinsics: the Kinect v2 colour camera calibration shipped in
 ``CameraConfig``'s defaults. The scene is whatever SceneGraph holds with the perception role:
 in the cell, the plant (table, arm, gripper), the cloth's deformable mesh
 (:func:`drake_fold.sim.cloth.fabric.register_cloth_geometry`) and the operator's forearm and hand
-(:mod:`drake_fold.sim.operator.hand_geometry`).
+(:mod:`drake_fold.sim.operator.arm_geometry`).
 """
 
 from __future__ import annotations

@@ -124,7 +124,7 @@ def add_cell_simulation(parts, scenario: Scenario, meshcat: Meshcat | None = Non
     # ---- the operator's right forearm and hand as geometry: only for a camera or Meshcat
     # (SceneGraph pulls its pose, i.e. the body synthesis, at every plant step).
     if scenario.camera.enabled or meshcat is not None:
-        from drake_fold.sim.operator.hand_geometry import add_operator_arm_geometry
+        from drake_fold.sim.operator.arm_geometry import add_operator_arm_geometry
 
         add_operator_arm_geometry(b, parts.scene_graph, operator.GetOutputPort("body_W"),
                                   scenario.operator.height, illustration=meshcat is not None)
