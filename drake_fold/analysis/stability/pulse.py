@@ -55,7 +55,7 @@ def pulse_response(scenario, preset, gain_scale: float, axis: int, speed: float,
     """The loop's response to a force pulse (module docstring).
 
     Args:
-        scenario: the probe's base scenario (``stability_full.probe_scenario`` is applied).
+        scenario: the probe's base scenario (``full_runs.probe_scenario`` is applied).
         preset: the controller preset.
         gain_scale: the force law's scale (``scaled_preset``) [-].
         axis: F/T sensor axis of the pulse (0..2 force x, y, z).
