@@ -252,7 +252,7 @@ def test_kinematics_memos_match_the_uncached_results_and_stay_small():
         np.testing.assert_array_equal(grasp_kinematics(q)[1], p0)
     from drake_fold.control.diff_ik_core import _KINEMATICS_MEMO, _KINEMATICS_MEMO_SIZE
 
-    assert all(len(memo) <= _KINEMATICS_MEMO_SIZE for memo in _KINEMATICS_MEMO.values())
+    assert all(len(memo) <= _KINEMATICS_MEMO_SIZE for memo, _ in _KINEMATICS_MEMO.values())
 
 
 def test_norm_and_clip_equal_numpy_bit_for_bit():

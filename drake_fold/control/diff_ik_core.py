@@ -24,6 +24,7 @@ Kinematics come from the DH table in :mod:`drake_fold.kinematics`, evaluated wit
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -53,7 +54,7 @@ _SPEED_POLYTOPE_OUTER = math.sqrt(1.0 + (math.sqrt(3.0) - 1.0) ** 2)
 #: The last few (R, p, J) of :func:`grasp_kinematics` per arm, by joint bytes: one control
 #: period asks for the kinematics of the same two or three joint vectors (measured, commanded)
 #: from several systems (IK, safety, the pose output); a memo of a pure function, not state.
-_KINEMATICS_MEMO: dict[str, dict[bytes, tuple]] = {}
+_KINEMATICS_MEMO: dict[str, tuple[dict[bytes, tuple], object]] = {}
 _KINEMATICS_MEMO_SIZE = 4
 
 
@@ -80,10 +81,10 @@ def grasp_kinematics_view(q: np.ndarray, arm: kin.ArmSpec = kin.LWR4
                           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """:func:`grasp_kinematics`'s remembered arrays themselves, read-only (no copies: for the
     per-tick callers that only read them; writing into one raises ``ValueError``)."""
-    memo = _KINEMATICS_MEMO.get(arm.name)
-    if memo is None:
-        memo = _KINEMATICS_MEMO[arm.name] = {}
-    return kin.memoized(memo, _KINEMATICS_MEMO_SIZE, q, lambda q_: _grasp_kinematics(q_, arm))
+    entry = _KINEMATICS_MEMO.get(arm.name)
+    if entry is None:  # once per arm: its memo and its uncached kinematics
+        entry = _KINEMATICS_MEMO[arm.name] = ({}, functools.partial(_grasp_kinematics, arm=arm))
+    return kin.memoized(entry[0], _KINEMATICS_MEMO_SIZE, q, entry[1])
 
 
 def _grasp_kinematics(q: np.ndarray, arm: kin.ArmSpec = kin.LWR4

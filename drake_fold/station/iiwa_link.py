@@ -108,6 +108,11 @@ class GuardedStatusSerializer(SerializerInterface):
         return self._cpp.Serialize(abstract_value)
 
 
+def status_stale(received_at: float | None, now: float, expiry: float) -> bool:
+    """No status yet, or the last one arrived more than ``expiry`` [s] before ``now`` [s]."""
+    return received_at is None or now - received_at > expiry
+
+
 def gated_arm_status(q: np.ndarray, v: np.ndarray, qc: np.ndarray, received_at: float | None,
                      now: float, q_default: np.ndarray, expiry: float
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
@@ -122,7 +127,7 @@ def gated_arm_status(q: np.ndarray, v: np.ndarray, qc: np.ndarray, received_at: 
     """
     if received_at is None:
         return q_default.copy(), np.zeros(7), q_default.copy(), True
-    if now - received_at > expiry:
+    if status_stale(received_at, now, expiry):
         nan = np.full(7, np.nan)
         return nan, nan.copy(), nan.copy(), True
     return np.asarray(q, float), np.asarray(v, float), np.asarray(qc, float), False
@@ -172,10 +177,9 @@ class ArmStatusGate(LeafSystem):
 
     def _stale(self, context) -> bool:
         now = time.time()
-        stale = gated_arm_status(self._q0, self._q0, self._q0, self._serializer.received_at,
-                                 now, self._q0, self._expiry)[3]
         driver = self._message(self.driver_input.Eval(context))
-        return stale or driver_faulted(driver, now, self._driver_expiry)
+        return (status_stale(self._serializer.received_at, now, self._expiry)
+                or driver_faulted(driver, now, self._driver_expiry))
 
 
 class WallClock(LeafSystem):
