@@ -12,7 +12,7 @@ from __future__ import annotations
 import pytest
 
 from drake_fold.analysis.stability.full import PROBE_SPEED
-from drake_fold.analysis.stability.pulse import pulse_response
+from drake_fold.analysis.stability.pulse import pulse_response, twin_run
 from drake_fold.control.presets import load_preset
 from drake_fold.scenario import load_scenario
 
@@ -22,8 +22,10 @@ GAIN = 10.0  # the admittance law × 10 (0.7 of the edge model's critical gain s
 @pytest.mark.slow
 def test_the_admittance_only_loop_closes_along_the_fold_axis_not_the_held_edge():
     sc, pr = load_scenario(), load_preset("admittance")
-    along_edge = pulse_response(sc, pr, GAIN, axis=1, speed=PROBE_SPEED["admittance"])
-    across = pulse_response(sc, pr, GAIN, axis=0, speed=PROBE_SPEED["admittance"])
+    speed = PROBE_SPEED["admittance"]
+    twin = twin_run(sc, pr, GAIN, speed)  # one fault-free run serves both pulses
+    along_edge = pulse_response(sc, pr, GAIN, axis=1, speed=speed, twin=twin)
+    across = pulse_response(sc, pr, GAIN, axis=0, speed=speed, twin=twin)
     assert along_edge.collaborate and across.collaborate
     moved_across = across.peak_displacement([1.0, 0.0, 0.0])
     moved_along = along_edge.peak_displacement([0.0, 1.0, 0.0])

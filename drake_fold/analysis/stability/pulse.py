@@ -49,9 +49,17 @@ class PulseResponse:
         return float(np.max(np.abs(self.ee_W @ a))) if self.t.size else 0.0
 
 
+def twin_run(scenario, preset, gain_scale: float, speed: float):
+    """The probe without a pulse (:func:`pulse_response`'s twin; reusable for several pulses
+    of the same probe)."""
+    from drake_fold.analysis.stability.full_runs import run_probe
+
+    return run_probe(dataclasses.replace(scenario, faults=[]), preset, gain_scale, 0.0, speed)
+
+
 def pulse_response(scenario, preset, gain_scale: float, axis: int, speed: float,
                    magnitude: float = MAGNITUDE, duration: float = DURATION,
-                   start: float = START, window: float = WINDOW) -> PulseResponse:
+                   start: float = START, window: float = WINDOW, twin=None) -> PulseResponse:
     """The loop's response to a force pulse (module docstring).
 
     Args:
@@ -62,15 +70,18 @@ def pulse_response(scenario, preset, gain_scale: float, axis: int, speed: float,
         speed: the operator's carry speed [m/s].
         magnitude, duration, start: the pulse [N, s, s].
         window: how long after the pulse start to keep [s].
+        twin: the probe's :func:`twin_run` (default: run it here).
     """
     from drake_fold.analysis.stability.full_runs import run_probe
     from drake_fold.config.faults import FaultConfig
 
     pulse = FaultConfig(kind="ft_spike", trigger="grasped", start=float(start),
                         duration=float(duration), magnitude=float(magnitude), axis=int(axis))
-    runs = [run_probe(dataclasses.replace(scenario, faults=faults), preset, gain_scale, 0.0,
-                      speed) for faults in ([], [pulse])]
-    twin, kicked = runs
+    if twin is None:
+        twin = twin_run(scenario, preset, gain_scale, speed)
+    kicked = run_probe(dataclasses.replace(scenario, faults=[pulse]), preset, gain_scale, 0.0,
+                       speed)
+    runs = [twin, kicked]
     n = min(twin.t.size, kicked.t.size)
     d_ee = kicked.ee_W[:n] - twin.ee_W[:n]
     d_f = kicked.force_W[:n] - twin.force_W[:n]
