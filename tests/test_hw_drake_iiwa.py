@@ -2,7 +2,13 @@
 ``pydrake.manipulation.IiwaCommandSender`` (through an ``LcmPublisherSystem`` with Drake's C++
 serializer) drives the arm (the FRI KRC emulator), and the driver's status decodes in
 ``IiwaStatusReceiver`` (through an ``LcmSubscriberSystem``) to the emulator's joints. Between
-Drake's LCM and the driver's only the raw message bytes are copied, unchanged."""
+Drake's LCM and the driver's only the raw message bytes are copied, unchanged.
+
+The rig's DrakeLcm is pumped from Python between ``AdvanceTo`` calls, not by an
+``LcmInterfaceSystem`` inside them: ``AdvanceTo`` releases the GIL, and a ``DrakeLcm.Subscribe``
+handler dispatched there builds its ``bytes`` argument without the GIL while the driver and
+emulator threads run Python, which crashed 9 of 40 runs (segfault) on drake 1.51.1 and 0 of 40
+pumped this way (docs/hardware.md, "Python threads and Drake's LCM")."""
 
 from __future__ import annotations
 
@@ -14,7 +20,7 @@ from pydrake.lcm import DrakeLcm
 from pydrake.manipulation import IiwaCommandSender, IiwaControlMode, IiwaStatusReceiver
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem, LcmSubscriberSystem
+from pydrake.systems.lcm import LcmPublisherSystem, LcmSubscriberSystem
 from pydrake.systems.primitives import ConstantVectorSource
 from test_hw_conformance import Q0, ArmRig
 from test_hw_faults import wait_for
@@ -34,7 +40,6 @@ class DrakeSideRig(ArmRig):
         ch = self.cfg.channels
         self.drake_lcm = DrakeLcm("memq://")
         b = DiagramBuilder()
-        b.AddSystem(LcmInterfaceSystem(self.drake_lcm))
         src = b.AddSystem(ConstantVectorSource(goal))
         sender = b.AddSystem(IiwaCommandSender(7, IiwaControlMode.kPositionOnly))
         pub = b.AddSystem(LcmPublisherSystem.Make(ch.lwr_command, lcmt_iiwa_command,
@@ -69,6 +74,7 @@ class DrakeSideRig(ArmRig):
                 pending, self._pending = self._pending, []
             for data in pending:
                 self.drake_lcm.Publish(self.cfg.channels.lwr_status, data)
+            self.drake_lcm.HandleSubscriptions(0)  # with the GIL held: see the module docstring
             self.simulator.AdvanceTo(self.simulator.get_context().get_time() + PERIOD)
 
     def received(self, name: str) -> np.ndarray:
