@@ -109,6 +109,11 @@ class RosbridgeEmulator:
         self.types: dict[str, str] = {}
         self.bad_commands = 0
 
+    @property
+    def clients(self) -> int:
+        """How many WebSocket clients are connected now."""
+        return len(self._protocols)
+
     def inject(self, kind: str, duration: float) -> None:
         self.faults.inject(kind, duration)
         if kind == "disconnect":
