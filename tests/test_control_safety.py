@@ -230,6 +230,40 @@ def test_tracking_check_allows_the_declared_arm_lag_and_no_more():
     assert "tracking_error" in _trailing_arm(core, speed, lag=10.0)
 
 
+def _stopping_arm(core, speed, lag, moving=100, n=200, frozen_at=None):
+    """Joint 7 commanded at ``speed`` [rad/s] for ``moving`` ticks, then held still; the
+    measurement is the command ``lag`` [s] old, or from tick ``frozen_at`` on stays where it
+    was (the link lost). Returns the causes ever raised."""
+    st = core.start(Q0)
+    raised = set()
+    steps = int(round(lag / H))
+
+    def commanded(i):
+        return Q0 + np.r_[np.zeros(6), speed * min(i + 1, moving) * H]
+
+    for i in range(n):
+        t = 1.0 + i * H
+        k = i if frozen_at is None else min(i, frozen_at)
+        q_meas = commanded(k - steps) if k >= steps else Q0
+        st = core.step(st, t, nominal(t, q=commanded(i), q_measured=q_meas))
+        raised |= {e[1] for e in st.events}
+    return raised
+
+
+def test_tracking_check_allows_an_arm_still_catching_up_with_a_command_that_stopped():
+    preset = load_preset("default").safety
+    limit = np.deg2rad(preset.tracking_error_deg)
+    speed, lag = 1.0, 0.1  # when the command stops, the delayed arm is 0.1 rad behind it
+    assert speed * lag > 3 * limit
+    core = SafetyCore(preset, H, arm_lag=lag)
+    # the arm is on the commanded path of the last 0.1 s: following, not a fault
+    assert "tracking_error" not in _stopping_arm(core, speed, lag)
+    # an arm that froze while the command moved is off that path once the command has gone
+    # more than the limit past it, moving or stopped
+    assert "tracking_error" in _stopping_arm(core, speed, lag, frozen_at=60)
+    assert "tracking_error" in _stopping_arm(core, speed, lag, frozen_at=99)
+
+
 @pytest.mark.parametrize("bad", [-0.01, float("nan"), float("inf")])
 def test_arm_lag_must_be_finite_and_non_negative(bad):
     with pytest.raises(ValueError, match="arm_lag"):
@@ -240,7 +274,7 @@ def test_safety_state_fast_constructor_sets_every_field():
     names = [f.name for f in dataclasses.fields(sc.SafetyState)]
     values = dict(started=True, q_out=np.ones(7), v_out=np.zeros(7), status=sc.STATUS_OK,
                   active=frozenset({"tension"}), hold_since=1.0, clear_since=math.nan,
-                  events=((0.0, "tension", ""),))
+                  events=((0.0, "tension", ""),), recent=(np.zeros(7),))
     assert list(values) == names
     fast = sc.new_state(**values)
     assert vars(fast).keys() == vars(sc.SafetyState(**values)).keys()

@@ -13,12 +13,15 @@ cause              condition
 ``joint_velocity`` ``|v_estimated| > velocity_fraction · V_MAX`` on any joint
 ``joint_step``     ``|q_command − last output| > velocity_fraction · V_MAX · h`` (while passing)
 ``ee_speed``       grasp-point speed, measured (``J(q) v``) or commanded (step / h), over the limit
-``tracking_error`` ``|last output − q_measured| > tracking_error_deg + |last output velocity| ·
-                   arm_lag`` on any joint: the arm is not following its command (robot link
-                   lost, arm blocked; ``arm_lag`` is the delay the cell declares between a
-                   command and the motion, during which a moving arm trails it); while it lasts the
-                   output re-joins ``q_measured`` instead of braking, so that the arm is not
-                   pulled to a stale command when the link comes back
+``tracking_error`` on some joint, ``|last output − q_measured| > tracking_error_deg +
+                   |last output velocity| · arm_lag`` and ``q_measured`` is farther than
+                   ``tracking_error_deg`` from the span of the outputs of the last ``arm_lag``:
+                   the arm is not following its command (robot link lost, arm blocked;
+                   ``arm_lag`` is the delay the cell declares between a command and the motion,
+                   during which a moving arm trails it, and an arm that has just braked is still
+                   on the way its commands took); while it lasts the output re-joins
+                   ``q_measured`` instead of braking, so that the arm is not pulled to a stale
+                   command when the link comes back
 ``workspace``      commanded grasp point outside the box and moving further out
 ``tension``        ``|force_W| > tension_limit``
 ``ft_overload``    any ``|f_i| > force_overload`` or ``|τ_i| > torque_overload`` (sensor frame)
@@ -87,6 +90,8 @@ class SafetyState:
     hold_since: float = math.nan
     clear_since: float = math.nan
     events: tuple = ()
+    #: the outputs of the ticks before ``q_out`` over the declared arm lag, oldest first [rad]
+    recent: tuple = ()
 
     def __deepcopy__(self, memo) -> SafetyState:
         # Immutable by contract (every update makes a new state with dataclasses.replace and
@@ -121,13 +126,24 @@ def _over(values: list, limits: list) -> bool:
     return any([abs(a) > limit for a, limit in zip(values, limits, strict=True)])
 
 
+def following_recent(q_measured: np.ndarray, q_out: np.ndarray, recent: tuple,
+                     limit: float) -> bool:
+    """Every joint of ``q_measured`` [rad] lies within ``limit`` [rad] of the span (per-joint
+    min…max) of the current output ``q_out`` and the earlier outputs ``recent`` [rad]: the arm
+    is somewhere on the way its commands took over the declared lag."""
+    span = np.vstack((*recent, q_out)) if recent else q_out[None, :]
+    beyond = np.maximum(span.min(axis=0) - q_measured, q_measured - span.max(axis=0))
+    return bool(np.all(beyond <= limit))
+
+
 def new_state(started: bool, q_out: np.ndarray, v_out: np.ndarray, status: int,
               active: frozenset, hold_since: float, clear_since: float,
-              events: tuple) -> SafetyState:
+              events: tuple, recent: tuple = ()) -> SafetyState:
     """``SafetyState(...)`` with every field given, without the frozen ``__init__``'s cost."""
     new = object.__new__(SafetyState)
     new.__dict__.update(started=started, q_out=q_out, v_out=v_out, status=status, active=active,
-                        hold_since=hold_since, clear_since=clear_since, events=events)
+                        hold_since=hold_since, clear_since=clear_since, events=events,
+                        recent=recent)
     return new
 
 
@@ -139,7 +155,9 @@ class SafetyCore:
         period: tick ``h`` [s].
         arm_lag: the cell's declared delay from a command to the arm's motion beyond one tick
             [s] (``arm.command_latency``): a joint moving at ``v`` trails its command by
-            ``|v|·arm_lag`` more, which the tracking check allows.
+            ``|v|·arm_lag`` more, which the tracking check allows; an arm whose command has
+            just slowed is still on the path of the commands of the last ``arm_lag``, which it
+            allows too.
         arm: the arm (its joint limits and kinematics; default the LWR IV+).
     """
 
@@ -150,6 +168,8 @@ class SafetyCore:
         self.preset = p = preset
         self.h = float(period)
         self.arm_lag = float(arm_lag)
+        #: outputs kept before ``q_out`` for the tracking check's command span
+        self.lag_ticks = math.ceil(self.arm_lag / self.h - 1e-9)
         self.arm = arm
         margin = math.radians(p.joint_margin_deg)
         self.q_min, self.q_max = arm.q_min + margin, arm.q_max - margin
@@ -219,7 +239,8 @@ class SafetyCore:
             limit = self.tracking_limit * (0.5 if "tracking_error" in state.active else 1.0)
             lag = self.arm_lag
             if any([abs(a - b) > limit + abs(v) * lag
-                    for a, b, v in zip(q_out_l, qm_l, state.v_out.tolist(), strict=True)]):
+                    for a, b, v in zip(q_out_l, qm_l, state.v_out.tolist(), strict=True)]) \
+                    and not following_recent(qm, state.q_out, state.recent, limit):
                 err = np.abs(state.q_out - qm)
                 j = int(np.argmax(err))
                 found["tracking_error"] = f"|q_sent - q_measured|[{j}] = {err[j]:.4f} rad"
@@ -311,7 +332,7 @@ class SafetyCore:
             # it received, so the output starts from where the arm is now, not from a state
             # built on the stale readings (sent at once, that difference is a jump).
             state = dataclasses.replace(state, q_out=np.array(x.q_measured, dtype=float),
-                                        v_out=np.zeros(7))
+                                        v_out=np.zeros(7), recent=())
         if found:
             clear_since = math.nan
             if status == STATUS_OK:
@@ -341,4 +362,7 @@ class SafetyCore:
         else:
             q, v = self._brake(state)
         log = (state.events + tuple(events))[-MAX_EVENTS:] if events else state.events
-        return new_state(True, q, v, status, frozenset(found), hold_since, clear_since, log)
+        n = self.lag_ticks
+        recent = (state.recent + (state.q_out,))[-n:] if n else ()
+        return new_state(True, q, v, status, frozenset(found), hold_since, clear_since, log,
+                         recent)
