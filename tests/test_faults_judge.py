@@ -307,3 +307,18 @@ def test_moving_toward_a_wrong_hand_is_measured_along_the_direction_to_it():
     # a hand 1 cm from the person's true one is theirs: no wrong hand, no figure
     own = (np.array([1.0]), hand[50:51] + [0.0, 0.01, 0.0])
     assert math.isnan(toward_wrong_hand_cm(t, pulled, t, ref, hand, own, 1.0, 1.5))
+
+
+def test_deadline_review_counts_a_same_tick_reaction_as_one_tick():
+    from drake_fold.commands.faults import deadline_review
+
+    def entry(name, seed, deadline, reaction):
+        return {"name": name, "seed": seed, "deadline_ms": deadline,
+                "reaction_time_ms": reaction, "passed": True}
+
+    review = deadline_review([entry("spike", 0, 4.0, 7.1e-12), entry("spike", 1, 4.0, 0.0),
+                              entry("dropout", 0, 500.0, 100.0),
+                              entry("dropout", 1, 500.0, 125.0)], tick_ms=4.0)
+    assert review["spike"]["deadline_over_max_reaction"] == 1.0  # 4 ms / one 4 ms tick
+    assert review["dropout"]["max_reaction_ms"] == 125.0
+    assert review["dropout"]["deadline_over_max_reaction"] == 4.0  # 500 / 125

@@ -99,9 +99,11 @@ def _case_run(case, seed: int, reference, branched: bool):
     return run_case(case, seed, progress=False, reference=reference, branched=branched)
 
 
-def deadline_review(entries: list[dict]) -> dict:
-    """Per case: its deadline, the slowest measured reaction over its seeds and their ratio
-    (a deadline should be at most twice the slowest reaction seen)."""
+def deadline_review(entries: list[dict], tick_ms: float) -> dict:
+    """Per case: its deadline [ms], the slowest measured reaction over its seeds [ms] and
+    their ratio (a deadline should be at most twice the slowest reaction seen). A reaction
+    faster than one control tick ``tick_ms`` [ms] (the same tick) counts as one tick: no
+    deadline can be tighter."""
     out: dict = {}
     for e in entries:
         r = out.setdefault(e["name"], {"deadline_ms": e["deadline_ms"], "seeds": [],
@@ -112,8 +114,8 @@ def deadline_review(entries: list[dict]) -> dict:
     for r in out.values():
         finite = [x for x in r["reaction_ms"] if isinstance(x, float) and math.isfinite(x)]
         r["max_reaction_ms"] = max(finite) if finite else math.nan
-        r["deadline_over_max_reaction"] = (r["deadline_ms"] / r["max_reaction_ms"]
-                                           if finite and r["max_reaction_ms"] > 0 else math.nan)
+        r["deadline_over_max_reaction"] = (r["deadline_ms"] / max(r["max_reaction_ms"], tick_ms)
+                                           if finite else math.nan)
     return out
 
 
@@ -129,6 +131,7 @@ def run(args: argparse.Namespace) -> int:
         reference_faults,
         select_cases,
     )
+    from drake_fold.scenario import load_scenario
 
     if args.suite is not None and not args.suite.is_file():
         raise CliError(f"--suite {args.suite}: no such file")
@@ -186,7 +189,7 @@ def run(args: argparse.Namespace) -> int:
                 pool.shutdown(cancel_futures=True)
         rank = {(c.name, s): i for i, (c, s) in enumerate(runs)}
         entries.sort(key=lambda e: rank[(e["name"], e["seed"])])
-        review = deadline_review(entries)
+        review = deadline_review(entries, 1e3 * load_scenario().control_period)
         write_text_atomic(partial, json.dumps(_json_safe(entries), indent=1))
         write_text_atomic(folder.path / "deadlines.json", json.dumps(_json_safe(review), indent=1))
     print(table(entries))
