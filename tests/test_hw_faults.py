@@ -249,7 +249,7 @@ def test_reflex_disconnect_holds_and_recovers():
         assert targets_between(emu.hand.command_log, t_fault + 0.05, t_fault + 0.6) == 0
         wait_for(lambda: targets_between(emu.hand.command_log, t_fault + 0.6, 1e12) > 3
                  and rig.driver.stats.state == STATE_OK, 5.0, "reconnected")
-        # The sessions the outage ended do not reconnect on their own: roslibpy's backoff
+        # The clients the outage cut off do not reconnect on their own: roslibpy's backoff
         # starts at 1 s (+-jitter), so a client left retrying would be back within 2.5 s.
         time.sleep(2.5)
         assert emu.clients == 1

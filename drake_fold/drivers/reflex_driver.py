@@ -81,8 +81,8 @@ class ReflexDriver(DriverBase):
     def _session(self, stop: threading.Event) -> None:
         where = f"rosbridge ws://{self.cfg.host}:{self.cfg.port}"
         ros = roslibpy.Ros(self.cfg.host, self.cfg.port, transport="asyncio")
-        # This loop owns reconnection: one new client per session. roslibpy's own retry would
-        # keep every lost or refused session's client reconnecting in the background, each one
+        # This loop owns reconnection: one new client per connection attempt. roslibpy's own
+        # retry would keep every lost or refused client reconnecting in the background, each one
         # a further rosbridge client once the server is back (three after one 0.6 s outage).
         ros.factory.maxRetries = 0
         try:
